@@ -1,0 +1,1 @@
+"""Benchmarks of `elm-footstep bench` (one module each: ``add_arguments`` and ``run``)."""

@@ -1,0 +1,65 @@
+"""The `elm-footstep` command line: one entry point, one subcommand per job.
+
+Each subcommand lives in its own module exposing ``add_arguments(parser)`` and ``run(args) -> int``;
+this file only maps names to modules, so ``elm-footstep --help`` stays fast (heavy imports happen
+inside ``run``). Benchmarks are grouped under ``elm-footstep bench NAME`` the same way.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from typing import Sequence
+
+# name -> (module, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "fit-demo": ("elm_footstep.commands.fit_demo", "fit an OP-ELM on a built-in problem and print the table"),
+}
+
+# bench name -> (module, one-line help)
+BENCHMARKS: dict[str, tuple[str, str]] = {
+    "opelm": ("elm_footstep.bench.opelm_bench", "OP-ELM training time and accuracy against hpelm"),
+    "eval": ("elm_footstep.bench.eval_bench", "SLFN evaluation latency, throughput and model file sizes"),
+}
+
+
+def _add_group(subparsers: argparse._SubParsersAction, table: dict[str, tuple[str, str]]) -> None:
+    for name, (module_name, help_text) in table.items():
+        module = importlib.import_module(module_name)
+        parser = subparsers.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip())
+        module.add_arguments(parser)
+        parser.set_defaults(_run=module.run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="elm-footstep",
+        description="Learned foothold control for the StarlETH quadruped (OP-ELM, after Hwangbo et al.).",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log at DEBUG level")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+    _add_group(sub, COMMANDS)
+    bench = sub.add_parser("bench", help="benchmarks; each prints its figures and writes --json PATH")
+    bench_sub = bench.add_subparsers(dest="benchmark", metavar="BENCHMARK")
+    bench_sub.required = True
+    _add_group(bench_sub, BENCHMARKS)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.DEBUG if args.verbose else logging.INFO,
+        format="%(asctime)s %(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args._run(args) or 0)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Subcommands of `elm-footstep` (one module each: ``add_arguments`` and ``run``)."""

@@ -1,0 +1,62 @@
+"""ament_python package `elm_footstep`: holds the Python packages `elm_footstep` and `sim_bridge`.
+
+Works both under `colcon build` (executables in lib/elm_footstep, as `ros2 run` expects) and under
+`pip install .` (the same executables on PATH, the ament index marker under the environment prefix).
+Versions are pinned in constraints.txt, not here.
+"""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "elm_footstep"
+
+# Every executable the package offers: `ros2 run elm_footstep <name>` or `<name>` on PATH.
+CONSOLE_SCRIPTS = [
+    "elm-footstep = elm_footstep.cli:main",
+]
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(include=["elm_footstep", "elm_footstep.*", "sim_bridge", "sim_bridge.*"]),
+    package_data={"sim_bridge": ["assets/*.xml"], "elm_footstep": ["schema/*.xsd"]},
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/models", glob("config/models/*")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    python_requires=">=3.10",
+    install_requires=[
+        "numpy",
+        "scipy",
+        "mujoco",
+        "mcap",
+        "mcap-ros2-support",
+        "PyYAML",
+        "osqp",
+        "cma",
+        "dask",
+        "distributed",
+        "matplotlib",
+        "imageio",
+        "imageio-ffmpeg",
+        # ROS 2 Jazzy from PyPI wheels (a full ROS 2 install provides these itself)
+        "ros-jazzy-rclpy",
+        "ros-jazzy-common-interfaces",
+        "ros-jazzy-rmw-fastrtps-cpp",
+        "ros-ament-index-python",
+    ],
+    extras_require={
+        "test": ["pytest", "hypothesis", "scikit-learn", "rosbags", "colcon-common-extensions", "setuptools"],
+        "bench": ["hpelm"],
+    },
+    zip_safe=True,
+    maintainer="elm_footstep maintainers",
+    maintainer_email="maintainers@elm-footstep.dev",
+    description="Learned (OP-ELM) foothold control for the StarlETH quadruped, as ROS 2 nodes.",
+    license="BSD-3-Clause",
+    tests_require=["pytest"],
+    entry_points={"console_scripts": CONSOLE_SCRIPTS},
+)

@@ -1,0 +1,188 @@
+"""The single-hidden-layer feed-forward network (SLFN) that an OP-ELM fit produces.
+
+    z = (x − input_mean) / input_scale
+    h = [ z[linear_index] | tanh(W z + b) | exp(−mean((z − c)²) / σ²) ]
+    y = output_mean + output_scale · (h · output_weight + output_bias)
+
+The kernel columns' z-scoring of the fit is folded into ``output_weight`` / ``output_bias``, so a
+model is exactly these arrays plus names, units and a card (where it came from). Parameters are
+stored in the model's dtype (float32 by default; the fit is done in float64 and rounded once), and
+evaluation uses that dtype for the hidden layer. For speed the input normalisation and the output
+scaling are folded once more into evaluation arrays when the model is built; the stored arrays
+stay the documented ones.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .pool import KernelSet
+
+_MAX_CHUNK_BYTES = 32 * 1024 * 1024
+
+
+@dataclass
+class SLFN:
+    """A fitted SLFN (see module docstring for the formula). Build with OP-ELM or ``load_model``."""
+
+    kernels: KernelSet
+    output_weight: np.ndarray  # (k, p), rows in the kernels' order
+    output_bias: np.ndarray  # (p,)
+    input_mean: np.ndarray  # (d,)
+    input_scale: np.ndarray  # (d,)
+    output_mean: np.ndarray  # (p,)
+    output_scale: np.ndarray  # (p,)
+    input_names: list[str] = field(default_factory=list)
+    input_units: list[str] = field(default_factory=list)
+    output_names: list[str] = field(default_factory=list)
+    output_units: list[str] = field(default_factory=list)
+    card: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        d, p = self.n_inputs, self.n_outputs
+        checks = {
+            "output_weight": (self.output_weight.shape, (len(self.kernels), p)),
+            "output_bias": (self.output_bias.shape, (p,)),
+            "input_mean": (self.input_mean.shape, (d,)),
+            "input_scale": (self.input_scale.shape, (d,)),
+            "output_mean": (self.output_mean.shape, (p,)),
+            "output_scale": (self.output_scale.shape, (p,)),
+            "sigmoid_weight": (self.kernels.sigmoid_weight.shape, (self.kernels.n_sigmoid, d)),
+            "sigmoid_bias": (self.kernels.sigmoid_bias.shape, (self.kernels.n_sigmoid,)),
+            "gaussian_centre": (self.kernels.gaussian_centre.shape, (self.kernels.n_gaussian, d)),
+            "gaussian_width": (self.kernels.gaussian_width.shape, (self.kernels.n_gaussian,)),
+        }
+        for name, (got, want) in checks.items():
+            if tuple(got) != tuple(want):
+                raise ValueError(f"SLFN array {name} has shape {tuple(got)}, expected {want}")
+        li = self.kernels.linear_index
+        if li.size and (li.min() < 0 or li.max() >= d):
+            raise ValueError(f"linear kernel index out of range 0..{d - 1}")
+        for name in ("input_scale", "output_scale"):
+            a = getattr(self, name)
+            if not np.all(np.isfinite(a)) or np.any(a <= 0):
+                raise ValueError(f"SLFN {name} must be finite and positive")
+        for name in ("output_weight", "output_bias", "input_mean", "output_mean"):
+            if not np.all(np.isfinite(getattr(self, name))):
+                raise ValueError(f"SLFN {name} contains NaN or inf")
+        if not (np.all(np.isfinite(self.kernels.sigmoid_weight)) and np.all(np.isfinite(self.kernels.sigmoid_bias))
+                and np.all(np.isfinite(self.kernels.gaussian_centre))):
+            raise ValueError("SLFN kernel parameters contain NaN or inf")
+        if np.any(~np.isfinite(self.kernels.gaussian_width)) or np.any(self.kernels.gaussian_width <= 0):
+            raise ValueError("SLFN Gaussian widths must be finite and positive")
+        for names, count, what in ((self.input_names, d, "input_names"), (self.input_units, d, "input_units"),
+                                   (self.output_names, p, "output_names"), (self.output_units, p, "output_units")):
+            if names and len(names) != count:
+                raise ValueError(f"SLFN {what} has {len(names)} entries, expected {count}")
+        self._build_eval()
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def n_inputs(self) -> int:
+        return int(self.input_mean.shape[0])
+
+    @property
+    def n_outputs(self) -> int:
+        return int(self.output_mean.shape[0])
+
+    @property
+    def n_kernels(self) -> int:
+        return len(self.kernels)
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self.output_weight.dtype
+
+    @property
+    def n_numbers(self) -> int:
+        """Numbers a controller must store to evaluate the model (all parameters, normalisation included)."""
+        ks = self.kernels
+        return int(
+            ks.n_linear  # which input each linear kernel passes
+            + ks.sigmoid_weight.size + ks.sigmoid_bias.size
+            + ks.gaussian_centre.size + ks.gaussian_width.size
+            + self.output_weight.size + self.output_bias.size
+            + 2 * self.n_inputs + 2 * self.n_outputs
+        )
+
+    # ------------------------------------------------------------- evaluation
+    def _build_eval(self) -> None:
+        ks = self.kernels
+        dt = self.dtype
+        mu = self.input_mean.astype(np.float64)
+        sc = self.input_scale.astype(np.float64)
+        osc = self.output_scale.astype(np.float64)
+        beta = self.output_weight.astype(np.float64) * osc[None, :]
+        const = self.output_mean.astype(np.float64) + osc * self.output_bias.astype(np.float64)
+        nl, ns = ks.n_linear, ks.n_sigmoid
+        # linear: z_i = (x_i − μ_i)/s_i folded into weights on raw x
+        bl = beta[:nl] / sc[ks.linear_index][:, None]
+        const = const - (mu[ks.linear_index] / sc[ks.linear_index]) @ beta[:nl]
+        # sigmoid: w·z + b = (w/s)·x + (b − (w/s)·μ)
+        W = ks.sigmoid_weight.astype(np.float64) / sc[None, :]
+        b = ks.sigmoid_bias.astype(np.float64) - W @ mu
+        self._lin_index = ks.linear_index
+        self._lin_beta = np.ascontiguousarray(bl, dtype=dt)
+        self._sig_W = np.ascontiguousarray(W, dtype=dt)
+        self._sig_WT = np.ascontiguousarray(W.T, dtype=dt)
+        self._sig_b = np.ascontiguousarray(b, dtype=dt)
+        self._sig_beta = np.ascontiguousarray(beta[nl:nl + ns], dtype=dt)
+        self._gau_beta = np.ascontiguousarray(beta[nl + ns:], dtype=dt)
+        self._gau_C = ks.gaussian_centre.astype(dt)
+        self._gau_C2 = (ks.gaussian_centre.astype(np.float64) ** 2).sum(1).astype(dt)
+        self._gau_inv = (1.0 / (self.n_inputs * ks.gaussian_width.astype(np.float64) ** 2)).astype(dt)
+        self._const = const.astype(dt)
+        self._mu = mu.astype(dt)
+        self._inv_sc = (1.0 / sc).astype(dt)
+        self._has_lin, self._has_sig, self._has_gau = nl > 0, ns > 0, ks.n_gaussian > 0
+
+    def predict_one(self, x: np.ndarray) -> np.ndarray:
+        """One input (d,) → one output (p,) in float64; the path a controller calls per foothold."""
+        x = np.asarray(x, dtype=self.dtype)
+        if x.shape != (self.n_inputs,):
+            raise ValueError(f"predict_one expects a vector of {self.n_inputs} inputs, got shape {x.shape}")
+        y = self._const.copy()
+        if self._has_sig:
+            h = self._sig_W @ x
+            h += self._sig_b
+            np.tanh(h, out=h)
+            y += h @ self._sig_beta
+        if self._has_lin:
+            y += x[self._lin_index] @ self._lin_beta
+        if self._has_gau:
+            z = (x - self._mu) * self._inv_sc
+            sq = (z @ z) - 2.0 * (self._gau_C @ z) + self._gau_C2
+            np.maximum(sq, 0, out=sq)
+            y += np.exp(-sq * self._gau_inv) @ self._gau_beta
+        return y.astype(np.float64)
+
+    def predict(self, X: np.ndarray) -> np.ndarray:
+        """Inputs (n, d) → outputs (n, p) in float64, in chunks (memory stays bounded)."""
+        X = np.asarray(X)
+        if X.ndim != 2 or X.shape[1] != self.n_inputs:
+            raise ValueError(f"predict expects an array of shape (n, {self.n_inputs}), got {X.shape}")
+        n = X.shape[0]
+        out = np.empty((n, self.n_outputs))
+        k = max(self.n_kernels, 1)
+        chunk = max(1, min(n, _MAX_CHUNK_BYTES // (k * self.dtype.itemsize)))
+        buf = np.empty((chunk, self.kernels.n_sigmoid), dtype=self.dtype)
+        for s in range(0, n, chunk):
+            xs = np.asarray(X[s:s + chunk], dtype=self.dtype)
+            m = xs.shape[0]
+            y = np.broadcast_to(self._const, (m, self.n_outputs)).copy()
+            if self._has_sig:
+                h = buf[:m]
+                np.matmul(xs, self._sig_WT, out=h)
+                h += self._sig_b
+                np.tanh(h, out=h)
+                y += h @ self._sig_beta
+            if self._has_lin:
+                y += xs[:, self._lin_index] @ self._lin_beta
+            if self._has_gau:
+                z = (xs - self._mu) * self._inv_sc
+                sq = (z * z).sum(1)[:, None] - 2.0 * (z @ self._gau_C.T) + self._gau_C2[None, :]
+                np.maximum(sq, 0, out=sq)
+                y += np.exp(-sq * self._gau_inv) @ self._gau_beta
+            out[s:s + m] = y
+        return out

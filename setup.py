@@ -19,7 +19,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["elm_footstep", "elm_footstep.*", "sim_bridge", "sim_bridge.*"]),
-    package_data={"sim_bridge": ["assets/*.xml"], "elm_footstep": ["schema/*.xsd"]},
+    package_data={"sim_bridge": ["assets/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),

@@ -159,6 +159,9 @@ def test_press_picks_a_smaller_model_on_noise():
     resid = T - Q @ (Q.T @ T)
     formula = ((resid[::40] / (1 - hdiag[::40, None])) ** 2).mean(1)
     np.testing.assert_allclose(formula, loo, rtol=1e-6)
+    # and the estimator's PRESS curve at the chosen size is that formula over all points
+    allpts = ((resid / (1 - hdiag[:, None])) ** 2).mean()
+    np.testing.assert_allclose(est.press_[est.n_kernels_ - 1], allpts, rtol=1e-8)
 
 
 def test_memory_budget_bounds_the_model():

@@ -13,6 +13,9 @@ PACKAGE = "elm_footstep"
 # Every executable the package offers: `ros2 run elm_footstep <name>` or `<name>` on PATH.
 CONSOLE_SCRIPTS = [
     "elm-footstep = elm_footstep.cli:main",
+    "record = elm_footstep.nodes.record:main",
+    "replay = elm_footstep.nodes.replay:main",
+    "teleop = elm_footstep.nodes.teleop:main",
 ]
 
 setup(
@@ -35,6 +38,8 @@ setup(
         "mcap",
         "mcap-ros2-support",
         "PyYAML",
+        "defusedxml",
+        "threadpoolctl",
         "osqp",
         "cma",
         "dask",
@@ -57,6 +62,5 @@ setup(
     maintainer_email="maintainers@elm-footstep.dev",
     description="Learned (OP-ELM) foothold control for the StarlETH quadruped, as ROS 2 nodes.",
     license="BSD-3-Clause",
-    tests_require=["pytest"],
     entry_points={"console_scripts": CONSOLE_SCRIPTS},
 )

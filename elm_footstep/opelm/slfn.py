@@ -19,7 +19,19 @@ import numpy as np
 
 from .pool import KernelSet
 
-_MAX_CHUNK_BYTES = 32 * 1024 * 1024
+_CHUNK_BYTES = 1024 * 1024  # hidden-layer block per chunk: stays in cache
+
+
+def single_thread_blas():
+    """Limit BLAS to one thread for the rest of the process (or as a context manager).
+
+    An SLFN's products are small (12 × 1,000): a multi-threaded BLAS spends more time waking and
+    synchronising threads than computing, and on a loaded machine 3-50× longer. The policy node
+    and the evaluation benchmark call this once; OP-ELM fitting keeps all threads.
+    """
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 @dataclass
@@ -122,16 +134,17 @@ class SLFN:
         # sigmoid: w·z + b = (w/s)·x + (b − (w/s)·μ)
         W = ks.sigmoid_weight.astype(np.float64) / sc[None, :]
         b = ks.sigmoid_bias.astype(np.float64) - W @ mu
-        self._lin_index = ks.linear_index
-        self._lin_beta = np.ascontiguousarray(bl, dtype=dt)
-        self._sig_W = np.ascontiguousarray(W, dtype=dt)
-        self._sig_WT = np.ascontiguousarray(W.T, dtype=dt)
-        self._sig_b = np.ascontiguousarray(b, dtype=dt)
+        lin_full = np.zeros((self.n_inputs, self.n_outputs))
+        np.add.at(lin_full, ks.linear_index, bl)  # linear kernels as one (d, p) matrix on raw x
+        self._d = d = self.n_inputs
+        # sigmoid weights with the bias as an extra input row: h = tanh([x, 1] · WbT)
+        self._sig_WbT = np.ascontiguousarray(np.vstack([W.T, b[None, :]]), dtype=dt)
         self._sig_beta = np.ascontiguousarray(beta[nl:nl + ns], dtype=dt)
+        self._lin_full = np.ascontiguousarray(lin_full, dtype=dt)
         self._gau_beta = np.ascontiguousarray(beta[nl + ns:], dtype=dt)
-        self._gau_C = ks.gaussian_centre.astype(dt)
+        self._gau_CT = np.ascontiguousarray(ks.gaussian_centre.T, dtype=dt)
         self._gau_C2 = (ks.gaussian_centre.astype(np.float64) ** 2).sum(1).astype(dt)
-        self._gau_inv = (1.0 / (self.n_inputs * ks.gaussian_width.astype(np.float64) ** 2)).astype(dt)
+        self._gau_inv = (1.0 / (d * ks.gaussian_width.astype(np.float64) ** 2)).astype(dt)
         self._const = const.astype(dt)
         self._mu = mu.astype(dt)
         self._inv_sc = (1.0 / sc).astype(dt)
@@ -139,49 +152,54 @@ class SLFN:
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
         """One input (d,) → one output (p,) in float64; the path a controller calls per foothold."""
-        x = np.asarray(x, dtype=self.dtype)
-        if x.shape != (self.n_inputs,):
-            raise ValueError(f"predict_one expects a vector of {self.n_inputs} inputs, got shape {x.shape}")
+        d = self._d
+        xb = np.empty(d + 1, dtype=self.dtype)
+        try:
+            xb[:d] = x
+        except ValueError:
+            raise ValueError(f"predict_one expects a vector of {d} inputs, got shape {np.shape(x)}") from None
+        xb[d] = 1.0
         y = self._const.copy()
         if self._has_sig:
-            h = self._sig_W @ x
-            h += self._sig_b
+            h = xb @ self._sig_WbT
             np.tanh(h, out=h)
             y += h @ self._sig_beta
         if self._has_lin:
-            y += x[self._lin_index] @ self._lin_beta
+            y += xb[:d] @ self._lin_full
         if self._has_gau:
-            z = (x - self._mu) * self._inv_sc
-            sq = (z @ z) - 2.0 * (self._gau_C @ z) + self._gau_C2
+            z = (xb[:d] - self._mu) * self._inv_sc
+            sq = (z @ z) - 2.0 * (z @ self._gau_CT) + self._gau_C2
             np.maximum(sq, 0, out=sq)
             y += np.exp(-sq * self._gau_inv) @ self._gau_beta
         return y.astype(np.float64)
 
     def predict(self, X: np.ndarray) -> np.ndarray:
-        """Inputs (n, d) → outputs (n, p) in float64, in chunks (memory stays bounded)."""
+        """Inputs (n, d) → outputs (n, p) in float64, in cache-sized chunks (memory stays bounded)."""
         X = np.asarray(X)
-        if X.ndim != 2 or X.shape[1] != self.n_inputs:
-            raise ValueError(f"predict expects an array of shape (n, {self.n_inputs}), got {X.shape}")
+        d = self._d
+        if X.ndim != 2 or X.shape[1] != d:
+            raise ValueError(f"predict expects an array of shape (n, {d}), got {X.shape}")
         n = X.shape[0]
         out = np.empty((n, self.n_outputs))
         k = max(self.n_kernels, 1)
-        chunk = max(1, min(n, _MAX_CHUNK_BYTES // (k * self.dtype.itemsize)))
-        buf = np.empty((chunk, self.kernels.n_sigmoid), dtype=self.dtype)
+        chunk = max(1, min(n, _CHUNK_BYTES // (k * self.dtype.itemsize)))
+        xb = np.ones((chunk, d + 1), dtype=self.dtype)
+        h = np.empty((chunk, self.kernels.n_sigmoid), dtype=self.dtype)
         for s in range(0, n, chunk):
-            xs = np.asarray(X[s:s + chunk], dtype=self.dtype)
-            m = xs.shape[0]
+            m = min(chunk, n - s)
+            xs = xb[:m]
+            xs[:, :d] = X[s:s + m]
             y = np.broadcast_to(self._const, (m, self.n_outputs)).copy()
             if self._has_sig:
-                h = buf[:m]
-                np.matmul(xs, self._sig_WT, out=h)
-                h += self._sig_b
-                np.tanh(h, out=h)
-                y += h @ self._sig_beta
+                hs = h[:m]
+                np.matmul(xs, self._sig_WbT, out=hs)
+                np.tanh(hs, out=hs)
+                y += hs @ self._sig_beta
             if self._has_lin:
-                y += xs[:, self._lin_index] @ self._lin_beta
+                y += xs[:, :d] @ self._lin_full
             if self._has_gau:
-                z = (xs - self._mu) * self._inv_sc
-                sq = (z * z).sum(1)[:, None] - 2.0 * (z @ self._gau_C.T) + self._gau_C2[None, :]
+                z = (xs[:, :d] - self._mu) * self._inv_sc
+                sq = (z * z).sum(1)[:, None] - 2.0 * (z @ self._gau_CT) + self._gau_C2[None, :]
                 np.maximum(sq, 0, out=sq)
                 y += np.exp(-sq * self._gau_inv) @ self._gau_beta
             out[s:s + m] = y

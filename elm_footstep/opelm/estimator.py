@@ -199,11 +199,14 @@ class OPELM:
         for s in range(0, m, self.chunk_columns):
             e = min(m, s + self.chunk_columns)
             blk = pool.columns(Z, s, e, out=H[:, s:e])
-            mu = blk.mean(axis=0, dtype=np.float64)
-            sd = blk.std(axis=0, dtype=np.float64)
-            flat = sd <= 1e-6 * np.maximum(1.0, np.abs(mu))
+            # reductions along the contiguous axis are pairwise sums: accurate in float32 too,
+            # and no float64 temporary of the block
+            mu = blk.mean(axis=0)
+            blk -= mu
+            sd = np.sqrt(np.einsum("ij,ij->j", blk, blk, dtype=np.float64) / n) if dtype == np.float64 \
+                else np.linalg.norm(blk, axis=0).astype(np.float64) / np.sqrt(n)
+            flat = sd <= 1e-6 * np.maximum(1.0, np.abs(mu.astype(np.float64)))
             sd[flat] = 1.0
-            blk -= mu.astype(dtype)
             blk *= (1.0 / sd).astype(dtype)
             blk[:, flat] = 0
             exclude[s:e] = flat

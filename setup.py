@@ -16,6 +16,8 @@ CONSOLE_SCRIPTS = [
     "record = elm_footstep.nodes.record:main",
     "replay = elm_footstep.nodes.replay:main",
     "teleop = elm_footstep.nodes.teleop:main",
+    "sim_bridge = elm_footstep.nodes.sim:main",
+    "policy = elm_footstep.nodes.policy:main",
 ]
 
 setup(
@@ -41,6 +43,7 @@ setup(
         "defusedxml",
         "threadpoolctl",
         "osqp",
+        "quadprog",
         "cma",
         "dask",
         "distributed",

@@ -1,0 +1,169 @@
+"""The online topics' messages, built from a simulation tick and read back: one definition for the
+sim bridge node, the policy node and the trainer's bags (which carry the same topics as online).
+
+Topics and conventions (REP 103/105, SI units):
+
+| topic | type | content |
+|---|---|---|
+| ``/clock`` | rosgraph_msgs/Clock | simulation time |
+| ``joint_states`` | sensor_msgs/JointState | LF_HAA … RH_KFE: position (rad), velocity (rad/s), effort (N m) |
+| ``odom`` | nav_msgs/Odometry | pose of ``base`` in ``odom``; twist in ``base`` (child frame) |
+| ``imu/data`` | sensor_msgs/Imu | base orientation in ``odom``, angular velocity and proper linear acceleration in ``base`` |
+| ``gait_state`` | sensor_msgs/JointState | name LF, RF, LH, RH; position = swing phase, velocity = stance phase (0..1, 0 when not in that phase), effort = foot normal force (N) |
+| ``footholds`` | geometry_msgs/PoseArray | 4 poses in leg order LF, RF, LH, RH: position x, y = foothold relative to the leg's hip (HAA) in the heading frame (x along the torso's heading on the ground, y left), z = 0; ``frame_id`` ``heading``; stamp = the state it answers |
+| ``footholds/markers`` | visualization_msgs/MarkerArray | footholds in ``odom`` for RViz/Foxglove |
+| ``impulse`` | geometry_msgs/Vector3Stamped | an impulse on the torso in N s; ``frame_id`` ``base``/``heading``/empty = heading frame, ``odom``/``world`` = world |
+| ``throw_ball`` | geometry_msgs/Vector3Stamped | the 4 kg ball's velocity (m/s; its norm is the speed); same frames as ``impulse`` |
+"""
+from __future__ import annotations
+
+import math
+from typing import Any, Sequence
+
+import numpy as np
+
+from sim_bridge.robot import LEGS
+
+HEADING_FRAME = "heading"
+FOOTHOLD_ORDER = LEGS
+
+
+def time_msg(t_s: float) -> Any:
+    from builtin_interfaces.msg import Time
+
+    sec = int(math.floor(t_s))
+    nsec = int(round((t_s - sec) * 1e9))
+    if nsec >= 1_000_000_000:
+        sec, nsec = sec + 1, nsec - 1_000_000_000
+    return Time(sec=sec, nanosec=nsec)
+
+
+def stamp_s(stamp: Any) -> float:
+    return stamp.sec + 1e-9 * stamp.nanosec
+
+
+def clock(t_s: float) -> Any:
+    from rosgraph_msgs.msg import Clock
+
+    return Clock(clock=time_msg(t_s))
+
+
+def joint_state(snap: Any, frame_id: str = "base") -> Any:
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp = time_msg(snap.time_s)
+    msg.header.frame_id = frame_id
+    msg.name = list(snap.joint_names)
+    msg.position = [float(v) for v in snap.joint_positions]
+    msg.velocity = [float(v) for v in snap.joint_velocities]
+    msg.effort = [float(v) for v in snap.joint_torques]
+    return msg
+
+
+def odometry(snap: Any, odom_frame: str = "odom", base_frame: str = "base") -> Any:
+    from nav_msgs.msg import Odometry
+
+    msg = Odometry()
+    msg.header.stamp = time_msg(snap.time_s)
+    msg.header.frame_id = odom_frame
+    msg.child_frame_id = base_frame
+    p, q = snap.base_position_world, snap.base_quaternion_wxyz
+    pose = msg.pose.pose
+    pose.position.x, pose.position.y, pose.position.z = (float(v) for v in p)
+    pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (float(v) for v in q)
+    tw = msg.twist.twist
+    tw.linear.x, tw.linear.y, tw.linear.z = (float(v) for v in snap.base_linear_velocity_body)
+    tw.angular.x, tw.angular.y, tw.angular.z = (float(v) for v in snap.base_angular_velocity_body)
+    return msg
+
+
+def imu(snap: Any, frame_id: str = "base") -> Any:
+    from sensor_msgs.msg import Imu
+
+    msg = Imu()
+    msg.header.stamp = time_msg(snap.time_s)
+    msg.header.frame_id = frame_id
+    q = snap.base_quaternion_wxyz
+    msg.orientation.w, msg.orientation.x, msg.orientation.y, msg.orientation.z = (float(v) for v in q)
+    w, a = snap.base_angular_velocity_body, snap.base_linear_acceleration_body
+    msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = (float(v) for v in w)
+    msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (float(v) for v in a)
+    # a simulated IMU: exact, so the covariances are zero (REP 145: 0 = unknown is also -1 for "absent")
+    return msg
+
+
+def gait_state(snap: Any) -> Any:
+    from sensor_msgs.msg import JointState
+
+    msg = JointState()
+    msg.header.stamp = time_msg(snap.time_s)
+    msg.name = list(LEGS)
+    msg.position = [float(v) for v in snap.swing_phase]
+    msg.velocity = [float(v) for v in snap.stance_phase]
+    msg.effort = [float(v) for v in snap.foot_normal_force_n]
+    return msg
+
+
+def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME) -> Any:
+    """PoseArray of the four footholds (4, 2) relative to the hips, heading frame, leg order LF, RF, LH, RH."""
+    from geometry_msgs.msg import Pose, PoseArray
+
+    msg = PoseArray()
+    msg.header.stamp = time_msg(t_s)
+    msg.header.frame_id = frame_id
+    for a in np.asarray(xy, dtype=float).reshape(4, 2):
+        pose = Pose()
+        pose.position.x, pose.position.y = float(a[0]), float(a[1])
+        pose.orientation.w = 1.0
+        msg.poses.append(pose)
+    return msg
+
+
+def footholds_from_msg(msg: Any) -> tuple[np.ndarray, float]:
+    """(4, 2) footholds and the stamp (s) of a ``footholds`` PoseArray; ValueError when malformed."""
+    if len(msg.poses) != 4:
+        raise ValueError(f"footholds must carry 4 poses (LF, RF, LH, RH), got {len(msg.poses)}")
+    if msg.header.frame_id not in (HEADING_FRAME, ""):
+        raise ValueError(f"footholds frame must be '{HEADING_FRAME}', got {msg.header.frame_id!r}")
+    xy = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=float)
+    if not np.all(np.isfinite(xy)):
+        raise ValueError("footholds contain NaN or inf")
+    return xy, stamp_s(msg.header.stamp)
+
+
+def foothold_markers(points_world: np.ndarray, t_s: float, ns: str, rgba: Sequence[float],
+                     frame_id: str = "odom", scale_m: float = 0.04) -> Any:
+    """One sphere per leg at ``points_world`` (4, 3)."""
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    arr = MarkerArray()
+    for i, (leg, p) in enumerate(zip(LEGS, np.asarray(points_world, dtype=float))):
+        m = Marker()
+        m.header.stamp = time_msg(t_s)
+        m.header.frame_id = frame_id
+        m.ns = ns
+        m.id = i
+        m.type = Marker.SPHERE
+        m.action = Marker.ADD
+        m.pose.position.x, m.pose.position.y, m.pose.position.z = (float(v) for v in p)
+        m.pose.orientation.w = 1.0
+        m.scale.x = m.scale.y = m.scale.z = scale_m
+        m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in rgba)
+        m.text = leg
+        arr.markers.append(m)
+    return arr
+
+
+def vector_in_heading(msg: Any, yaw_rad: float) -> tuple[float, float, float]:
+    """A Vector3Stamped (impulse, ball velocity) in the heading frame; ValueError on NaN or an unknown frame."""
+    v = (msg.vector.x, msg.vector.y, msg.vector.z)
+    if not all(math.isfinite(c) for c in v):
+        raise ValueError("vector contains NaN or inf")
+    frame = msg.header.frame_id
+    if frame in ("", "base", HEADING_FRAME):
+        return v
+    if frame in ("odom", "world"):
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+        return (c * v[0] + s * v[1], -s * v[0] + c * v[1], v[2])
+    raise ValueError(f"unknown frame {frame!r} (use 'base', 'heading' or 'odom')")

@@ -1,0 +1,240 @@
+"""``policy``: the foothold policy node: state messages in, footholds for the four legs out.
+
+Loads an SLFN model file (parameter ``model``; empty = the shipped model when the package has one,
+``ip`` = the inverted-pendulum rule through the same interface) and answers every state of the sim
+bridge (``odom`` + ``gait_state`` with the same stamp, and the latest ``cmd_vel``) with a
+``footholds`` PoseArray stamped like that state (leg order LF, RF, LH, RH; positions relative to
+each hip in the heading frame, see ``elm_footstep.messages``) and ``footholds/markers``. The state
+goes through the same message → feature map as the trainer's dataset builder
+(``elm_footstep.features``). A state with NaN/inf or wrong sizes gives no foothold: it is counted
+and warned about (throttled). When the state stops (``state_timeout_s``) the node reports it stale
+and publishes nothing; it resumes by itself when states return. The evaluation latency is logged
+and published on ``/diagnostics``.
+"""
+from __future__ import annotations
+
+import collections
+import time
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node
+
+PARAMS = (
+    Param("model", "", "SLFN model file (.xml or .slfn); empty = the shipped model if any, else the IP rule; "
+                       "'ip' = the inverted-pendulum rule"),
+    Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
+    Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (wall s) counts as a zero command (as the sim bridge does)"),
+    Param("state_timeout_s", 0.5, "no state for this long (wall s): report it stale"),
+    Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz (0 = off)"),
+    Param("diagnostics_period_s", 1.0, "period of the latency report on /diagnostics and the log, s"),
+)
+
+SHIPPED_MODEL = "config/models/starleth_footholds.slfn"
+
+
+def shipped_model() -> Path | None:
+    """The model shipped with the package (installed share/ or the source tree), if any."""
+    candidates = []
+    try:
+        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+        try:
+            candidates.append(Path(get_package_share_directory("elm_footstep")) / SHIPPED_MODEL)
+        except PackageNotFoundError:
+            pass
+    except ImportError:
+        pass
+    candidates.append(Path(__file__).resolve().parents[2] / SHIPPED_MODEL)
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def resolve_policy(spec: str) -> tuple[Any, str]:
+    """(policy, description) for the ``model`` parameter; StartupError names a bad path."""
+    from sim_bridge.footholds import InvertedPendulumPolicy
+
+    from elm_footstep.opelm import ModelFileError
+    from elm_footstep.policy import load_policy
+
+    spec = spec.strip()
+    if spec.lower() == "ip":
+        return InvertedPendulumPolicy(), "the inverted-pendulum rule"
+    path = Path(spec) if spec else shipped_model()
+    if path is None:
+        return InvertedPendulumPolicy(), "the inverted-pendulum rule (no model ships with this package yet)"
+    try:
+        return load_policy(path), f"SLFN model {path}"
+    except ModelFileError as exc:
+        raise StartupError(f"cannot load the foothold model: {exc}") from None
+    except ValueError as exc:
+        raise StartupError(f"{path}: not a foothold model: {exc}") from None
+
+
+def _make_node() -> Any:
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import PoseArray, Twist, TwistStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from elm_footstep import messages as M
+    from elm_footstep.features import StateError, state_from_messages
+    from elm_footstep.opelm.slfn import single_thread_blas
+    from sim_bridge.footholds import FootholdState
+
+    class PolicyNode(Node):
+        def __init__(self) -> None:
+            super().__init__("policy")
+            p = self.p = declare_parameters(self, PARAMS)
+            self.policy, what = resolve_policy(p.model)
+            single_thread_blas()  # small products: one thread is fastest (see SLFN docs)
+            qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+            self.pub_footholds = self.create_publisher(PoseArray, "footholds", qos)
+            self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers/policy", 10)
+            self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self.create_subscription(Odometry, "odom", self._on_odom, qos)
+            self.create_subscription(JointState, "gait_state", self._on_gait, qos)
+            cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
+            self.create_subscription(cmd_type, "cmd_vel", self._on_cmd, 10)
+            self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
+            self._odom: collections.deque = collections.deque(maxlen=8)
+            self._gait: collections.deque = collections.deque(maxlen=8)
+            self._cmd = (0.0, 0.0, 0.0)
+            self._cmd_wall = -1e9
+            self._state = FootholdState()
+            self._xy = np.zeros((4, 2))
+            self._latency_us: collections.deque[float] = collections.deque(maxlen=10_000)
+            self.published = 0
+            self.rejected = 0
+            self._last_state_wall: float | None = None
+            self._stale = False
+            self._last_marker = 0.0
+            self._M, self._StateError, self._state_from = M, StateError, state_from_messages
+            self.create_timer(p.diagnostics_period_s, self._report)
+            self.create_timer(0.1, self._watch)
+            self.get_logger().info(f"foothold policy: {what}")
+
+        def _on_cmd(self, msg: Any) -> None:
+            tw = msg.twist if hasattr(msg, "twist") else msg
+            v = (tw.linear.x, tw.linear.y, tw.angular.z)
+            if not all(np.isfinite(v)):
+                self.rejected += 1
+                self.get_logger().warning("cmd_vel with NaN/inf ignored", throttle_duration_sec=2.0)
+                return
+            self._cmd, self._cmd_wall = v, time.monotonic()
+
+        def _on_odom(self, msg: Any) -> None:
+            self._odom.append(msg)
+            self._match()
+
+        def _on_gait(self, msg: Any) -> None:
+            self._gait.append(msg)
+            self._match()
+
+        def _match(self) -> None:
+            """Answer the newest state whose odom and gait_state carry the same stamp."""
+            if not self._odom or not self._gait:
+                return
+            g = self._gait[-1]
+            gs = (g.header.stamp.sec, g.header.stamp.nanosec)
+            for o in reversed(self._odom):
+                if (o.header.stamp.sec, o.header.stamp.nanosec) == gs:
+                    self._gait.clear()
+                    while self._odom and self._odom[0] is not o:
+                        self._odom.popleft()
+                    self._odom.popleft()
+                    self._answer(o, g)
+                    return
+
+        def _answer(self, odom: Any, gait: Any) -> None:
+            t0 = time.perf_counter()
+            now = time.monotonic()
+            cmd = self._cmd if now - self._cmd_wall <= self.p.cmd_vel_timeout_s else (0.0, 0.0, 0.0)
+            try:
+                st = self._state_from(odom, gait, cmd, self._state)
+                for leg in range(4):
+                    self._xy[leg] = self.policy.foothold(st, leg)
+                if not np.all(np.isfinite(self._xy)):
+                    raise self._StateError("the policy produced a non-finite foothold")
+            except self._StateError as exc:
+                self.rejected += 1
+                self.get_logger().warning(f"state rejected, no foothold: {exc}", throttle_duration_sec=2.0)
+                return
+            self.pub_footholds.publish(self._M.footholds(self._xy, st.time_s))
+            self._latency_us.append((time.perf_counter() - t0) * 1e6)
+            self.published += 1
+            self._last_state_wall = now
+            if self._stale:
+                self._stale = False
+                self.get_logger().info("state is back: publishing footholds again")
+            if self.p.marker_rate_hz > 0 and now - self._last_marker >= 1.0 / self.p.marker_rate_hz:
+                self._last_marker = now
+                yaw = st.yaw_rad
+                c, s = np.cos(yaw), np.sin(yaw)
+                world = st.hip_position_world.copy()
+                world[:, 0] += c * self._xy[:, 0] - s * self._xy[:, 1]
+                world[:, 1] += s * self._xy[:, 0] + c * self._xy[:, 1]
+                world[:, 2] = st.terrain_height_m
+                self.pub_markers.publish(self._M.foothold_markers(world, st.time_s, "policy_footholds",
+                                                                  (0.9, 0.3, 0.1, 0.9)))
+
+        def _watch(self) -> None:
+            if self._last_state_wall is None or self._stale:
+                return
+            if time.monotonic() - self._last_state_wall > self.p.state_timeout_s:
+                self._stale = True
+                self.get_logger().warning(f"state stale (none for {self.p.state_timeout_s:.2f} s): "
+                                          "no footholds until it returns")
+
+        def latency_figures(self) -> dict[str, float]:
+            lat = np.array(self._latency_us)
+            if lat.size == 0:
+                return {"latency_us_p50": float("nan"), "latency_us_p99": float("nan")}
+            return {"latency_us_p50": float(np.percentile(lat, 50)), "latency_us_p99": float(np.percentile(lat, 99))}
+
+        def _report(self) -> None:
+            DiagnosticArray, DiagnosticStatus, KeyValue = self._diag_types
+            fig = self.latency_figures()
+            values = {"footholds_published": self.published, "states_rejected": self.rejected,
+                      "stale": self._stale, **fig}
+            arr = DiagnosticArray()
+            arr.header.stamp = self.get_clock().now().to_msg()
+            status = DiagnosticStatus(name="policy", hardware_id="foothold_policy")
+            status.level = DiagnosticStatus.WARN if (self._stale or self.rejected) else DiagnosticStatus.OK
+            status.message = "state stale" if self._stale else f"{self.published} footholds"
+            status.values = [KeyValue(key=k, value=f"{v:.4g}" if isinstance(v, float) else str(v))
+                             for k, v in values.items()]
+            arr.status.append(status)
+            self.pub_diag.publish(arr)
+            if self.published:
+                self.get_logger().debug(f"evaluation latency p50 {fig['latency_us_p50']:.1f} us, "
+                                        f"p99 {fig['latency_us_p99']:.1f} us ({self.published} footholds)")
+
+        def close(self) -> None:
+            fig = self.latency_figures()
+            self.get_logger().info(f"{self.published} footholds published, {self.rejected} states rejected, "
+                                   f"evaluation latency p50 {fig['latency_us_p50']:.1f} us "
+                                   f"p99 {fig['latency_us_p99']:.1f} us")
+
+    return PolicyNode()
+
+
+SPEC = NodeSpec(
+    name="policy",
+    executable="policy",
+    summary=__doc__ or "",
+    params=PARAMS,
+    factory=_make_node,
+    notes="Example: policy --ros-args -p model:=config/models/starleth_footholds.slfn",
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(SPEC, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

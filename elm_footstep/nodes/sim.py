@@ -1,0 +1,264 @@
+"""``sim_bridge``: the simulated StarlETH (MuJoCo + its onboard trot controller) as a ROS 2 node.
+
+Steps the simulation in real time times ``rate_factor`` (0 = as fast as possible) in its own thread
+and publishes, every ``publish_every_ticks`` control ticks (400 Hz at 1): ``/clock``,
+``joint_states``, ``odom``, ``imu/data``, ``gait_state``, and ``footholds/markers`` at
+``marker_rate_hz``. Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_vel_stamped``),
+``footholds`` (PoseArray from the policy node), ``impulse`` and ``throw_ball`` (Vector3Stamped).
+Watchdogs: a ``cmd_vel`` silent for ``cmd_vel_timeout_s`` decays the command to zero; footholds
+older than ``foothold_timeout_s`` fall back to the built-in IP rule (throttled warning). Reports the
+state → foothold round trip (p50/p99, lost) on ``/diagnostics``. Message conventions:
+``elm_footstep.messages``. The node is a thin adapter over ``sim_bridge.live.LiveSimulation``.
+"""
+from __future__ import annotations
+
+import collections
+import math
+import threading
+import time
+from typing import Any, Sequence
+
+import numpy as np
+
+from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node
+
+PARAMS = (
+    Param("rate_factor", 1.0, "simulated seconds per wall-clock second (0 = as fast as possible)"),
+    Param("publish_every_ticks", 1, "publish the state every N control ticks (1 = 400 Hz)"),
+    Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz of simulated time (0 = off)"),
+    Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
+    Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (simulated s) decays the command to zero (0 = never)"),
+    Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) fall back to the IP rule"),
+    Param("physics", "nominal", "physics set-up: nominal | perturbed"),
+    Param("reset_on_fall", True, "after a fall, restart from the standing pose (falls are counted either way)"),
+    Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)"),
+    Param("odom_frame", "odom", "frame of the odometry pose (REP 105)"),
+    Param("base_frame", "base", "the robot's base frame (child frame of odom)"),
+)
+
+ROUND_TRIP_WINDOW = 4000  # states remembered for the round-trip statistics
+
+
+def _make_node() -> Any:
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+    from geometry_msgs.msg import PoseArray, Twist, TwistStamped, Vector3Stamped
+    from nav_msgs.msg import Odometry
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import Imu, JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from elm_footstep import messages as M
+    from sim_bridge.live import LiveSimulation
+    from sim_bridge.simulation import PHYSICS_VARIANTS, PhysicsVariant, SimConfig
+
+    class SimBridge(Node):
+        def __init__(self) -> None:
+            super().__init__("sim_bridge")
+            p = self.p = declare_parameters(self, PARAMS)
+            if p.rate_factor < 0 or not math.isfinite(p.rate_factor):
+                raise StartupError(f"parameter 'rate_factor' must be >= 0, got {p.rate_factor}")
+            if p.publish_every_ticks < 1:
+                raise StartupError("parameter 'publish_every_ticks' must be >= 1")
+            if p.physics not in PHYSICS_VARIANTS:
+                raise StartupError(f"parameter 'physics' must be one of {PHYSICS_VARIANTS}, got {p.physics!r}")
+            try:
+                self.live = LiveSimulation(SimConfig(physics=PhysicsVariant.named(p.physics)),
+                                           foothold_timeout_s=p.foothold_timeout_s,
+                                           command_timeout_s=p.cmd_vel_timeout_s, reset_on_fall=p.reset_on_fall)
+            except ValueError as exc:
+                raise StartupError(str(exc)) from None
+            self.lock = threading.Lock()
+            qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+            self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+            self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
+            self.pub_odom = self.create_publisher(Odometry, "odom", qos)
+            self.pub_imu = self.create_publisher(Imu, "imu/data", qos)
+            self.pub_gait = self.create_publisher(JointState, "gait_state", qos)
+            self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers", 10)
+            self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
+            self.create_subscription(cmd_type, "cmd_vel", self._on_cmd_vel, 10)
+            self.create_subscription(PoseArray, "footholds", self._on_footholds, qos)
+            self.create_subscription(Vector3Stamped, "impulse", self._on_impulse, 10)
+            self.create_subscription(Vector3Stamped, "throw_ball", self._on_ball, 10)
+            self._M = M
+            self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
+            self._sent: collections.OrderedDict[int, float] = collections.OrderedDict()
+            self._round_trips: collections.deque[float] = collections.deque(maxlen=ROUND_TRIP_WINDOW)
+            self.lost = 0
+            self.answered = 0
+            self._first_answer = False
+            self.finished = rclpy.task.Future()
+            self.exit_code = 0
+            self._stop = threading.Event()
+            self.create_timer(1.0, self._publish_diagnostics)
+            self._thread = threading.Thread(target=self._run, name="sim_bridge", daemon=True)
+            self._thread.start()
+            self.get_logger().info(
+                f"StarlETH simulation running (physics {p.physics}, rate factor "
+                f"{p.rate_factor if p.rate_factor > 0 else 'as fast as possible'}, state at "
+                f"{400.0 / p.publish_every_ticks:.0f} Hz)")
+
+        # ------------------------------------------------------------ inputs
+        def _on_cmd_vel(self, msg: Any) -> None:
+            tw = msg.twist if hasattr(msg, "twist") else msg
+            try:
+                with self.lock:
+                    self.live.set_command(tw.linear.x, tw.linear.y, tw.angular.z)
+            except ValueError as exc:
+                self.get_logger().warning(f"cmd_vel rejected: {exc}", throttle_duration_sec=2.0)
+
+        def _on_footholds(self, msg: Any) -> None:
+            now = time.perf_counter()
+            try:
+                xy, stamp = self._M.footholds_from_msg(msg)
+                with self.lock:
+                    self.live.set_footholds(xy, stamp)
+            except ValueError as exc:
+                self.get_logger().warning(f"footholds rejected: {exc}", throttle_duration_sec=2.0)
+                return
+            key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            with self.lock:
+                sent = self._sent.pop(key, None)
+                if sent is not None:
+                    self._round_trips.append(now - sent)
+                    self.answered += 1
+                    self._first_answer = True
+
+        def _on_impulse(self, msg: Any) -> None:
+            try:
+                with self.lock:
+                    ix, iy, _ = self._M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
+                    if math.hypot(ix, iy) > 200.0:
+                        raise ValueError(f"impulse of {math.hypot(ix, iy):.0f} N s is beyond the 200 N s limit")
+                    self.live.push(ix, iy)
+                self.get_logger().info(f"impulse ({ix:.1f}, {iy:.1f}) N s applied (heading frame)")
+            except ValueError as exc:
+                self.get_logger().warning(f"impulse rejected: {exc}")
+
+        def _on_ball(self, msg: Any) -> None:
+            try:
+                with self.lock:
+                    vx, vy, _ = self._M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
+                    speed = math.hypot(vx, vy)
+                    self.live.throw_ball(speed_mps=speed, direction_rad=math.atan2(-vy, -vx))
+                self.get_logger().info(f"4 kg ball thrown at {speed:.1f} m/s")
+            except ValueError as exc:
+                self.get_logger().warning(f"ball throw rejected: {exc}")
+
+        # -------------------------------------------------------------- loop
+        def _run(self) -> None:
+            p, live, M = self.p, self.live, self._M
+            dt = live.dt_s
+            marker_every = int(round(1.0 / (p.marker_rate_hz * dt))) if p.marker_rate_hz > 0 else 0
+            wall0, sim0 = time.perf_counter(), live.time_s
+            tick = 0
+            try:
+                while not self._stop.is_set() and rclpy.ok():
+                    if p.rate_factor > 0:
+                        due = wall0 + (live.time_s + dt - sim0) / p.rate_factor
+                        lag = time.perf_counter() - due
+                        if lag < 0:
+                            time.sleep(-lag)
+                        elif lag > 0.25:  # far behind real time: do not try to catch up
+                            self.get_logger().warning(
+                                f"simulation runs {lag:.2f} s behind real time x{p.rate_factor}",
+                                throttle_duration_sec=5.0)
+                            wall0, sim0 = time.perf_counter(), live.time_s
+                    with self.lock:
+                        live.step()
+                        tick += 1
+                        snap = live.snapshot() if tick % p.publish_every_ticks == 0 else None
+                        stale = live.external.stale_count
+                    if snap is not None:
+                        self._publish_state(snap)
+                    if marker_every and tick % marker_every == 0:
+                        self.pub_markers.publish(M.foothold_markers(
+                            snap.foot_target_world if snap is not None else live.snapshot().foot_target_world,
+                            live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9)))
+                    if stale and self._first_answer and tick % 400 == 0 and snap is not None \
+                            and "fallback" in snap.foothold_source:
+                        self.get_logger().warning("footholds are stale: the IP rule is stepping",
+                                                  throttle_duration_sec=2.0)
+                    if p.duration_s > 0 and live.time_s >= p.duration_s:
+                        break
+            except Exception as exc:  # noqa: BLE001 - reported; the node exits non-zero
+                self.get_logger().error(f"simulation loop failed: {exc!r}")
+                self.exit_code = 1
+            finally:
+                if not self.finished.done():
+                    self.finished.set_result(True)
+
+        def _publish_state(self, snap: Any) -> None:
+            M = self._M
+            stamp = M.time_msg(snap.time_s)
+            key = stamp.sec * 1_000_000_000 + stamp.nanosec
+            self.pub_clock.publish(M.clock(snap.time_s))
+            self.pub_joints.publish(M.joint_state(snap, self.p.base_frame))
+            self.pub_imu.publish(M.imu(snap, self.p.base_frame))
+            self.pub_odom.publish(M.odometry(snap, self.p.odom_frame, self.p.base_frame))
+            with self.lock:
+                self._sent[key] = time.perf_counter()
+                while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
+                    self._sent.popitem(last=False)
+                    if self._first_answer:
+                        self.lost += 1
+            self.pub_gait.publish(M.gait_state(snap))
+
+        def round_trip_figures(self) -> dict[str, float]:
+            with self.lock:
+                rt = np.array(self._round_trips) * 1e3
+            if rt.size == 0:
+                return {"p50_ms": float("nan"), "p99_ms": float("nan"), "answered": 0, "lost": self.lost}
+            return {"p50_ms": float(np.percentile(rt, 50)), "p99_ms": float(np.percentile(rt, 99)),
+                    "answered": self.answered, "lost": self.lost}
+
+        def _publish_diagnostics(self) -> None:
+            DiagnosticArray, DiagnosticStatus, KeyValue = self._diag_types
+            fig = self.round_trip_figures()
+            c = self.live.counters
+            arr = DiagnosticArray()
+            arr.header.stamp = self._M.time_msg(self.live.time_s)
+            status = DiagnosticStatus(name="sim_bridge", hardware_id="starleth_mujoco")
+            status.level = DiagnosticStatus.OK if c.falls == 0 else DiagnosticStatus.WARN
+            status.message = f"{c.falls} falls" if c.falls else "trotting"
+            values = {"sim_time_s": self.live.time_s, "falls": c.falls, "impulses": c.impulses, "balls": c.balls,
+                      "footholds_received": c.footholds_received, "ip_fallback_ticks": self.live.external.stale_count,
+                      "command_timeouts": c.command_timeouts, **{f"round_trip_{k}": v for k, v in fig.items()}}
+            status.values = [KeyValue(key=k, value=f"{v:.4g}" if isinstance(v, float) else str(v))
+                             for k, v in values.items()]
+            arr.status.append(status)
+            self.pub_diag.publish(arr)
+
+        def close(self) -> None:
+            self._stop.set()
+            self._thread.join(timeout=5.0)
+            c = self.live.counters
+            self.get_logger().info(
+                f"stopped at t = {self.live.time_s:.2f} s: {c.falls} falls, {c.footholds_received} foothold messages, "
+                f"round trip {self.round_trip_figures()}")
+
+    return SimBridge()
+
+
+SPEC = NodeSpec(
+    name="sim_bridge",
+    executable="sim_bridge",
+    summary=__doc__ or "",
+    params=PARAMS,
+    factory=_make_node,
+    notes=("Examples:\n  sim_bridge --ros-args -p rate_factor:=2.0\n"
+           "  (push)  publish geometry_msgs/Vector3Stamped on /impulse: vector (10, 5, 0) N s, frame_id base\n"
+           "  (ball)  publish geometry_msgs/Vector3Stamped on /throw_ball: vector (0, -6, 0) m/s"),
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(SPEC, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

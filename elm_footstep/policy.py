@@ -1,0 +1,39 @@
+"""The learned foothold policy: an SLFN model behind the controller's foothold-policy interface.
+
+``SLFNFootholdPolicy(model).foothold(state, leg)`` computes the paper's 12 features of ``leg`` from
+the state (:meth:`sim_bridge.footholds.FootholdState.features`), mirrors the right legs onto the
+left (``elm_footstep.features``), evaluates the SLFN and mirrors the foothold back. The same object
+serves the simulated controller (evaluation, trainer) and the policy node (state from messages).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
+
+from .features import mirror_action, mirror_features
+from .opelm import SLFN, load_model
+
+
+class SLFNFootholdPolicy(FootholdPolicy):
+    """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading-frame x, y, m)."""
+
+    def __init__(self, model: SLFN, clamp_m: float = 0.25) -> None:
+        if model.n_inputs != N_FEATURES or model.n_outputs != 2:
+            raise ValueError(f"a foothold model maps {N_FEATURES} features to 2 outputs; this one maps "
+                             f"{model.n_inputs} to {model.n_outputs}")
+        self.model = model
+        self.clamp_m = float(clamp_m)  # the IP rule's clamp: a learned foothold stays within the leg's reach
+        self._x = np.empty(N_FEATURES)
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        x = mirror_features(state.features(leg, out=self._x), leg)
+        a = mirror_action(self.model.predict_one(x), leg)
+        return np.clip(a, -self.clamp_m, self.clamp_m)
+
+
+def load_policy(path: str | os.PathLike[str]) -> SLFNFootholdPolicy:
+    """A learned policy from a model file (XML or binary); ModelFileError names the file when it is bad."""
+    return SLFNFootholdPolicy(load_model(path))

@@ -1,0 +1,131 @@
+"""The one feature map: messages built from a simulated tick give back exactly the controller's state."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from elm_footstep import messages as M
+from elm_footstep.features import (FEATURE_NAMES, StateError, mirror_action, mirror_features,
+                                   state_from_messages)
+from elm_footstep.opelm import SLFN, KernelSet
+from elm_footstep.policy import SLFNFootholdPolicy
+from sim_bridge.footholds import InvertedPendulumPolicy
+from sim_bridge.live import LiveSimulation
+
+
+@pytest.fixture(scope="module")
+def trotting():
+    live = LiveSimulation(command_timeout_s=0.0)
+    live.set_command(0.4, 0.0, 0.25)
+    for _ in range(1000):
+        live.step()
+    live.push(8.0, 6.0)
+    for _ in range(30):
+        live.step()
+    return live
+
+
+def test_messages_reproduce_the_controllers_features(trotting):
+    live = trotting
+    snap = live.snapshot()
+    ctrl = live.sim.controller
+    cmd = tuple(ctrl.command.current)
+    st = state_from_messages(M.odometry(snap), M.gait_state(snap), cmd)
+    ref = ctrl.state
+    for leg in range(4):
+        np.testing.assert_allclose(st.features(leg), ref.features(leg), rtol=0, atol=1e-9,
+                                   err_msg=f"leg {leg}: " + ", ".join(FEATURE_NAMES))
+    np.testing.assert_allclose(st.hip_position_world, ref.hip_position_world, atol=1e-9)
+    np.testing.assert_allclose(st.hip_velocity_world, ref.hip_velocity_world, atol=1e-6)
+    assert st.yaw_rad == pytest.approx(ref.yaw_rad, abs=1e-9)
+    assert st.stance_duration_s == pytest.approx(ref.stance_duration_s, rel=1e-9)
+    ip = InvertedPendulumPolicy()
+    for leg in range(4):
+        np.testing.assert_allclose(ip.foothold(st, leg), ip.foothold(ref, leg), atol=1e-6)
+
+
+@pytest.mark.parametrize("field, value, match", [
+    ("twist.twist.linear.x", float("nan"), "NaN or inf"),
+    ("pose.pose.position.z", float("inf"), "NaN or inf"),
+    ("pose.pose.orientation.w", 0.0, "unit quaternion|NaN"),
+])
+def test_bad_odometry_is_rejected(trotting, field, value, match):
+    snap = trotting.snapshot()
+    odom = M.odometry(snap)
+    obj = odom
+    parts = field.split(".")
+    for part in parts[:-1]:
+        obj = getattr(obj, part)
+    if field.endswith("orientation.w"):
+        odom.pose.pose.orientation.x = odom.pose.pose.orientation.y = odom.pose.pose.orientation.z = 0.0
+    setattr(obj, parts[-1], value)
+    with pytest.raises(StateError, match=match):
+        state_from_messages(odom, M.gait_state(snap), (0.4, 0.0, 0.0))
+
+
+def test_bad_gait_state_and_command_are_rejected(trotting):
+    snap = trotting.snapshot()
+    odom = M.odometry(snap)
+    gait = M.gait_state(snap)
+    gait.name = ["LF", "RF", "LH", "XX"]
+    with pytest.raises(StateError, match="leg names"):
+        state_from_messages(odom, gait, (0.0, 0.0, 0.0))
+    gait = M.gait_state(snap)
+    gait.position = [0.1, 0.2]
+    with pytest.raises(StateError, match="4 legs"):
+        state_from_messages(odom, gait, (0.0, 0.0, 0.0))
+    with pytest.raises(StateError, match="command"):
+        state_from_messages(odom, M.gait_state(snap), (float("nan"), 0.0, 0.0))
+
+
+def test_mirror_is_an_involution_and_flips_the_lateral_quantities():
+    x = np.arange(1.0, 13.0)
+    for leg in range(4):
+        np.testing.assert_array_equal(mirror_features(mirror_features(x, leg), leg), x)
+    xr = mirror_features(x, 1)
+    flipped = [i for i in range(12) if xr[i] != x[i]]
+    assert [FEATURE_NAMES[i] for i in flipped] == ["base_vy_body_mps", "base_wx_body_radps", "base_wz_body_radps",
+                                                 "roll_rad", "command_wz_radps"]
+    np.testing.assert_array_equal(mirror_action(np.array([0.1, 0.2]), 3), [0.1, -0.2])
+    np.testing.assert_array_equal(mirror_action(np.array([0.1, 0.2]), 2), [0.1, 0.2])
+
+
+def test_slfn_policy_mirrors_right_legs(trotting):
+    """A model of the IP rule's lateral term is odd in v_y: left and right legs mirror each other."""
+    d = 12
+    lin = np.arange(d)
+    beta = np.zeros((d, 2))
+    beta[1, 1] = 0.5  # a_y = 0.5 * v_y (z-units = raw here)
+    beta[0, 0] = 0.3
+    model = SLFN(KernelSet(lin, np.zeros((0, d)), np.zeros(0), np.zeros((0, d)), np.zeros(0)),
+                 beta, np.zeros(2), np.zeros(d), np.ones(d), np.zeros(2), np.ones(2))
+    pol = SLFNFootholdPolicy(model)
+    st = trotting.sim.controller.state
+    vx, vy = st.base_linear_velocity_body[:2]
+    np.testing.assert_allclose(pol.foothold(st, 0), np.clip([0.3 * vx, 0.5 * vy], -0.25, 0.25), atol=1e-6)
+    # right leg: features mirrored (v_y -> -v_y), output mirrored back: same a_y sign convention
+    np.testing.assert_allclose(pol.foothold(st, 1), np.clip([0.3 * vx, 0.5 * vy], -0.25, 0.25), atol=1e-6)
+    with pytest.raises(ValueError, match="12 features to 2 outputs"):
+        SLFNFootholdPolicy(SLFN(KernelSet(np.arange(3), np.zeros((0, 3)), np.zeros(0), np.zeros((0, 3)),
+                                          np.zeros(0)), np.zeros((3, 2)), np.zeros(2), np.zeros(3), np.ones(3),
+                                np.zeros(2), np.ones(2)))
+
+
+def test_footholds_message_round_trip_and_validation():
+    xy = np.array([[0.1, 0.02], [0.1, -0.02], [0.05, 0.0], [-0.03, 0.01]])
+    msg = M.footholds(xy, 3.25)
+    back, stamp = M.footholds_from_msg(msg)
+    np.testing.assert_array_equal(back, xy)
+    assert stamp == pytest.approx(3.25)
+    msg.poses.pop()
+    with pytest.raises(ValueError, match="4 poses"):
+        M.footholds_from_msg(msg)
+    msg = M.footholds(xy, 1.0)
+    msg.poses[2].position.x = math.nan
+    with pytest.raises(ValueError, match="NaN"):
+        M.footholds_from_msg(msg)
+    msg = M.footholds(xy, 1.0, frame_id="map")
+    with pytest.raises(ValueError, match="frame"):
+        M.footholds_from_msg(msg)

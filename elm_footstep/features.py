@@ -56,23 +56,10 @@ def hip_offsets_base() -> np.ndarray:
     return _HIP_OFFSETS
 
 
-def _finite(name: str, values: Sequence[float]) -> np.ndarray:
-    a = np.asarray(values, dtype=float)
-    if not np.all(np.isfinite(a)):
-        raise StateError(f"{name} contains NaN or inf")
-    return a
-
-
-def _quat_to_rot(w: float, x: float, y: float, z: float) -> np.ndarray:
-    n = math.sqrt(w * w + x * x + y * y + z * z)
-    if not (0.5 < n < 2.0):
-        raise StateError(f"odom orientation is not a unit quaternion (norm {n:.3g})")
-    w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-    ])
+def _check_finite(name: str, values: Sequence[float]) -> None:
+    for v in values:
+        if not math.isfinite(v):
+            raise StateError(f"{name} contains NaN or inf")
 
 
 _GAIT = GaitPattern(GaitParameters())
@@ -84,61 +71,93 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
     """Fill a :class:`FootholdState` from an Odometry, a gait-state JointState and (v_x, v_y, ω_z).
 
     The gait's planned stance/swing durations follow the speed adaptation law of the controller's
-    gait pattern (``sim_bridge.gait``) at the commanded speed.
+    gait pattern (``sim_bridge.gait``) at the commanded speed. Plain float arithmetic: this runs for
+    every state message (400 Hz) in the policy node.
     """
     st = state if state is not None else FootholdState()
-    p = odom.pose.pose.position
-    q = odom.pose.pose.orientation
-    pos = _finite("odom position", (p.x, p.y, p.z))
-    quat = _finite("odom orientation", (q.w, q.x, q.y, q.z))
-    tw = odom.twist.twist
-    v_body = _finite("odom linear velocity", (tw.linear.x, tw.linear.y, tw.linear.z))
-    w_body = _finite("odom angular velocity", (tw.angular.x, tw.angular.y, tw.angular.z))
-    cmd = _finite("command", command)
-    if cmd.shape != (3,):
-        raise StateError(f"command must be (v_x, v_y, omega_z), got {cmd.shape[0]} values")
+    pp = odom.pose.pose
+    p, q = pp.position, pp.orientation
+    px, py, pz = p.x, p.y, p.z
+    qw, qx, qy, qz = q.w, q.x, q.y, q.z
+    lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
+    vbx, vby, vbz = lin.x, lin.y, lin.z
+    wbx, wby, wbz = ang.x, ang.y, ang.z
+    _check_finite("odom position", (px, py, pz))
+    _check_finite("odom orientation", (qw, qx, qy, qz))
+    _check_finite("odom linear velocity", (vbx, vby, vbz))
+    _check_finite("odom angular velocity", (wbx, wby, wbz))
+    if len(command) != 3:
+        raise StateError(f"command must be (v_x, v_y, omega_z), got {len(command)} values")
+    cvx, cvy, cwz = (float(c) for c in command)
+    _check_finite("command", (cvx, cvy, cwz))
     names = list(gait_state.name)
-    if len(names) != 4 or len(gait_state.position) != 4 or len(gait_state.velocity) != 4:
+    pos, vel = gait_state.position, gait_state.velocity
+    if len(names) != 4 or len(pos) != 4 or len(vel) != 4:
         raise StateError(f"gait_state must carry 4 legs (name, position, velocity), got "
-                         f"{len(names)}/{len(gait_state.position)}/{len(gait_state.velocity)}")
-    try:
-        order = [names.index(leg) for leg in LEGS]
-    except ValueError:
-        raise StateError(f"gait_state leg names must be {list(LEGS)}, got {names}") from None
-    swing = _finite("gait_state swing phase", [gait_state.position[i] for i in order])
-    stance = _finite("gait_state stance phase", [gait_state.velocity[i] for i in order])
-    if np.any(swing < 0) or np.any(swing > 1) or np.any(stance < 0) or np.any(stance > 1):
+                         f"{len(names)}/{len(pos)}/{len(vel)}")
+    if names == _LEG_LIST:
+        swing, stance = [float(v) for v in pos], [float(v) for v in vel]
+    else:
+        try:
+            order = [names.index(leg) for leg in LEGS]
+        except ValueError:
+            raise StateError(f"gait_state leg names must be {list(LEGS)}, got {names}") from None
+        swing, stance = [float(pos[i]) for i in order], [float(vel[i]) for i in order]
+    _check_finite("gait_state swing phase", swing)
+    _check_finite("gait_state stance phase", stance)
+    if min(swing) < 0 or max(swing) > 1 or min(stance) < 0 or max(stance) > 1:
         raise StateError("gait_state phases must lie in [0, 1]")
 
-    R = _quat_to_rot(*quat)
-    roll = math.atan2(R[2, 1], R[2, 2])
-    pitch = -math.asin(max(-1.0, min(1.0, R[2, 0])))
-    yaw = math.atan2(R[1, 0], R[0, 0])
-    v_world = R @ v_body
-    w_world = R @ w_body
-    hips_b = hip_offsets_base()
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    if not (0.5 < n < 2.0):
+        raise StateError(f"odom orientation is not a unit quaternion (norm {n:.3g})")
+    qw, qx, qy, qz = qw / n, qx / n, qy / n, qz / n
+    r00, r01, r02 = 1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy)
+    r10, r11, r12 = 2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx)
+    r20, r21, r22 = 2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy)
+    vx, vy, vz = (r00 * vbx + r01 * vby + r02 * vbz, r10 * vbx + r11 * vby + r12 * vbz,
+                  r20 * vbx + r21 * vby + r22 * vbz)
+    wx, wy, wz = (r00 * wbx + r01 * wby + r02 * wbz, r10 * wbx + r11 * wby + r12 * wbz,
+                  r20 * wbx + r21 * wby + r22 * wbz)
+    hips, hip_vel = [], []
+    for hx, hy, hz in _hip_offsets_list():
+        rx, ry, rz = r00 * hx + r01 * hy + r02 * hz, r10 * hx + r11 * hy + r12 * hz, r20 * hx + r21 * hy + r22 * hz
+        hips += (px + rx, py + ry, pz + rz)
+        hip_vel += (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx)
 
     st.time_s = odom.header.stamp.sec + 1e-9 * odom.header.stamp.nanosec
-    st.base_position_world[:] = pos
-    st.base_linear_velocity_world[:] = v_world
-    st.base_linear_velocity_body[:] = v_body
-    st.base_angular_velocity_body[:] = w_body
-    st.base_height_m = float(pos[2] - terrain_height_m)
-    st.roll_rad, st.pitch_rad, st.yaw_rad = roll, pitch, yaw
-    st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = (float(c) for c in cmd)
-    st.swing_phase[:] = swing
-    st.stance_phase[:] = stance
-    st.in_swing[:] = swing > 0
-    speed = math.hypot(cmd[0], cmd[1])
+    flat = [px, py, pz, vx, vy, vz, vbx, vby, vbz, wbx, wby, wbz]
+    flat += swing
+    flat += stance
+    flat += hips
+    flat += hip_vel
+    flat += st.foot_position_world.ravel().tolist()  # not in the messages: kept as it was
+    st.fill_arrays(flat)
+    st.base_height_m = pz - terrain_height_m
+    st.roll_rad = math.atan2(r21, r22)
+    st.pitch_rad = -math.asin(max(-1.0, min(1.0, r20)))
+    st.yaw_rad = math.atan2(r10, r00)
+    st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = cvx, cvy, cwz
+    st.in_swing[:] = [s > 0.0 for s in swing]
+    speed = math.hypot(cvx, cvy)
     cycle = _GAIT.cycle_duration_s(speed)
     duty = _GAIT.duty_factor(speed)
     st.stance_duration_s = duty * cycle
     st.swing_duration_s = (1.0 - duty) * cycle
-    st.hip_position_world[:] = pos + hips_b @ R.T
-    st.hip_velocity_world[:] = v_world + np.cross(w_world, hips_b @ R.T)
     st.terrain_height_m = terrain_height_m
     st.gravity_mps2 = gravity_mps2
     return st
+
+
+_LEG_LIST = list(LEGS)
+_HIP_LIST: list[tuple[float, float, float]] | None = None
+
+
+def _hip_offsets_list() -> list[tuple[float, float, float]]:
+    global _HIP_LIST
+    if _HIP_LIST is None:
+        _HIP_LIST = [tuple(float(v) for v in row) for row in hip_offsets_base()]
+    return _HIP_LIST
 
 
 # --------------------------------------------------------------- symmetry

@@ -48,10 +48,12 @@ def clock(t_s: float) -> Any:
     return Clock(clock=time_msg(t_s))
 
 
-def joint_state(snap: Any, frame_id: str = "base") -> Any:
-    from sensor_msgs.msg import JointState
+def joint_state(snap: Any, frame_id: str = "base", msg: Any = None) -> Any:
+    """``msg``: an earlier JointState to refill (a publisher loop reuses one object per topic)."""
+    if msg is None:
+        from sensor_msgs.msg import JointState
 
-    msg = JointState()
+        msg = JointState()
     msg.header.stamp = time_msg(snap.time_s)
     msg.header.frame_id = frame_id
     msg.name = list(snap.joint_names)
@@ -61,10 +63,11 @@ def joint_state(snap: Any, frame_id: str = "base") -> Any:
     return msg
 
 
-def odometry(snap: Any, odom_frame: str = "odom", base_frame: str = "base") -> Any:
-    from nav_msgs.msg import Odometry
+def odometry(snap: Any, odom_frame: str = "odom", base_frame: str = "base", msg: Any = None) -> Any:
+    if msg is None:
+        from nav_msgs.msg import Odometry
 
-    msg = Odometry()
+        msg = Odometry()
     msg.header.stamp = time_msg(snap.time_s)
     msg.header.frame_id = odom_frame
     msg.child_frame_id = base_frame
@@ -78,10 +81,11 @@ def odometry(snap: Any, odom_frame: str = "odom", base_frame: str = "base") -> A
     return msg
 
 
-def imu(snap: Any, frame_id: str = "base") -> Any:
-    from sensor_msgs.msg import Imu
+def imu(snap: Any, frame_id: str = "base", msg: Any = None) -> Any:
+    if msg is None:
+        from sensor_msgs.msg import Imu
 
-    msg = Imu()
+        msg = Imu()
     msg.header.stamp = time_msg(snap.time_s)
     msg.header.frame_id = frame_id
     q = snap.base_quaternion_wxyz
@@ -93,10 +97,11 @@ def imu(snap: Any, frame_id: str = "base") -> Any:
     return msg
 
 
-def gait_state(snap: Any) -> Any:
-    from sensor_msgs.msg import JointState
+def gait_state(snap: Any, msg: Any = None) -> Any:
+    if msg is None:
+        from sensor_msgs.msg import JointState
 
-    msg = JointState()
+        msg = JointState()
     msg.header.stamp = time_msg(snap.time_s)
     msg.name = list(LEGS)
     msg.position = [float(v) for v in snap.swing_phase]
@@ -105,18 +110,22 @@ def gait_state(snap: Any) -> Any:
     return msg
 
 
-def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME) -> Any:
-    """PoseArray of the four footholds (4, 2) relative to the hips, heading frame, leg order LF, RF, LH, RH."""
-    from geometry_msgs.msg import Pose, PoseArray
+def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME, msg: Any = None) -> Any:
+    """PoseArray of the four footholds (4, 2) relative to the hips, heading frame, leg order LF, RF, LH, RH.
 
-    msg = PoseArray()
+    ``msg``: a PoseArray made by this function earlier, refilled in place.
+    """
+    if msg is None or len(msg.poses) != 4:
+        from geometry_msgs.msg import Pose, PoseArray
+
+        msg = PoseArray()
+        msg.poses = [Pose() for _ in range(4)]
+        for pose in msg.poses:
+            pose.orientation.w = 1.0
     msg.header.stamp = time_msg(t_s)
     msg.header.frame_id = frame_id
-    for a in np.asarray(xy, dtype=float).reshape(4, 2):
-        pose = Pose()
-        pose.position.x, pose.position.y = float(a[0]), float(a[1])
-        pose.orientation.w = 1.0
-        msg.poses.append(pose)
+    for pose, (x, y) in zip(msg.poses, np.asarray(xy, dtype=float).reshape(4, 2).tolist()):
+        pose.position.x, pose.position.y = x, y
     return msg
 
 

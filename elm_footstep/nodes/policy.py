@@ -105,6 +105,7 @@ def _make_node() -> Any:
             self._cmd = (0.0, 0.0, 0.0)
             self._cmd_wall = -1e9
             self._state = FootholdState()
+            self._msg = None
             self._xy = np.zeros((4, 2))
             self._latency_us: collections.deque[float] = collections.deque(maxlen=10_000)
             self.published = 0
@@ -163,7 +164,8 @@ def _make_node() -> Any:
                 self.rejected += 1
                 self.get_logger().warning(f"state rejected, no foothold: {exc}", throttle_duration_sec=2.0)
                 return
-            self.pub_footholds.publish(self._M.footholds(self._xy, st.time_s))
+            self._msg = self._M.footholds(self._xy, st.time_s, msg=self._msg)  # one object, refilled
+            self.pub_footholds.publish(self._msg)
             self._latency_us.append((time.perf_counter() - t0) * 1e6)
             self.published += 1
             self._last_state_wall = now

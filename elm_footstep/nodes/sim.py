@@ -34,9 +34,10 @@ PARAMS = (
     Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)"),
     Param("odom_frame", "odom", "frame of the odometry pose (REP 105)"),
     Param("base_frame", "base", "the robot's base frame (child frame of odom)"),
+    Param("stats_file", "", "on exit, write the run's figures (falls, distance, round trip) here as JSON"),
 )
 
-ROUND_TRIP_WINDOW = 4000  # states remembered for the round-trip statistics
+ROUND_TRIP_WINDOW = 200_000  # round trips kept for the statistics (over 8 min at 400 Hz)
 
 
 def _make_node() -> Any:
@@ -85,6 +86,7 @@ def _make_node() -> Any:
             self.create_subscription(Vector3Stamped, "impulse", self._on_impulse, 10)
             self.create_subscription(Vector3Stamped, "throw_ball", self._on_ball, 10)
             self._M = M
+            self._reuse: dict[str, Any] = {}
             self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
             self._sent: collections.OrderedDict[int, float] = collections.OrderedDict()
             self._round_trips: collections.deque[float] = collections.deque(maxlen=ROUND_TRIP_WINDOW)
@@ -196,17 +198,22 @@ def _make_node() -> Any:
             M = self._M
             stamp = M.time_msg(snap.time_s)
             key = stamp.sec * 1_000_000_000 + stamp.nanosec
+            reuse = self._reuse  # one message object per topic, refilled every tick (the loop is one thread)
             self.pub_clock.publish(M.clock(snap.time_s))
-            self.pub_joints.publish(M.joint_state(snap, self.p.base_frame))
-            self.pub_imu.publish(M.imu(snap, self.p.base_frame))
-            self.pub_odom.publish(M.odometry(snap, self.p.odom_frame, self.p.base_frame))
+            reuse["joints"] = M.joint_state(snap, self.p.base_frame, reuse.get("joints"))
+            self.pub_joints.publish(reuse["joints"])
+            reuse["imu"] = M.imu(snap, self.p.base_frame, reuse.get("imu"))
+            self.pub_imu.publish(reuse["imu"])
+            reuse["odom"] = M.odometry(snap, self.p.odom_frame, self.p.base_frame, reuse.get("odom"))
+            self.pub_odom.publish(reuse["odom"])
             with self.lock:
                 self._sent[key] = time.perf_counter()
                 while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
                     self._sent.popitem(last=False)
                     if self._first_answer:
                         self.lost += 1
-            self.pub_gait.publish(M.gait_state(snap))
+            reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
+            self.pub_gait.publish(reuse["gait"])
 
         def round_trip_figures(self) -> dict[str, float]:
             with self.lock:
@@ -237,6 +244,19 @@ def _make_node() -> Any:
             self._stop.set()
             self._thread.join(timeout=5.0)
             c = self.live.counters
+            with self.lock:  # states still unanswered after 0.1 s count as lost
+                cutoff = time.perf_counter() - 0.1
+                if self._first_answer:
+                    self.lost += sum(1 for sent in self._sent.values() if sent < cutoff)
+                self._sent.clear()
+            if self.p.stats_file:
+                import json
+                from pathlib import Path
+
+                figures = {"sim_time_s": self.live.time_s, "falls": c.falls, "fall_reasons": c.fall_reasons,
+                           "impulses": c.impulses, "balls": c.balls, "footholds_received": c.footholds_received,
+                           "ip_fallback_ticks": self.live.external.stale_count, **self.round_trip_figures()}
+                Path(self.p.stats_file).write_text(json.dumps(figures, indent=2))
             self.get_logger().info(
                 f"stopped at t = {self.live.time_s:.2f} s: {c.falls} falls, {c.footholds_received} foothold messages, "
                 f"round trip {self.round_trip_figures()}")

@@ -1,0 +1,56 @@
+"""State → foothold round trip across processes over DDS: sim bridge (400 Hz state) ↔ policy node.
+
+Starts the sim bridge and the policy node as separate processes on a private ROS domain, lets the
+robot trot at 0.4 m/s for ``--seconds`` of real time, and reads the sim bridge's own measurement:
+for every state it publishes, the wall time until the foothold message stamped with that state
+comes back. ``lost`` counts states never answered once footholds flow.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", metavar="PATH", help="write the figures as one flat JSON object")
+    parser.add_argument("--seconds", type=float, default=60.0, help="measured duration, s (after warm-up)")
+    parser.add_argument("--model", default="", help="policy node's model parameter (default: its default)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..nodes.launcher import NodeProcess, private_domain_id, ros_environment
+    from ..report import format_table, write_json
+
+    warmup_s = 5.0
+    with tempfile.TemporaryDirectory(prefix="elm_latency_") as tmp:
+        tmp_path = Path(tmp)
+        stats = tmp_path / "sim_stats.json"
+        env = ros_environment(private_domain_id(), tmp_path / "ros_log")
+        policy = NodeProcess("policy", ["-p", f"model:={args.model}"] if args.model else [], env, tmp_path)
+        time.sleep(1.0)
+        sim = NodeProcess("sim_bridge", ["-p", f"duration_s:={warmup_s + args.seconds}", "-p", "rate_factor:=1.0",
+                                         "-p", f"stats_file:={stats}", "-p", "cmd_vel_timeout_s:=0.0"],
+                          env, tmp_path)
+        print(f"[bench latency] sim bridge + policy node over DDS for {warmup_s + args.seconds:.0f} s ...", flush=True)
+        code = sim.wait(warmup_s + args.seconds + 60.0)
+        if code is None:
+            sim.stop()
+        policy.stop()
+        if not stats.is_file():
+            print(sim.output()[-3000:])
+            print(policy.output()[-2000:])
+            raise SystemExit("[bench latency] the sim bridge wrote no statistics (see its log above)")
+        fig = json.loads(stats.read_text())
+    figures = {"p50_ms": fig["p50_ms"], "p99_ms": fig["p99_ms"], "lost": fig["lost"],
+               "answered": fig["answered"], "falls": fig["falls"], "seconds": warmup_s + args.seconds}
+    print(format_table([
+        ("p50 round trip (ms)", f"{fig['p50_ms']:.3f}", "<= 1"),
+        ("p99 round trip (ms)", f"{fig['p99_ms']:.3f}", "<= 5"),
+        ("lost", str(fig["lost"]), "0"),
+        ("states answered", str(fig["answered"]), f"~{400 * (warmup_s + args.seconds):.0f} at 400 Hz"),
+    ], ("figure", "value", "target")))
+    write_json(args.json, figures)
+    return 0

@@ -1,0 +1,89 @@
+"""Start nodes of this package as separate processes (what ``ros2 launch`` does on a full install).
+
+Used by the demo and the benchmarks on pip-only installs, where launch/ros2cli are not available:
+each node runs as ``python -m elm_footstep.nodes.<name> --ros-args ...`` with the environment it
+needs (the venv prefix on ``AMENT_PREFIX_PATH``, the ROS domain, localhost discovery), its output in
+a log file, and is stopped with SIGINT (so it closes cleanly), then SIGKILL if it hangs.
+"""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Sequence
+
+NODE_MODULES = {
+    "sim_bridge": "elm_footstep.nodes.sim",
+    "policy": "elm_footstep.nodes.policy",
+    "record": "elm_footstep.nodes.record",
+    "replay": "elm_footstep.nodes.replay",
+    "teleop": "elm_footstep.nodes.teleop",
+}
+
+
+def ros_environment(domain_id: int | None = None, log_dir: Path | None = None) -> dict[str, str]:
+    """The environment for node processes: this interpreter's prefix in the ament index, localhost DDS."""
+    env = dict(os.environ)
+    prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if sys.prefix not in prefixes:
+        prefixes.append(sys.prefix)
+    env["AMENT_PREFIX_PATH"] = os.pathsep.join(prefixes)
+    env.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    if domain_id is not None:
+        env["ROS_DOMAIN_ID"] = str(domain_id)
+    if log_dir is not None:
+        env["ROS_LOG_DIR"] = str(log_dir)
+    env["PYTHONUNBUFFERED"] = "1"
+    # run this very package (source tree or installed), whichever the caller imported
+    pkg_root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (pkg_root, env.get("PYTHONPATH", "")) if p)
+    return env
+
+
+def private_domain_id() -> int:
+    """A ROS domain for a self-contained run (benchmarks) that other graphs on the machine do not share."""
+    return random.Random(os.getpid() ^ time.time_ns()).randint(30, 99)
+
+
+class NodeProcess:
+    """One node process; ``stop()`` sends SIGINT and waits (then kills)."""
+
+    def __init__(self, node: str, ros_args: Sequence[str], env: dict[str, str], log_dir: Path) -> None:
+        module = NODE_MODULES.get(node, node)
+        self.name = node
+        log_dir.mkdir(parents=True, exist_ok=True)
+        self.log_path = log_dir / f"{node}.log"
+        self._log = open(self.log_path, "wb")
+        cmd = [sys.executable, "-m", module]
+        if ros_args:
+            cmd += ["--ros-args", *ros_args]
+        self.proc = subprocess.Popen(cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,
+                                     stdin=subprocess.DEVNULL)
+
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def output(self) -> str:
+        self._log.flush()
+        return self.log_path.read_text(errors="replace")
+
+    def wait(self, timeout_s: float) -> int | None:
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            return None
+
+    def stop(self, timeout_s: float = 10.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(timeout_s)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._log.close()
+        return int(self.proc.returncode)

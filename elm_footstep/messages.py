@@ -13,6 +13,7 @@ Topics and conventions (REP 103/105, SI units):
 | ``footholds`` | geometry_msgs/PoseArray | 4 poses in leg order LF, RF, LH, RH: position x, y = foothold relative to the leg's hip (HAA) in the heading frame (x along the torso's heading on the ground, y left), z = 0; ``frame_id`` ``heading``; stamp = the state it answers |
 | ``footholds/markers`` | visualization_msgs/MarkerArray | footholds in ``odom`` for RViz/Foxglove |
 | ``impulse`` | geometry_msgs/Vector3Stamped | an impulse on the torso in N s; ``frame_id`` ``base``/``heading``/empty = heading frame, ``odom``/``world`` = world |
+| ``ball/pose`` | geometry_msgs/PoseStamped | the thrown ball's position in ``odom`` (published while it flies) |
 | ``throw_ball`` | geometry_msgs/Vector3Stamped | the 4 kg ball's velocity (m/s; its norm is the speed); same frames as ``impulse`` |
 """
 from __future__ import annotations
@@ -107,6 +108,17 @@ def gait_state(snap: Any, msg: Any = None) -> Any:
     msg.position = [float(v) for v in snap.swing_phase]
     msg.velocity = [float(v) for v in snap.stance_phase]
     msg.effort = [float(v) for v in snap.foot_normal_force_n]
+    return msg
+
+
+def ball_pose(position_world: np.ndarray, t_s: float, frame_id: str = "odom") -> Any:
+    from geometry_msgs.msg import PoseStamped
+
+    msg = PoseStamped()
+    msg.header.stamp = time_msg(t_s)
+    msg.header.frame_id = frame_id
+    msg.pose.position.x, msg.pose.position.y, msg.pose.position.z = (float(v) for v in position_world)
+    msg.pose.orientation.w = 1.0
     return msg
 
 

@@ -46,6 +46,7 @@ class TickState:
     command: tuple[float, float, float]  # the controller's (smoothed) v_x, v_y, omega_z
     foothold_source: tuple[str, ...]  # per leg: "external" or "fallback" at the last request
     falls: int = 0
+    ball_position_world: np.ndarray | None = None  # (3,) m while the ball is thrown, else None
 
 
 @dataclass
@@ -226,6 +227,8 @@ class LiveSimulation:
             command=(st.command_vx_mps, st.command_vy_mps, st.command_wz_radps),
             foothold_source=tuple(self._sources),
             falls=self.counters.falls,
+            ball_position_world=(d.qpos[r.ball_qpos:r.ball_qpos + 3].copy()
+                                 if sim.ball is not None and sim.ball.thrown else None),
         )
 
 

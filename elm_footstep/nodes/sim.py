@@ -43,7 +43,7 @@ ROUND_TRIP_WINDOW = 200_000  # round trips kept for the statistics (over 8 min a
 def _make_node() -> Any:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-    from geometry_msgs.msg import PoseArray, Twist, TwistStamped, Vector3Stamped
+    from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped, Vector3Stamped
     from nav_msgs.msg import Odometry
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -80,6 +80,7 @@ def _make_node() -> Any:
             self.pub_gait = self.create_publisher(JointState, "gait_state", qos)
             self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers", 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+            self.pub_ball = self.create_publisher(PoseStamped, "ball/pose", 10)
             cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
             self.create_subscription(cmd_type, "cmd_vel", self._on_cmd_vel, 10)
             self.create_subscription(PoseArray, "footholds", self._on_footholds, qos)
@@ -214,6 +215,8 @@ def _make_node() -> Any:
                         self.lost += 1
             reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
             self.pub_gait.publish(reuse["gait"])
+            if snap.ball_position_world is not None and snap.ball_position_world[2] < 20.0:
+                self.pub_ball.publish(M.ball_pose(snap.ball_position_world, snap.time_s, self.p.odom_frame))
 
         def round_trip_figures(self) -> dict[str, float]:
             with self.lock:

@@ -14,6 +14,7 @@ and published on ``/diagnostics``.
 from __future__ import annotations
 
 import collections
+import sys
 import time
 from pathlib import Path
 from typing import Any, Sequence
@@ -217,9 +218,10 @@ def _make_node() -> Any:
 
         def close(self) -> None:
             fig = self.latency_figures()
-            self.get_logger().info(f"{self.published} footholds published, {self.rejected} states rejected, "
-                                   f"evaluation latency p50 {fig['latency_us_p50']:.1f} us "
-                                   f"p99 {fig['latency_us_p99']:.1f} us")
+            # plain stderr: after SIGINT the context (and /rosout) may already be gone
+            sys.stderr.write(f"[policy] {self.published} footholds published, {self.rejected} states rejected, "
+                             f"evaluation latency p50 {fig['latency_us_p50']:.1f} us "
+                             f"p99 {fig['latency_us_p99']:.1f} us\n")
 
     return PolicyNode()
 

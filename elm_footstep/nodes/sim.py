@@ -29,7 +29,9 @@ PARAMS = (
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
     Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (simulated s) decays the command to zero (0 = never)"),
     Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) fall back to the IP rule"),
-    Param("physics", "nominal", "physics set-up: nominal | perturbed"),
+    Param("physics", "nominal", "physics set-up: nominal | perturbed (overrides the one in sim_config)"),
+    Param("sim_config", "", "controller/failure parameter file in sim_bridge's format (config/sim.yaml); '' = defaults"),
+    Param("cost_config", "", "cost weights file (config/cost.yaml); '' = defaults"),
     Param("reset_on_fall", True, "after a fall, restart from the standing pose (falls are counted either way)"),
     Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)"),
     Param("odom_frame", "odom", "frame of the odometry pose (REP 105)"),
@@ -53,7 +55,8 @@ def _make_node() -> Any:
 
     from elm_footstep import messages as M
     from sim_bridge.live import LiveSimulation
-    from sim_bridge.simulation import PHYSICS_VARIANTS, PhysicsVariant, SimConfig
+    from sim_bridge.config import load_sim_config
+    from sim_bridge.simulation import PHYSICS_VARIANTS, PhysicsVariant
 
     class SimBridge(Node):
         def __init__(self) -> None:
@@ -66,7 +69,12 @@ def _make_node() -> Any:
             if p.physics not in PHYSICS_VARIANTS:
                 raise StartupError(f"parameter 'physics' must be one of {PHYSICS_VARIANTS}, got {p.physics!r}")
             try:
-                self.live = LiveSimulation(SimConfig(physics=PhysicsVariant.named(p.physics)),
+                config = load_sim_config(p.sim_config or None, p.cost_config or None)
+            except (OSError, ValueError, TypeError, KeyError) as exc:
+                raise StartupError(f"cannot load the simulation parameters: {exc}") from None
+            config.physics = PhysicsVariant.named(p.physics)
+            try:
+                self.live = LiveSimulation(config,
                                            foothold_timeout_s=p.foothold_timeout_s,
                                            command_timeout_s=p.cmd_vel_timeout_s, reset_on_fall=p.reset_on_fall)
             except ValueError as exc:
@@ -260,9 +268,10 @@ def _make_node() -> Any:
                            "impulses": c.impulses, "balls": c.balls, "footholds_received": c.footholds_received,
                            "ip_fallback_ticks": self.live.external.stale_count, **self.round_trip_figures()}
                 Path(self.p.stats_file).write_text(json.dumps(figures, indent=2))
-            self.get_logger().info(
-                f"stopped at t = {self.live.time_s:.2f} s: {c.falls} falls, {c.footholds_received} foothold messages, "
-                f"round trip {self.round_trip_figures()}")
+            import sys
+            sys.stderr.write(  # plain stderr: after SIGINT the context (and /rosout) may already be gone
+                f"[sim_bridge] stopped at t = {self.live.time_s:.2f} s: {c.falls} falls, "
+                f"{c.footholds_received} foothold messages, round trip {self.round_trip_figures()}\n")
 
     return SimBridge()
 

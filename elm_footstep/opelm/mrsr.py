@@ -140,6 +140,10 @@ def mrsr(
         cache_index = {int(j): i for i, j in enumerate(cols)}
         passes += 1
 
+    # squared distance of every column to the active span: ‖h_j‖² − ‖P[j]‖², kept up to date for
+    # free, so that columns the span has (numerically) swallowed are dropped without a pass over H
+    col_norm2 = np.full(m, float(n))  # z-scored columns
+    resid2 = col_norm2.copy()
     score = np.abs(G0).sum(axis=1)
     score[~available] = -np.inf
     if not np.isfinite(score).any():
@@ -172,6 +176,11 @@ def mrsr(
             P[:, k] = pq
             QT[k] = qT
             D += np.outer(pq, qT)
+            resid2 -= pq * pq
+            swallowed = available & (resid2 <= collinear_tol * col_norm2)
+            if swallowed.any():
+                available[swallowed] = False
+                dropped.extend(int(i) for i in np.flatnonzero(swallowed))
             order.append(j)
             crit.append(c_max)
             if kernel_cost is not None:

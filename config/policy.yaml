@@ -1,0 +1,9 @@
+# Parameters of the `policy` node (ros2 run elm_footstep policy --ros-args --params-file config/policy.yaml).
+/**:
+  ros__parameters:
+    model: ""                   # SLFN file (.xml / .slfn); "" = the shipped model if any, else the IP rule; "ip" = IP rule
+    cmd_vel_stamped: false
+    cmd_vel_timeout_s: 0.5
+    state_timeout_s: 0.5
+    marker_rate_hz: 20.0
+    diagnostics_period_s: 1.0

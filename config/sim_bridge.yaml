@@ -1,0 +1,18 @@
+# Parameters of the `sim_bridge` node (ros2 run elm_footstep sim_bridge --ros-args --params-file config/sim_bridge.yaml).
+# Topics and message conventions: elm_footstep/messages.py. Controller parameters live in sim.yaml / cost.yaml.
+/**:
+  ros__parameters:
+    rate_factor: 1.0            # simulated s per wall s; 0 = as fast as possible
+    publish_every_ticks: 1      # state every control tick: 400 Hz
+    marker_rate_hz: 20.0
+    cmd_vel_stamped: false      # true: geometry_msgs/TwistStamped on cmd_vel
+    cmd_vel_timeout_s: 0.5      # silent cmd_vel -> command decays to zero
+    foothold_timeout_s: 0.1     # stale footholds -> the built-in IP rule steps
+    physics: nominal            # nominal | perturbed
+    sim_config: ""              # e.g. the installed share/elm_footstep/config/sim.yaml
+    cost_config: ""
+    reset_on_fall: true
+    duration_s: 0.0             # 0 = run until stopped
+    odom_frame: odom
+    base_frame: base
+    stats_file: ""

@@ -196,40 +196,45 @@ class LiveSimulation:
         return failure
 
     def snapshot(self) -> TickState:
-        """The state the controller acted on in the last tick (its time stamp is that tick's start).
+        """The state the controller acted on in the last tick (see :func:`tick_state`)."""
+        return tick_state(self.sim, tuple(self._sources), self.counters.falls)
 
-        Everything comes from one instant: the controller's view (``FootholdState``) and joint
-        readings taken at the start of the tick, the torques and contact forces of that tick. So a
-        policy fed these messages sees exactly what the simulated controller's policy saw.
-        """
-        sim = self.sim
-        r, c = sim.robot, sim.controller
-        st = c.state
-        rot = _rotation_zyx(st.yaw_rad, st.pitch_rad, st.roll_rad)
-        d = r.data
-        acc_world = d.qacc[r.root_dof:r.root_dof + 3] - sim.model.opt.gravity
-        return TickState(
-            time_s=float(st.time_s),
-            base_position_world=st.base_position_world.copy(),
-            base_quaternion_wxyz=_quaternion_from_rotation(rot),
-            base_linear_velocity_body=st.base_linear_velocity_body.copy(),
-            base_angular_velocity_body=st.base_angular_velocity_body.copy(),
-            base_linear_acceleration_body=rot.T @ acc_world,
-            joint_names=JOINT_NAMES,
-            joint_positions=np.array(c.joint_positions, dtype=float),
-            joint_velocities=np.array(c.joint_velocities, dtype=float),
-            joint_torques=np.array(r.joint_torques),
-            swing_phase=st.swing_phase.copy(),
-            stance_phase=st.stance_phase.copy(),
-            foot_normal_force_n=np.array(r.foot_normal_forces()),
-            foot_position_world=st.foot_position_world.copy(),
-            foot_target_world=np.array(c._target, dtype=float).reshape(4, 3),
-            command=(st.command_vx_mps, st.command_vy_mps, st.command_wz_radps),
-            foothold_source=tuple(self._sources),
-            falls=self.counters.falls,
-            ball_position_world=(d.qpos[r.ball_qpos:r.ball_qpos + 3].copy()
-                                 if sim.ball is not None and sim.ball.thrown else None),
-        )
+
+def tick_state(sim: Simulation, foothold_source: tuple[str, ...] = ("controller",) * 4, falls: int = 0) -> TickState:
+    """The state ``sim``'s controller acted on in its last tick; its time stamp is that tick's start.
+
+    Everything comes from one instant: the controller's view (``FootholdState``) and joint readings
+    taken at the start of the tick, the torques and contact forces of that tick. So a policy fed the
+    messages of this state sees exactly what the simulated controller's policy saw. The one
+    definition of "a tick as published", for the sim bridge node and the trainer's bags alike.
+    """
+    r, c = sim.robot, sim.controller
+    st = c.state
+    rot = _rotation_zyx(st.yaw_rad, st.pitch_rad, st.roll_rad)
+    d = r.data
+    acc_world = d.qacc[r.root_dof:r.root_dof + 3] - sim.model.opt.gravity
+    return TickState(
+        time_s=float(st.time_s),
+        base_position_world=st.base_position_world.copy(),
+        base_quaternion_wxyz=_quaternion_from_rotation(rot),
+        base_linear_velocity_body=st.base_linear_velocity_body.copy(),
+        base_angular_velocity_body=st.base_angular_velocity_body.copy(),
+        base_linear_acceleration_body=rot.T @ acc_world,
+        joint_names=JOINT_NAMES,
+        joint_positions=np.array(c.joint_positions, dtype=float),
+        joint_velocities=np.array(c.joint_velocities, dtype=float),
+        joint_torques=np.array(r.joint_torques),
+        swing_phase=st.swing_phase.copy(),
+        stance_phase=st.stance_phase.copy(),
+        foot_normal_force_n=np.array(r.foot_normal_forces()),
+        foot_position_world=st.foot_position_world.copy(),
+        foot_target_world=np.array(c._target, dtype=float).reshape(4, 3),
+        command=(st.command_vx_mps, st.command_vy_mps, st.command_wz_radps),
+        foothold_source=tuple(foothold_source),
+        falls=falls,
+        ball_position_world=(d.qpos[r.ball_qpos:r.ball_qpos + 3].copy()
+                             if sim.ball is not None and sim.ball.thrown else None),
+    )
 
 
 def _rotation_zyx(yaw: float, pitch: float, roll: float) -> np.ndarray:
@@ -249,4 +254,4 @@ def _quaternion_from_rotation(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
-__all__ = ["LEGS", "LiveCounters", "LiveSimulation", "TickState"]
+__all__ = ["LEGS", "LiveCounters", "LiveSimulation", "TickState", "tick_state"]

@@ -1,0 +1,24 @@
+# Parameters of the `record` node (ros2 run elm_footstep record --ros-args --params-file config/record.yaml).
+# Records the robot's state, the commands and the footholds: the topics the trainer's bags hold too.
+/**:
+  ros__parameters:
+    output: ""                      # "" = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory
+    topics:                         # NAME (type from the graph) or NAME:pkg/msg/Type; [] = every topic
+      - /clock                      # topics and types: elm_footstep/messages.py
+      - /joint_states
+      - /odom
+      - /imu/data
+      - /gait_state
+      - /cmd_vel
+      - /footholds
+      - /footholds/markers
+      - /impulse
+      - /throw_ball
+    exclude: ["/rosout", "/parameter_events"]   # only used when topics is []
+    discovery_period_s: 0.5
+    max_duration_s: 0.0             # 0 = until Ctrl-C / SIGTERM
+    compression: none               # none keeps every complete message of a recorder killed mid-write
+    chunk_size: 262144
+    flush_period_s: 1.0
+    overwrite: false
+    trim_padding: true

@@ -1,0 +1,197 @@
+"""rosbag2 ``metadata.yaml`` (version 9, as Jazzy writes it) and the QoS profiles stored in bags.
+
+QoS profiles are plain dicts in rosbag2's v9 form (``history: keep_last``, durations as
+``{sec, nsec}``). The same list is written into ``metadata.yaml`` and, as YAML text, into the MCAP
+channel's ``offered_qos_profiles`` metadata: strict readers (rosbags) match a topic's channels by
+comparing the two, and silently yield nothing for a topic where they differ.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import yaml
+
+from .errors import BagFormatError
+
+METADATA_FILE = "metadata.yaml"
+METADATA_VERSION = 9
+# RMW_DURATION_INFINITE as rosbag2 writes it
+INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
+QosDict = dict[str, Any]
+
+
+def qos_profile(
+    *,
+    reliability: str = "reliable",
+    durability: str = "volatile",
+    history: str = "keep_last",
+    depth: int = 10,
+) -> QosDict:
+    """A QoS profile dict in rosbag2 v9 form (no deadline/lifespan, automatic liveliness)."""
+    return {
+        "history": history,
+        "depth": int(depth),
+        "reliability": reliability,
+        "durability": durability,
+        "deadline": dict(INFINITE_DURATION),
+        "lifespan": dict(INFINITE_DURATION),
+        "liveliness": "automatic",
+        "liveliness_lease_duration": dict(INFINITE_DURATION),
+        "avoid_ros_namespace_conventions": False,
+    }
+
+
+def dump_qos(profiles: Sequence[QosDict]) -> str:
+    """The channel-metadata text of ``profiles`` ('' for none, as rosbag2 writes it)."""
+    if not profiles:
+        return ""
+    return yaml.safe_dump([dict(p) for p in profiles], sort_keys=False).strip()
+
+
+@dataclass
+class TopicInfo:
+    """One topic of a bag: what metadata.yaml says about it."""
+
+    name: str
+    type: str
+    message_count: int = 0
+    serialization_format: str = "cdr"
+    offered_qos_profiles: list[QosDict] = field(default_factory=list)
+    type_description_hash: str = ""
+
+
+@dataclass
+class BagInfo:
+    """The content of a metadata.yaml."""
+
+    files: list[str]
+    topics: dict[str, TopicInfo]
+    starting_time_ns: int = 0
+    duration_ns: int = 0
+    message_count: int = 0
+    storage_identifier: str = "mcap"
+    version: int = METADATA_VERSION
+    custom_data: dict[str, str] = field(default_factory=dict)
+
+
+def metadata_dict(
+    *,
+    files: Sequence[tuple[str, int, int, int]],
+    topics: Sequence[TopicInfo],
+    custom_data: Mapping[str, str] | None = None,
+) -> dict[str, Any]:
+    """The metadata.yaml document. ``files``: (relative path, start ns, duration ns, message count)."""
+    total = sum(f[3] for f in files)
+    starts = [f[1] for f in files if f[3]]
+    ends = [f[1] + f[2] for f in files if f[3]]
+    start = min(starts) if starts else 0
+    duration = (max(ends) - start) if ends else 0
+    return {
+        "rosbag2_bagfile_information": {
+            "version": METADATA_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": int(duration)},
+            "starting_time": {"nanoseconds_since_epoch": int(start)},
+            "message_count": int(total),
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": t.name,
+                        "type": t.type,
+                        "serialization_format": t.serialization_format,
+                        "offered_qos_profiles": [dict(p) for p in t.offered_qos_profiles],
+                        "type_description_hash": t.type_description_hash,
+                    },
+                    "message_count": int(t.message_count),
+                }
+                for t in topics
+            ],
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [f[0] for f in files],
+            "files": [
+                {
+                    "path": f[0],
+                    "starting_time": {"nanoseconds_since_epoch": int(f[1])},
+                    "duration": {"nanoseconds": int(f[2])},
+                    "message_count": int(f[3]),
+                }
+                for f in files
+            ],
+            "custom_data": dict(custom_data or {}),
+            "ros_distro": "jazzy",
+        }
+    }
+
+
+def write_metadata(directory: Path, document: Mapping[str, Any]) -> Path:
+    """Write metadata.yaml into ``directory`` (temp file, fsync, rename)."""
+    path = directory / METADATA_FILE
+    tmp = directory / (METADATA_FILE + ".tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        yaml.safe_dump(dict(document), fh, sort_keys=False)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def _parse_qos(value: Any, where: str) -> list[QosDict]:
+    if value in (None, "", []):
+        return []
+    if isinstance(value, str):  # versions <= 8 stored the profiles as a YAML string
+        try:
+            value = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise BagFormatError(f"{where}: offered_qos_profiles is not YAML: {exc}") from None
+    if not isinstance(value, list) or not all(isinstance(p, dict) for p in value):
+        raise BagFormatError(f"{where}: offered_qos_profiles must be a list of mappings")
+    return value
+
+
+def read_metadata(path: Path) -> BagInfo:
+    """Parse a metadata.yaml (versions 4..9); raises BagFormatError with the path on any problem."""
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise BagFormatError(f"cannot read {path}: {exc}") from None
+    except yaml.YAMLError as exc:
+        raise BagFormatError(f"{path} is not valid YAML: {exc}") from None
+    try:
+        info = document["rosbag2_bagfile_information"]
+        version = int(info["version"])
+        if version > METADATA_VERSION:
+            raise BagFormatError(f"{path}: rosbag2 metadata version {version} is newer than 9")
+        storage = info.get("storage_identifier", "")
+        if storage != "mcap":
+            raise BagFormatError(f"{path}: storage {storage!r} is not supported (only 'mcap')")
+        if info.get("compression_mode") not in (None, "", "none", "NONE"):
+            raise BagFormatError(f"{path}: bag-level compression {info.get('compression_mode')!r} is not supported")
+        topics: dict[str, TopicInfo] = {}
+        for entry in info.get("topics_with_message_count") or []:
+            meta = entry["topic_metadata"]
+            topics[meta["name"]] = TopicInfo(
+                name=str(meta["name"]),
+                type=str(meta["type"]),
+                message_count=int(entry.get("message_count", 0)),
+                serialization_format=str(meta.get("serialization_format", "cdr")),
+                offered_qos_profiles=_parse_qos(meta.get("offered_qos_profiles"), str(path)),
+                type_description_hash=str(meta.get("type_description_hash", "") or ""),
+            )
+        return BagInfo(
+            files=[str(p) for p in info.get("relative_file_paths") or []],
+            topics=topics,
+            starting_time_ns=int(info["starting_time"]["nanoseconds_since_epoch"]),
+            duration_ns=int(info["duration"]["nanoseconds"]),
+            message_count=int(info["message_count"]),
+            storage_identifier=storage,
+            version=version,
+            custom_data=dict(info.get("custom_data") or {}),
+        )
+    except BagFormatError:
+        raise
+    except (KeyError, TypeError, ValueError) as exc:
+        raise BagFormatError(f"{path} is not rosbag2 metadata: {type(exc).__name__}: {exc}") from None

@@ -1,0 +1,511 @@
+"""Read rosbag2 MCAP bags record by record, surviving truncation and corruption.
+
+The reader walks the MCAP file front to back (it never needs the summary section), so a bag whose
+recorder was killed mid-write still yields every complete message; where the damage starts it stops
+and raises :class:`~elm_footstep.bags.errors.BagTruncatedError` or
+:class:`~elm_footstep.bags.errors.BagCorruptError` naming the file and byte offset (or, with
+``strict=False``, records that error in :attr:`BagReader.damage` and ends quietly). A chunk cut off
+mid-way still gives up the complete messages inside it (uncompressed, zstd or lz4).
+
+Messages come in file order, which for recorded and trainer-written bags is receive-time order.
+"""
+from __future__ import annotations
+
+import logging
+import mmap
+import os
+import struct
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Iterator, NamedTuple
+
+from . import cdr
+from .errors import (
+    BagCorruptError,
+    BagDamagedError,
+    BagDecodeError,
+    BagError,
+    BagFormatError,
+    BagTruncatedError,
+    UnknownMessageTypeError,
+)
+from .metadata import METADATA_FILE, BagInfo, TopicInfo, _parse_qos, read_metadata
+from .msgtypes import message_class
+from .writer import PARTIAL_SUFFIX
+
+_log = logging.getLogger(__name__)
+
+MAGIC = b"\x89MCAP0\r\n"
+OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
+OP_MESSAGE_INDEX, OP_METADATA, OP_DATA_END = 0x07, 0x0C, 0x0F
+_KNOWN_OPCODES = frozenset(range(0x01, 0x10))
+_REC = struct.Struct("<BQ")
+_U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
+_MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+DECODE_MODES = ("ros", "dynamic", "raw")
+
+
+class BagMessage(NamedTuple):
+    """One message: ``(topic, type, timestamp_ns, message)``; ``message`` depends on ``decode``."""
+
+    topic: str
+    type: str
+    timestamp_ns: int
+    message: Any
+
+
+@dataclass
+class _Schema:
+    name: str
+    encoding: str
+    data: str
+
+
+@dataclass
+class _Channel:
+    id: int
+    schema_id: int
+    topic: str
+    encoding: str
+    metadata: dict[str, str]
+
+
+class _Short(Exception):
+    """A record reaches past the end of the available bytes."""
+
+
+class _Bad(Exception):
+    """A record's bytes are not valid MCAP."""
+
+
+class _Cursor:
+    """Bounds-checked little-endian reads from a buffer."""
+
+    __slots__ = ("buf", "pos", "end")
+
+    def __init__(self, buf: Any, pos: int = 0, end: int | None = None) -> None:
+        self.buf, self.pos, self.end = buf, pos, len(buf) if end is None else end
+
+    def take(self, n: int) -> bytes | memoryview:
+        if n < 0 or self.pos + n > self.end:
+            raise _Short()
+        view = self.buf[self.pos:self.pos + n]
+        self.pos += n
+        return view
+
+    def u16(self) -> int:
+        return _U16.unpack(self.take(2))[0]
+
+    def u32(self) -> int:
+        return _U32.unpack(self.take(4))[0]
+
+    def u64(self) -> int:
+        return _U64.unpack(self.take(8))[0]
+
+    def string(self) -> str:
+        try:
+            return str(self.take(self.u32()), "utf-8")
+        except UnicodeDecodeError as exc:
+            raise _Bad(f"string is not UTF-8: {exc}") from None
+
+
+def _parse_schema(c: _Cursor) -> tuple[int, _Schema]:
+    sid = c.u16()
+    name, encoding = c.string(), c.string()
+    data = bytes(c.take(c.u32()))
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise _Bad(f"schema {name!r} is not UTF-8: {exc}") from None
+    return sid, _Schema(name, encoding, text)
+
+
+def _parse_map(c: _Cursor) -> dict[str, str]:
+    """An MCAP map<string, string>: byte length, then key/value strings."""
+    meta_len = c.u32()
+    meta_end = c.pos + meta_len
+    if meta_end > c.end:
+        raise _Short()
+    meta: dict[str, str] = {}
+    while c.pos < meta_end:
+        key = c.string()
+        meta[key] = c.string()
+    if c.pos != meta_end:
+        raise _Bad("map overruns its length")
+    return meta
+
+
+def _parse_channel(c: _Cursor) -> _Channel:
+    cid, sid = c.u16(), c.u16()
+    topic, encoding = c.string(), c.string()
+    return _Channel(cid, sid, topic, encoding, _parse_map(c))
+
+
+def _decompress_partial(compression: str, data: bytes) -> bytes:
+    """As much of a cut-off compressed chunk as decodes."""
+    try:
+        if compression == "zstd":
+            import zstandard
+            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
+        if compression == "lz4":
+            import lz4.frame
+            return lz4.frame.LZ4FrameDecompressor().decompress(data)
+    except Exception as exc:  # noqa: BLE001 - a damaged stream simply yields nothing more
+        _log.debug("partial %s chunk does not decode: %s", compression, exc)
+    return b""
+
+
+def _decompress(compression: str, data: bytes, size: int) -> bytes:
+    if compression == "":
+        return data
+    try:
+        if compression == "zstd":
+            import zstandard
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        if compression == "lz4":
+            import lz4.frame
+            return lz4.frame.decompress(data)
+    except Exception as exc:  # noqa: BLE001
+        raise _Bad(f"{compression} chunk does not decompress: {exc}") from None
+    raise _Bad(f"unsupported chunk compression {compression!r}")
+
+
+def _crc(buf: Any, start: int, stop: int) -> int:
+    """CRC32 of buf[start:stop], in slices (buf may be a large mmap)."""
+    crc = 0
+    step = 1 << 24
+    for offset in range(start, stop, step):
+        crc = zlib.crc32(buf[offset:min(stop, offset + step)], crc)
+    return crc
+
+
+def _resolve_files(path: Path) -> tuple[list[Path], BagInfo | None, bool]:
+    """(storage files, metadata or None, finished?) of a bag directory, .partial directory or .mcap."""
+    if path.is_file():
+        if path.name == METADATA_FILE:
+            return _resolve_files(path.parent)
+        return [path], None, True
+    if not path.exists():
+        partial = path.with_name(path.name + PARTIAL_SUFFIX)
+        if partial.is_dir():
+            _log.warning("bag %s was never finished; reading its partial copy %s", path, partial)
+            return _resolve_files(partial)
+        raise BagFormatError(f"no bag at {path}")
+    if not path.is_dir():
+        raise BagFormatError(f"{path} is neither a bag directory nor an .mcap file")
+    meta_path = path / METADATA_FILE
+    if meta_path.is_file():
+        info = read_metadata(meta_path)
+        files = [path / Path(p).name for p in info.files]
+        missing = [str(f) for f in files if not f.is_file()]
+        if missing:
+            raise BagFormatError(f"{meta_path} lists storage files that are missing: {missing}")
+        if not files:
+            raise BagFormatError(f"{meta_path} lists no storage files")
+        return files, info, not path.name.endswith(PARTIAL_SUFFIX)
+    files = sorted(path.glob("*.mcap"))
+    if not files:
+        raise BagFormatError(f"{path} has neither {METADATA_FILE} nor an .mcap file: not a bag")
+    return files, None, False
+
+
+class BagReader:
+    """Reader of one bag: a rosbag2 directory (finished or ``.partial``) or a lone ``.mcap``.
+
+    Args:
+        path: the bag directory, its metadata.yaml, or an ``.mcap`` file.
+        strict: raise the damage error after the last good message (default); if False, log it,
+            keep it in :attr:`damage` and end the iteration quietly.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, strict: bool = True) -> None:
+        self.path = Path(path)
+        self.strict = strict
+        self.files, self.info, self.finished = _resolve_files(self.path)
+        self.damage: BagDamagedError | None = None
+        self.skipped: list[BagDecodeError] = []
+        self._scanned_topics: dict[str, TopicInfo] | None = None
+        self._definitions: dict[str, str] = {}
+
+    # --- what is inside -------------------------------------------------------------------------
+    @property
+    def topics(self) -> dict[str, TopicInfo]:
+        """Topics of the bag: from metadata.yaml, else from a scan of the storage files."""
+        if self.info is not None:
+            return dict(self.info.topics)
+        if self._scanned_topics is None:
+            found: dict[str, TopicInfo] = {}
+            for channel, schema, _, _ in self._records():
+                info = found.get(channel.topic)
+                if info is None:
+                    info = found[channel.topic] = TopicInfo(
+                        name=channel.topic, type=schema.name if schema else "",
+                        offered_qos_profiles=_parse_qos(channel.metadata.get("offered_qos_profiles"), str(self.path)),
+                        type_description_hash=channel.metadata.get("topic_type_hash", ""),
+                    )
+                info.message_count += 1
+            self._scanned_topics = found
+        return dict(self._scanned_topics)
+
+    def definition(self, type_name: str) -> str | None:
+        """The ``ros2msg`` text stored for ``type_name`` (known once messages were read)."""
+        return self._definitions.get(type_name)
+
+    def __iter__(self) -> Iterator[BagMessage]:
+        return self.messages()
+
+    def messages(
+        self,
+        topics: Iterable[str] | None = None,
+        *,
+        decode: str = "ros",
+        start_ns: int | None = None,
+        stop_ns: int | None = None,
+    ) -> Iterator[BagMessage]:
+        """Yield ``(topic, type, timestamp_ns, message)`` in file order.
+
+        Args:
+            topics: only these topics (all if None); a topic the bag does not have is an error.
+            decode: ``"ros"`` (instances of the rclpy message classes), ``"dynamic"`` (attribute
+                namespaces built from the stored schema: works for types not installed) or
+                ``"raw"`` (CDR bytes, e.g. to publish them serialized).
+            start_ns, stop_ns: only messages with ``start_ns <= timestamp < stop_ns``.
+        """
+        if decode not in DECODE_MODES:
+            raise ValueError(f"decode must be one of {DECODE_MODES} (got {decode!r})")
+        wanted: set[str] | None = None
+        if topics is not None:
+            wanted = set(topics)
+            known = set(self.topics)
+            missing = sorted(wanted - known)
+            if missing:
+                raise BagError(f"bag {self.path} has no topic(s) {missing}; it has {sorted(known)}")
+        decoders: dict[tuple[str, int], Any] = {}  # channel ids are per storage file
+        for channel, schema, offset, (log_time, payload) in self._records():
+            if wanted is not None and channel.topic not in wanted:
+                continue
+            if start_ns is not None and log_time < start_ns:
+                continue
+            if stop_ns is not None and log_time >= stop_ns:
+                continue
+            type_name = schema.name if schema else ""
+            if decode == "raw":
+                yield BagMessage(channel.topic, type_name, log_time, bytes(payload))
+                continue
+            key = (str(self._current_file), channel.id)
+            decoder = decoders.get(key)
+            if decoder is None:
+                decoder = decoders[key] = self._decoder(channel, schema, decode)
+            try:
+                message = decoder(bytes(payload))
+            except UnknownMessageTypeError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - CodecError, or a field the installed class lacks
+                error = BagDecodeError(self._current_file, offset,
+                                       f"{channel.topic} ({type_name}) payload does not decode: {exc}",
+                                       self._count)
+                if self.strict:
+                    raise error from exc
+                _log.warning("%s; skipped", error)
+                self.skipped.append(error)
+                continue
+            yield BagMessage(channel.topic, type_name, log_time, message)
+
+    def _decoder(self, channel: _Channel, schema: _Schema | None, decode: str) -> Any:
+        if schema is None or schema.encoding != "ros2msg":
+            raise BagFormatError(
+                f"{self._current_file}: topic {channel.topic} has no ros2msg schema "
+                f"({schema.encoding if schema else 'none'}); read it with decode='raw'")
+        if channel.encoding != "cdr":
+            raise BagFormatError(f"{self._current_file}: topic {channel.topic} is encoded {channel.encoding!r}, not cdr")
+        codec = cdr.codec_for(schema.name, schema.data)
+        if decode == "dynamic":
+            return lambda data: codec.decode(data, ros=False)
+        message_class(schema.name)  # an uninstalled type fails here, with its name
+        return codec.decode
+
+    # --- the record walk ------------------------------------------------------------------------
+    def _damage(self, error: BagDamagedError) -> None:
+        self.damage = error
+        if self.strict:
+            raise error
+        _log.warning("%s", error)
+
+    def _records(self) -> Iterator[tuple[_Channel, _Schema | None, int, tuple[int, memoryview]]]:
+        self.damage = None
+        self._count = 0
+        for path in self.files:
+            self._current_file = path
+            with open(path, "rb") as fh:
+                size = os.fstat(fh.fileno()).st_size
+                if size == 0:
+                    self._damage(BagTruncatedError(path, 0, "the file is empty", self._count))
+                    return
+                # Slicing the mmap copies (no exported buffers), so it can always be closed.
+                with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
+                    error = yield from self._walk(path, mm, size)
+                if error is not None:
+                    self._damage(error)
+                    return
+
+    def _walk(self, path: Path, buf: Any, size: int):  # generator; returns damage or None
+        schemas: dict[int, _Schema] = {}
+        channels: dict[int, _Channel] = {}
+
+        def truncated(offset: int, reason: str) -> BagDamagedError:
+            return BagTruncatedError(path, offset, reason, self._count)
+
+        def corrupt(offset: int, reason: str) -> BagDamagedError:
+            return BagCorruptError(path, offset, reason, self._count)
+
+        head = bytes(buf[:8])
+        if head != MAGIC:
+            if len(head) < 8 and MAGIC.startswith(head):
+                return truncated(0, "the file ends inside the MCAP magic")
+            return corrupt(0, "not an MCAP file (bad magic)")
+
+        def inner(records: memoryview, base: int | None, chunk_offset: int, cut: bool):
+            """Records of a chunk; ``base`` is their file offset (None when compressed)."""
+            c = _Cursor(records)
+            while c.pos < c.end:
+                start = c.pos
+                where = chunk_offset if base is None else base + start
+                try:
+                    opcode, length = _REC.unpack(c.take(9))
+                    body = _Cursor(c.take(length))
+                except _Short:
+                    if cut:
+                        return truncated(where, "the file ends inside a chunk"
+                                         + ("" if base is not None else " (compressed; its complete part was read)"))
+                    return corrupt(where, "a record overruns its chunk")
+                try:
+                    if opcode == OP_SCHEMA:
+                        sid, schema = _parse_schema(body)
+                        schemas[sid] = schema
+                        self._definitions[schema.name] = schema.data
+                    elif opcode == OP_CHANNEL:
+                        channel = _parse_channel(body)
+                        channels[channel.id] = channel
+                    elif opcode == OP_MESSAGE:
+                        cid, _, log_time, _ = _MSG_HEAD.unpack(body.take(_MSG_HEAD.size))
+                        channel = channels.get(cid)
+                        if channel is None:
+                            return corrupt(where, f"message on unknown channel {cid}")
+                        self._count += 1
+                        yield channel, schemas.get(channel.schema_id), where, (log_time, body.buf[body.pos:body.end])
+                    elif opcode not in _KNOWN_OPCODES:
+                        return corrupt(where, f"invalid record opcode 0x{opcode:02x} inside a chunk")
+                except (_Short, _Bad, struct.error) as exc:
+                    return corrupt(where, f"malformed record (opcode 0x{opcode:02x}) in chunk: {exc or 'too short'}")
+            return None
+
+        pos = 8
+        in_summary = False
+        while True:
+            if pos == size:
+                if in_summary:
+                    return truncated(pos, "the file ends inside the summary section (all messages were read)")
+                return truncated(pos, "the file ends without a summary or footer")
+            if pos + 9 > size:
+                return truncated(pos, "the file ends inside a record header")
+            opcode, length = _REC.unpack_from(buf, pos)
+            if opcode not in _KNOWN_OPCODES:
+                return corrupt(pos, f"invalid record opcode 0x{opcode:02x}")
+            end = pos + 9 + length
+            cut = end > size
+            if cut and opcode != OP_CHUNK:
+                return truncated(pos, f"the file ends inside a record (opcode 0x{opcode:02x}, {length} bytes)")
+            body = _Cursor(buf, pos + 9, min(end, size))
+            try:
+                if opcode == OP_CHUNK:
+                    body.take(16)  # message start/end times
+                    uncompressed_size = body.u64()
+                    crc = body.u32()
+                    compression = body.string()
+                    records_len = body.u64()
+                    records_start = body.pos
+                    available = body.end - records_start
+                    if not cut and records_start + records_len != end:
+                        return corrupt(pos, "chunk length fields disagree")
+                    if compression not in ("", "zstd", "lz4"):
+                        return corrupt(pos, f"unknown chunk compression {compression!r}")
+                    raw = buf[records_start:records_start + min(records_len, available)]
+                    if cut:
+                        if compression == "":
+                            records, base = raw, records_start
+                        else:
+                            records, base = memoryview(_decompress_partial(compression, bytes(raw))), None
+                    else:
+                        data = _decompress(compression, bytes(raw) if compression else raw, uncompressed_size)
+                        if len(data) != uncompressed_size:
+                            return corrupt(pos, f"chunk holds {len(data)} bytes, its header says {uncompressed_size}")
+                        if crc and zlib.crc32(data) != crc:
+                            return corrupt(pos, "chunk CRC mismatch")
+                        records, base = memoryview(data), (records_start if compression == "" else None)
+                    error = yield from inner(records, base, pos, cut)
+                    if error is not None:
+                        return error
+                    if cut:
+                        return truncated(pos if base is None else records_start + len(records),
+                                         "the file ends inside a chunk"
+                                         + ("" if base is not None else " (compressed; its complete part was read)"))
+                elif opcode == OP_SCHEMA and not in_summary:
+                    sid, schema = _parse_schema(body)
+                    schemas[sid] = schema
+                    self._definitions[schema.name] = schema.data
+                elif opcode == OP_CHANNEL and not in_summary:
+                    channel = _parse_channel(body)
+                    channels[channel.id] = channel
+                elif opcode == OP_MESSAGE:
+                    if in_summary:
+                        return corrupt(pos, "message record in the summary section")
+                    cid, _, log_time, _ = _MSG_HEAD.unpack(body.take(_MSG_HEAD.size))
+                    channel = channels.get(cid)
+                    if channel is None:
+                        return corrupt(pos, f"message on unknown channel {cid}")
+                    self._count += 1
+                    yield channel, schemas.get(channel.schema_id), pos, (log_time, buf[body.pos:body.end])
+                elif opcode == OP_MESSAGE_INDEX:  # checked for structure, so damage is located here
+                    body.u16()
+                    n = body.u32()
+                    if n % 16 or body.pos + n != body.end:
+                        return corrupt(pos, "malformed message index record")
+                elif opcode == OP_METADATA:
+                    body.string()
+                    _parse_map(body)
+                    if body.pos != body.end:
+                        return corrupt(pos, "malformed metadata record")
+                elif opcode == OP_DATA_END:
+                    in_summary = True
+                    expected = body.u32()
+                    if expected and _crc(buf, 0, pos) != expected:
+                        # Chunks carry their own CRCs: what was yielded is intact, the damage is in
+                        # other data-section records (metadata, attachments, message indexes).
+                        return corrupt(pos, "the data section's CRC does not match (the messages read "
+                                            "passed their chunk CRCs)")
+                elif opcode == OP_FOOTER:
+                    summary_start, _, summary_crc = body.u64(), body.u64(), body.u32()
+                    if summary_crc and _crc(buf, summary_start or pos, pos + 9 + 16) != summary_crc:
+                        return corrupt(summary_start or pos, "the summary section's CRC does not match")
+                    if bytes(buf[end:end + 8]) != MAGIC:
+                        if end + 8 > size:
+                            return truncated(end, "the file ends inside the closing magic")
+                        return corrupt(end, "bad closing magic after the footer")
+                    return None
+            except (_Short, _Bad, struct.error) as exc:
+                if cut and isinstance(exc, _Short):
+                    return truncated(pos, "the file ends inside a chunk header")
+                return corrupt(pos, f"malformed record (opcode 0x{opcode:02x}): {exc or 'too short'}")
+            pos = end
+
+
+def read_bag(
+    path: str | os.PathLike[str],
+    topics: Iterable[str] | None = None,
+    *,
+    decode: str = "ros",
+    strict: bool = True,
+) -> Iterator[BagMessage]:
+    """Shorthand for ``BagReader(path, strict=strict).messages(topics, decode=decode)``."""
+    return BagReader(path, strict=strict).messages(topics, decode=decode)

@@ -1,0 +1,334 @@
+"""What every elm_footstep node shares: parameter tables, ``--help``, params-file checks, ``main()``.
+
+A node module declares its parameters once, as a tuple of :class:`Param`, and calls
+:func:`run_node`. ``--help`` is answered from that table before rclpy is imported; params files
+given with ``--ros-args --params-file FILE`` are checked against it before ``rclpy.init`` so a
+malformed file, an unknown parameter or a wrongly typed value fails at start-up with a message that
+names the file and the parameter (rcl's own parser error is not that clear).
+"""
+from __future__ import annotations
+
+import logging
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from types import SimpleNamespace
+from typing import Any, Callable, Sequence
+
+import yaml
+
+_log = logging.getLogger(__name__)
+
+EXIT_OK, EXIT_STARTUP = 0, 2
+# Parameters every rclpy node has; allowed in params files of any node.
+_BUILTIN_PARAMS = ("use_sim_time", "start_type_description_service")
+_TYPE_NAMES = {bool: "bool", int: "integer", float: "double", str: "string"}
+
+
+class StartupError(Exception):
+    """A node cannot start (bad parameter, missing file, unknown type); the message says why."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One ROS parameter: name, default, one-line description (with units), element type for lists."""
+
+    name: str
+    default: Any
+    description: str
+    element: type | None = None  # element type of a list parameter (needed when the default is [])
+
+    @property
+    def kind(self) -> type:
+        return list if isinstance(self.default, (list, tuple)) else type(self.default)
+
+    @property
+    def element_type(self) -> type:
+        if self.element is not None:
+            return self.element
+        if self.default:
+            return type(self.default[0])
+        return str
+
+    def type_label(self) -> str:
+        if self.kind is list:
+            return f"{_TYPE_NAMES[self.element_type]}[]"
+        return _TYPE_NAMES[self.kind]
+
+    def check(self, value: Any) -> str | None:
+        """Why ``value`` cannot be this parameter's value (None when it can)."""
+        def fits(v: Any, t: type) -> bool:
+            if t is float:
+                return isinstance(v, float)
+            if t is int:
+                return isinstance(v, int) and not isinstance(v, bool)
+            return isinstance(v, t)
+        if self.kind is list:
+            if not isinstance(value, list):
+                return f"must be a list of {_TYPE_NAMES[self.element_type]}"
+            bad = [v for v in value if not fits(v, self.element_type)]
+            if bad:
+                return f"must be a list of {_TYPE_NAMES[self.element_type]} ({bad[0]!r} is not)"
+            return None
+        if not fits(value, self.kind):
+            hint = " (write e.g. 1.0, not 1)" if self.kind is float and isinstance(value, int) else ""
+            return f"must be a {_TYPE_NAMES[self.kind]}, got {type(value).__name__} {value!r}{hint}"
+        return None
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """What ``main()`` needs to know about a node before rclpy exists."""
+
+    name: str                       # default node name
+    executable: str                 # console script name
+    summary: str                    # one paragraph for --help
+    params: tuple[Param, ...]
+    factory: Callable[[], Any]      # builds the rclpy node (after rclpy.init)
+    notes: str = ""                 # extra --help text (topics, keys)
+    # SIGINT/SIGTERM complete the node's ``finished`` future instead of interrupting it, so a
+    # callback is never cut off mid-way (the recorder never stops inside a bag write).
+    graceful_stop: bool = False
+
+
+def split_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """argv[1:] -> (user arguments, ROS arguments: everything from the first ``--ros-args`` on)."""
+    args = list(argv[1:])
+    if "--ros-args" in args:
+        i = args.index("--ros-args")
+        return args[:i], args[i:]
+    return args, []
+
+
+def help_text(spec: NodeSpec) -> str:
+    lines = [
+        f"usage: {spec.executable} [--help] [--ros-args [-p NAME:=VALUE]... [--params-file FILE]...]",
+        f"       (or: ros2 run elm_footstep {spec.executable} --ros-args ...)",
+        "",
+        spec.summary.strip().replace("``", ""),
+        "",
+        f"Parameters of node '{spec.name}' (YAML files use the '/**: ros__parameters:' form):",
+    ]
+    width = max(len(p.name) for p in spec.params) if spec.params else 0
+    for p in spec.params:
+        lines.append(f"  {p.name.ljust(width)}  {p.type_label():9s} default {_yaml(p.default)}")
+        lines.append(f"  {' ' * width}  {p.description}")
+    lines.append(f"  {'use_sim_time'.ljust(width)}  {'bool':9s} default false")
+    lines.append(f"  {' ' * width}  take time from /clock (every node honours it)")
+    if spec.notes:
+        lines += ["", spec.notes.strip()]
+    return "\n".join(lines) + "\n"
+
+
+def _yaml(value: Any) -> str:
+    """A default as it is written in a params file."""
+    text = yaml.safe_dump(list(value) if isinstance(value, tuple) else value, default_flow_style=True)
+    return text.replace("\n...\n", "").strip()
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for key, sub in value.items():
+            _flatten(f"{prefix}.{key}" if prefix else str(key), sub, out)
+    else:
+        out[prefix] = value
+
+
+def _applies(pattern: str, node_name: str) -> bool:
+    pattern = str(pattern)
+    if pattern in ("/**", "**"):
+        return True
+    last = pattern.rstrip("/").split("/")[-1]
+    return last in (node_name, "*")
+
+
+def _node_name_override(ros_args: Sequence[str], default: str) -> str:
+    for i, arg in enumerate(ros_args):
+        if arg in ("-r", "--remap") and i + 1 < len(ros_args):
+            rule = ros_args[i + 1]
+            if rule.startswith("__node:=") or rule.startswith("__name:="):
+                return rule.split(":=", 1)[1]
+    return default
+
+
+def check_params_files(spec: NodeSpec, ros_args: Sequence[str]) -> None:
+    """Validate every ``--params-file`` for this node; raise StartupError naming file and parameter."""
+    node_name = _node_name_override(ros_args, spec.name)
+    known = {p.name: p for p in spec.params}
+    for i, arg in enumerate(ros_args):
+        if arg != "--params-file":
+            continue
+        if i + 1 >= len(ros_args):
+            raise StartupError("--params-file needs a file name")
+        path = Path(ros_args[i + 1])
+        if not path.is_file():
+            raise StartupError(f"params file {path} does not exist")
+        try:
+            document = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError) as exc:
+            raise StartupError(f"params file {path} cannot be read: {exc}") from None
+        except yaml.YAMLError as exc:
+            raise StartupError(f"params file {path} is not valid YAML: {exc}") from None
+        if not isinstance(document, dict) or not document:
+            raise StartupError(
+                f"params file {path} must map node names to 'ros__parameters', e.g.\n"
+                f"/**:\n  ros__parameters:\n    {spec.params[0].name if spec.params else 'name'}: ...")
+        for pattern, section in document.items():
+            if not isinstance(section, dict) or "ros__parameters" not in section:
+                raise StartupError(f"params file {path}: section {pattern!r} has no 'ros__parameters' mapping")
+            extra = set(section) - {"ros__parameters"}
+            if extra:
+                raise StartupError(f"params file {path}: section {pattern!r} has unexpected keys {sorted(extra)}")
+            params = section["ros__parameters"]
+            if params is None:
+                continue
+            if not isinstance(params, dict):
+                raise StartupError(f"params file {path}: {pattern!r} ros__parameters must be a mapping")
+            if not _applies(pattern, node_name):
+                continue
+            flat: dict[str, Any] = {}
+            _flatten("", params, flat)
+            for name, value in flat.items():
+                if name in _BUILTIN_PARAMS or name.startswith("qos_overrides."):
+                    if name == "use_sim_time" and not isinstance(value, bool):
+                        raise StartupError(f"params file {path}: parameter 'use_sim_time' must be true or false")
+                    continue
+                param = known.get(name)
+                if param is None:
+                    raise StartupError(
+                        f"params file {path}: node '{node_name}' has no parameter {name!r} "
+                        f"(it has: {', '.join(sorted(known))}; parameters of other nodes go under their node name)")
+                problem = param.check(value)
+                if problem:
+                    raise StartupError(f"params file {path}: parameter {name!r} {problem}")
+
+
+def declare_parameters(node: Any, params: Sequence[Param]) -> SimpleNamespace:
+    """Declare ``params`` on ``node`` (with descriptions) and return their values by name."""
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.exceptions import InvalidParameterTypeException
+    from rclpy.parameter import Parameter
+
+    array_types = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
+                   int: Parameter.Type.INTEGER_ARRAY, bool: Parameter.Type.BOOL_ARRAY}
+    values: dict[str, Any] = {}
+    for p in params:
+        descriptor = ParameterDescriptor(description=p.description)
+        try:
+            if p.kind is list:
+                value = node.declare_parameter(p.name, array_types[p.element_type], descriptor).value
+                value = list(p.default) if value is None else list(value)
+            else:
+                value = node.declare_parameter(p.name, p.default, descriptor).value
+        except InvalidParameterTypeException as exc:
+            hint = " (write e.g. 2.0, not 2)" if p.kind is float else ""
+            raise StartupError(f"parameter {p.name!r} must be a {p.type_label()}{hint}: {exc}") from None
+        problem = p.check(value)
+        if problem:
+            raise StartupError(f"parameter {p.name!r} {problem}")
+        values[p.name] = value
+    return SimpleNamespace(**values)
+
+
+def wall_timer(node: Any, period_s: float, callback: Callable[[], Any]) -> Any:
+    """A timer on the steady (wall) clock: it keeps running with ``use_sim_time`` when no /clock
+    comes (ROS-time timers then never fire), for watchdogs, discovery and housekeeping."""
+    from rclpy.clock import Clock, ClockType
+    return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
+def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
+    """The ``main()`` of a node: --help, params-file checks, rclpy.init, spin, clean shutdown.
+
+    The node may define ``finished`` (an rclpy Future; spinning stops when it is done),
+    ``exit_code`` (int), ``foreground()`` (run in the main thread while a background thread
+    spins, e.g. the teleop keyboard loop) and ``close()`` (always called before shutdown, also
+    after SIGINT/SIGTERM: the recorder finishes its bag there).
+    """
+    argv = list(sys.argv if argv is None else argv)
+    user_args, ros_args = split_args(argv)
+    if "-h" in user_args or "--help" in user_args:
+        sys.stdout.write(help_text(spec))
+        return EXIT_OK
+    if user_args:
+        sys.stderr.write(f"{spec.executable}: unexpected arguments {user_args}; set parameters with "
+                         f"--ros-args -p NAME:=VALUE (see --help)\n")
+        return EXIT_STARTUP
+    try:
+        check_params_files(spec, ros_args)
+    except StartupError as exc:
+        sys.stderr.write(f"{spec.executable}: {exc}\n")
+        return EXIT_STARTUP
+
+    import signal
+    import threading
+
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    try:
+        rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO if spec.graceful_stop else None)
+    except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
+        sys.stderr.write(f"{spec.executable}: the ROS arguments were rejected: {exc}\n")
+        return EXIT_STARTUP
+    node = None
+    executor = None
+    spinner = None
+    code = EXIT_OK
+    try:
+        try:
+            node = spec.factory()
+        except StartupError as exc:
+            sys.stderr.write(f"{spec.executable}: {exc}\n")
+            return EXIT_STARTUP
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        finished = getattr(node, "finished", None)
+        foreground = getattr(node, "foreground", None)
+        try:
+            if foreground is not None:
+                spinner = threading.Thread(target=_spin_quietly, args=(executor,), daemon=True)
+                spinner.start()
+                foreground()
+            elif finished is not None:
+                if spec.graceful_stop:
+                    def stop(signum: int, frame: Any) -> None:
+                        if not finished.done():
+                            finished.set_result(signum)
+                    signal.signal(signal.SIGINT, stop)
+                    signal.signal(signal.SIGTERM, stop)
+                # A timeout, so that a Python signal handler runs even when the graph is quiet.
+                while rclpy.ok() and not finished.done():
+                    executor.spin_once(timeout_sec=0.1)
+            else:
+                executor.spin()
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass
+        except StartupError as exc:
+            sys.stderr.write(f"{spec.executable}: {exc}\n")
+            code = EXIT_STARTUP
+        code = code or int(getattr(node, "exit_code", EXIT_OK) or EXIT_OK)
+        return code
+    finally:
+        try:
+            close = getattr(node, "close", None)
+            if close is not None:
+                close()
+        finally:
+            # Stop the spinning thread before the node goes away (else rcl aborts the process).
+            if executor is not None:
+                executor.shutdown(timeout_sec=2.0)
+            if spinner is not None:
+                spinner.join(timeout=2.0)
+            if node is not None:
+                node.destroy_node()
+            rclpy.try_shutdown()
+
+
+def _spin_quietly(executor: Any) -> None:
+    from rclpy.executors import ExternalShutdownException
+    try:
+        executor.spin()
+    except (ExternalShutdownException, KeyboardInterrupt):
+        pass

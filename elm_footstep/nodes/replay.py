@@ -1,0 +1,308 @@
+"""``replay``: play a bag onto its topics with the original timing (like ``ros2 bag play``).
+
+Messages are published serialized, exactly as stored, each at ``start + (t - t0 - start_offset) / rate``
+on the wall clock, where ``t0`` is the bag's first timestamp. Options: ``rate`` factor,
+``start_offset_s`` into the bag, ``duration_s``, ``loop``, a ``topics`` selection and ``/clock`` publication
+(``clock: true``) carrying the bag's time, so nodes with ``use_sim_time`` follow the replay.
+A truncated bag plays up to its damage, then a warning names the file and byte offset.
+"""
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Iterable, Iterator, Sequence
+
+from elm_footstep.bags import BagError, BagReader, UnknownMessageTypeError, message_class
+from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node, wall_timer
+
+PARAMS = (
+    Param("bag", "", "bag to play: a rosbag2 directory (metadata.yaml + .mcap) or a lone .mcap file"),
+    Param("rate", 1.0, "playback speed factor (2.0 = twice as fast)"),
+    Param("start_offset_s", 0.0, "skip this much of the bag's beginning, s"),
+    Param("duration_s", 0.0, "play only this much of the bag after the start offset, s (0 = to the end)"),
+    Param("loop", False, "play again from the start offset when the bag ends"),
+    Param("topics", [], "topics to play; [] = all topics of the bag", str),
+    Param("clock", False, "publish /clock (rosgraph_msgs/Clock) with the bag's time"),
+    Param("clock_rate_hz", 100.0, "how often /clock is published while playing, Hz"),
+    Param("wait_for_subscribers_s", 0.0, "before playing, wait up to this long for a subscriber on every played topic, s"),
+    Param("delay_s", 0.0, "sleep this long before each pass (after the wait for subscribers), s"),
+    Param("queue_depth", 100, "publisher history depth"),
+)
+
+
+@dataclass
+class PlayStats:
+    """What a player did: messages published, loops completed, worst lateness seen."""
+
+    published: int = 0
+    loops: int = 0
+    max_late_s: float = 0.0
+
+
+class Player:
+    """Publishes a stream of (topic, timestamp_ns, payload) with the original spacing; no ROS inside.
+
+    Args:
+        source: called once per pass, returns the pass's messages in file order.
+        publish: ``publish(topic, payload)``.
+        rate: speed factor (> 0).
+        start_offset_ns: skip messages before ``first_timestamp + start_offset_ns``.
+        duration_ns: end a pass after this much bag time past the offset (None: at the end).
+        loop: repeat passes until stopped.
+        delay_s: wall time to wait before each pass.
+        publish_clock: ``publish_clock(bag_time_ns)`` at ``clock_period_s`` (None: no clock).
+        now, sleep: the wall clock (s) and sleeper, replaceable in tests.
+    """
+
+    def __init__(
+        self,
+        source: Callable[[], Iterable[tuple[str, int, Any]]],
+        publish: Callable[[str, Any], None],
+        *,
+        rate: float = 1.0,
+        start_offset_ns: int = 0,
+        duration_ns: int | None = None,
+        loop: bool = False,
+        delay_s: float = 0.0,
+        publish_clock: Callable[[int], None] | None = None,
+        clock_period_s: float = 0.01,
+        now: Callable[[], float] = time.monotonic,
+        sleep: Callable[[float], None] | None = None,
+    ) -> None:
+        if not rate > 0:
+            raise ValueError(f"rate must be > 0 (got {rate})")
+        if delay_s < 0:
+            raise ValueError(f"delay must be >= 0 (got {delay_s} s)")
+        if start_offset_ns < 0:
+            raise ValueError(f"start offset must be >= 0 (got {start_offset_ns} ns)")
+        if duration_ns is not None and duration_ns <= 0:
+            raise ValueError(f"duration must be > 0 (got {duration_ns} ns)")
+        self.duration_ns = duration_ns
+        self.source, self.publish, self.rate = source, publish, float(rate)
+        self.start_offset_ns, self.loop, self.delay_s = int(start_offset_ns), loop, float(delay_s)
+        self.publish_clock, self.clock_period_s = publish_clock, float(clock_period_s)
+        self.now = now
+        self._stop = threading.Event()
+        self.sleep = sleep or (lambda s: self._stop.wait(s))
+        self.stats = PlayStats()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    @property
+    def stopped(self) -> bool:
+        return self._stop.is_set()
+
+    def _clock(self, bag_time_ns: int) -> None:
+        """Publish /clock, never backwards within a pass."""
+        bag_time_ns = max(bag_time_ns, self._last_clock)
+        self._last_clock = bag_time_ns
+        self.publish_clock(bag_time_ns)
+
+    def _wait_until(self, due: float, stamp: int, bag_time: Callable[[float], int]) -> None:
+        """Sleep until wall time ``due`` (the message stamped ``stamp``), publishing /clock on the way."""
+        while not self._stop.is_set():
+            now = self.now()
+            if self.publish_clock is not None:
+                next_tick = self._next_clock
+                if next_tick <= now:
+                    self._clock(min(bag_time(now), stamp))
+                    self._next_clock = max(next_tick + self.clock_period_s, now)
+                    continue
+                wake = min(due, next_tick)
+            else:
+                wake = due
+            if wake <= now:
+                if due <= now:
+                    return
+                continue
+            self.sleep(wake - now)
+
+    def run(self) -> PlayStats:
+        """Play until the source is exhausted (or forever with ``loop``) or :meth:`stop`."""
+        while not self._stop.is_set():
+            if self.delay_s > 0:
+                self.sleep(self.delay_s)
+                if self._stop.is_set():
+                    break
+            played = self._one_pass()
+            self.stats.loops += 1
+            if not self.loop or not played:
+                break
+        return self.stats
+
+    def _one_pass(self) -> int:
+        played = 0
+        messages: Iterator[tuple[str, int, Any]] = iter(self.source())
+        t0: int | None = None
+        wall0 = 0.0
+        self._next_clock = self.now()
+        self._last_clock = 0
+
+        def bag_time(wall: float) -> int:  # integer ns: float64 cannot hold epoch ns exactly
+            return t0 + self.start_offset_ns + int(round((wall - wall0) * self.rate * 1e9)) if t0 is not None else 0
+
+        for topic, stamp, payload in messages:
+            if self._stop.is_set():
+                break
+            if t0 is None:
+                t0, wall0 = stamp, self.now()
+            offset = stamp - t0 - self.start_offset_ns
+            if offset < 0:
+                continue
+            if self.duration_ns is not None and offset > self.duration_ns:
+                break
+            due = wall0 + offset * 1e-9 / self.rate
+            self._wait_until(due, stamp, bag_time)
+            if self._stop.is_set():
+                break
+            late = self.now() - due
+            self.stats.max_late_s = max(self.stats.max_late_s, late)
+            if self.publish_clock is not None:
+                self._clock(stamp)
+            self.publish(topic, payload)
+            played += 1
+            self.stats.published += 1
+        return played
+
+
+def _make_node() -> Any:
+    from rclpy.node import Node
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.task import Future
+    from rosgraph_msgs.msg import Clock
+
+    class Replay(Node):
+        """Thin adapter: opens the bag, makes publishers, runs a Player in a thread."""
+
+        def __init__(self) -> None:
+            super().__init__("replay")
+            self.p = declare_parameters(self, PARAMS)
+            if not self.p.bag:
+                raise StartupError("parameter 'bag' is required (e.g. --ros-args -p bag:=runs/trot)")
+            if not self.p.rate > 0:
+                raise StartupError(f"parameter 'rate' must be > 0 (got {self.p.rate})")
+            if self.p.delay_s < 0:
+                raise StartupError(f"parameter 'delay_s' must be >= 0 (got {self.p.delay_s})")
+            if self.p.duration_s < 0:
+                raise StartupError(f"parameter 'duration_s' must be >= 0 (got {self.p.duration_s})")
+            if self.p.start_offset_s < 0:
+                raise StartupError(f"parameter 'start_offset_s' must be >= 0 (got {self.p.start_offset_s})")
+            try:
+                self.reader = BagReader(self.p.bag, strict=False)
+                available = self.reader.topics
+            except BagError as exc:
+                raise StartupError(f"cannot open bag {self.p.bag!r}: {exc}") from None
+            selected = [t if t.startswith("/") else "/" + t for t in self.p.topics] or list(available)
+            missing = [t for t in selected if t not in available]
+            if missing:
+                raise StartupError(f"bag {self.p.bag} has no topic(s) {missing}; it has {sorted(available)}")
+            if self.p.clock and "/clock" in selected:
+                # Two /clock sources would make time jump back and forth.
+                selected.remove("/clock")
+                self.get_logger().info("the bag's own /clock is not played: clock:=true publishes the replay's clock")
+            info = self.reader.info
+            if info is not None and self.p.start_offset_s * 1e9 > info.duration_ns:
+                raise StartupError(f"start_offset_s {self.p.start_offset_s} is past the end of {self.p.bag} "
+                                   f"(duration {info.duration_ns * 1e-9:.3f} s)")
+            self.selected = selected
+            self.pubs: dict[str, Any] = {}
+            for topic in selected:
+                meta = available[topic]
+                try:
+                    cls = message_class(meta.type)
+                except UnknownMessageTypeError as exc:
+                    raise StartupError(f"cannot play {topic}: {exc}") from None
+                self.pubs[topic] = self.create_publisher(cls, topic, self._qos(meta.offered_qos_profiles))
+            self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.p.clock else None
+            self.finished = Future()
+            self.exit_code = 0
+            self._start_wall = time.monotonic()
+            self.player = Player(
+                self._source, self._publish, rate=self.p.rate,
+                start_offset_ns=int(round(self.p.start_offset_s * 1e9)), loop=self.p.loop, delay_s=self.p.delay_s,
+                duration_ns=int(round(self.p.duration_s * 1e9)) or None,
+                publish_clock=self._publish_clock if self.clock_pub else None,
+                clock_period_s=1.0 / max(self.p.clock_rate_hz, 1e-3),
+            )
+            self._thread: threading.Thread | None = None
+            self._timer = wall_timer(self, 0.05, self._tick)
+            self.get_logger().info(f"playing {self.p.bag}: {len(selected)} topics at rate {self.p.rate}"
+                                   + (" (loop)" if self.p.loop else "") + (" with /clock" if self.p.clock else ""))
+
+        def _qos(self, offered: list[dict[str, Any]]) -> QoSProfile:
+            reliable = all(p.get("reliability", "reliable") in ("reliable", 1) for p in offered)
+            latched = bool(offered) and all(p.get("durability") in ("transient_local", 1) for p in offered)
+            return QoSProfile(
+                history=HistoryPolicy.KEEP_LAST, depth=self.p.queue_depth,
+                reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
+            )
+
+        def _source(self) -> Iterator[tuple[str, int, bytes]]:
+            for topic, _, stamp, data in self.reader.messages(self.selected, decode="raw"):
+                yield topic, stamp, data
+            if self.reader.damage is not None:
+                self.get_logger().warning(f"bag damaged, played up to it: {self.reader.damage}")
+
+        def _publish(self, topic: str, payload: bytes) -> None:
+            self.pubs[topic].publish(payload)
+
+        def _publish_clock(self, stamp_ns: int) -> None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(int(stamp_ns), 1_000_000_000)
+            self.clock_pub.publish(msg)
+
+        def _ready(self) -> bool:
+            if self.p.wait_for_subscribers_s <= 0:
+                return True
+            lonely = [t for t, pub in self.pubs.items() if pub.get_subscription_count() == 0]
+            if lonely and time.monotonic() - self._start_wall > self.p.wait_for_subscribers_s:
+                self.get_logger().warning(f"no subscriber on {lonely} after {self.p.wait_for_subscribers_s} s; "
+                                          "playing anyway")
+                return True
+            return not lonely
+
+        def _tick(self) -> None:
+            if self._thread is None:
+                if self._ready():
+                    self._thread = threading.Thread(target=self._play, name="replay", daemon=True)
+                    self._thread.start()
+            elif not self._thread.is_alive() and not self.finished.done():
+                self.finished.set_result(True)
+
+        def _play(self) -> None:
+            try:
+                stats = self.player.run()
+                self.get_logger().info(f"replay done: {stats.published} messages, {stats.loops} pass(es), "
+                                       f"worst lateness {stats.max_late_s * 1e3:.1f} ms")
+            except Exception as exc:  # noqa: BLE001 - reported, and the node exits non-zero
+                self.get_logger().error(f"replay failed: {exc}")
+                self.exit_code = 1
+
+        def close(self) -> None:
+            self.player.stop()
+            if self._thread is not None:
+                self._thread.join(timeout=2.0)
+
+    return Replay()
+
+
+SPEC = NodeSpec(
+    name="replay",
+    executable="replay",
+    summary=__doc__ or "",
+    params=PARAMS,
+    factory=_make_node,
+    graceful_stop=True,
+    notes="Example: replay --ros-args -p bag:=runs/trot -p rate:=0.5 -p clock:=true",
+)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    return run_node(SPEC, argv)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

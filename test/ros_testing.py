@@ -1,0 +1,117 @@
+"""Helpers for tests that run nodes over DDS: an isolated ROS domain per test, node subprocesses,
+and an in-process rclpy context (its own domain id) for publishing and subscribing."""
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+REPO = Path(__file__).resolve().parents[1]
+_counter = itertools.count()
+
+
+def unique_domain_id() -> int:
+    """A ROS_DOMAIN_ID no parallel test run shares (0..101 are the valid Fast DDS ids)."""
+    return 1 + (os.getpid() * 7 + next(_counter)) % 100
+
+
+def ros_env(domain_id: int, log_dir: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    venv = Path(sys.prefix)
+    prefixes = [p for p in env.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if p]
+    if str(venv) not in prefixes:
+        prefixes.append(str(venv))
+    env.update(
+        AMENT_PREFIX_PATH=os.pathsep.join(prefixes),
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        ROS_LOG_DIR=str(log_dir),
+        PYTHONPATH=os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep),
+        PYTHONUNBUFFERED="1",
+    )
+    return env
+
+
+class NodeProcess:
+    """A node started as ``python -m MODULE --ros-args ...``; output kept in files for messages."""
+
+    def __init__(self, module: str, ros_args: Sequence[str], env: dict[str, str], workdir: Path, **popen: Any) -> None:
+        name = module.rsplit(".", 1)[-1]
+        self.out_path = workdir / f"{name}.{next(_counter)}.log"
+        self._out = open(self.out_path, "wb")
+        args = [sys.executable, "-m", module]
+        if ros_args:
+            args += ["--ros-args", *ros_args]
+        popen.setdefault("stdout", self._out)
+        popen.setdefault("stderr", subprocess.STDOUT)
+        self.proc = subprocess.Popen(args, env=env, cwd=workdir, **popen)
+
+    def output(self) -> str:
+        self._out.flush()
+        return self.out_path.read_text(errors="replace")
+
+    def wait(self, timeout: float) -> int:
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"node did not exit within {timeout} s; output:\n{self.output()}") from None
+
+    def signal(self, sig: int) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+            try:
+                self.proc.wait(5)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._out.close()
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, what: str, spin: Callable[[], None] | None = None) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(0.02)
+        if predicate():
+            return
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+class RosContext:
+    """An rclpy context on its own domain, with one node, for the test process itself."""
+
+    def __init__(self, domain_id: int) -> None:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(f"test_{os.getpid()}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self, seconds: float = 0.02) -> None:
+        deadline = time.monotonic() + seconds
+        while True:
+            left = deadline - time.monotonic()
+            self.executor.spin_once(timeout_sec=max(left, 0.0))
+            if left <= 0:
+                break
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()

@@ -1,0 +1,35 @@
+"""The benchmark commands run at a tiny size and write their figures (keys as the issues name them)."""
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _bench(tmp_path, *args: str) -> dict:
+    out = tmp_path / "figures.json"
+    run = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "bench", *args, "--json", str(out)], cwd=REPO,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    return json.loads(out.read_text())
+
+
+def test_bench_opelm_tiny_runs_hpelm_beside_it(tmp_path):
+    fig = _bench(tmp_path, "opelm", "--preset", "tiny")
+    for key in ("train_s", "test_mse", "hpelm_train_s", "hpelm_test_mse", "peak_rss_gib"):
+        assert key in fig and math.isfinite(fig[key]), fig
+    assert fig["kernels"] == 40
+    # both fit the same smooth problem far better than predicting its mean (variance ~1.2)
+    assert fig["test_mse"] < 0.6 and fig["hpelm_test_mse"] < 0.9
+
+
+def test_bench_eval_small_model(tmp_path):
+    fig = _bench(tmp_path, "eval", "--kernels", "100", "--queries", "300", "--batch", "2000")
+    for key in ("single_query_us_median", "batch_queries_per_s", "model_bytes_binary", "model_bytes_xml"):
+        assert key in fig and fig[key] > 0, fig
+    assert fig["kernels"] == 100
+    assert fig["model_bytes_binary"] < fig["model_bytes_xml"]

@@ -18,6 +18,7 @@ CONSOLE_SCRIPTS = [
     "teleop = elm_footstep.nodes.teleop:main",
     "sim_bridge = elm_footstep.nodes.sim:main",
     "policy = elm_footstep.nodes.policy:main",
+    "trainer = elm_footstep.nodes.trainer:main",
 ]
 
 setup(

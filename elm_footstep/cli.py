@@ -14,22 +14,43 @@ from typing import Sequence
 
 # name -> (module, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
+    "demo": ("elm_footstep.commands.demo", "the main job: sim bridge + policy nodes, scripted drive, pushes, ball, bag, video, plots"),
     "fit-demo": ("elm_footstep.commands.fit_demo", "fit an OP-ELM on a built-in problem and print the table"),
+    "table1": ("elm_footstep.commands.table1", "the simple task of Section III: time-optimal BVP, OP-ELM vs MDP, Table I, Fig. 1"),
+    "evaluate": ("elm_footstep.commands.evaluate", "the paper's impulse protocol: failure rate, cost, Fig. 5"),
+    "render": ("elm_footstep.commands.render", "render a disturbed rollout (push + ball) to MP4, PNG and plots"),
+    "train": ("elm_footstep.commands.train", "offline trainer: disturbed trajectory optimisations -> bags -> OP-ELM foothold model"),
 }
 
 # bench name -> (module, one-line help)
 BENCHMARKS: dict[str, tuple[str, str]] = {
     "opelm": ("elm_footstep.bench.opelm_bench", "OP-ELM training time and accuracy against hpelm"),
     "eval": ("elm_footstep.bench.eval_bench", "SLFN evaluation latency, throughput and model file sizes"),
+    "trot": ("elm_footstep.bench.trot_bench", "undisturbed trotting of the simulated StarlETH: falls, tracking"),
+    "latency": ("elm_footstep.bench.latency_bench", "state -> foothold round trip over DDS between the sim bridge and policy nodes"),
+    "sim": ("elm_footstep.bench.sim_bench", "real-time factor of simulation + controller on one core"),
+    "train": ("elm_footstep.bench.train_bench", "trainer throughput: rollouts/s/core, case optimisation time, fit time, paper estimate"),
 }
 
 
 def _add_group(subparsers: argparse._SubParsersAction, table: dict[str, tuple[str, str]]) -> None:
     for name, (module_name, help_text) in table.items():
-        module = importlib.import_module(module_name)
+        try:
+            module = importlib.import_module(module_name)
+        except Exception as exc:  # noqa: BLE001 - one broken command must not take the others down
+            parser = subparsers.add_parser(name, help=f"{help_text} (UNAVAILABLE: {exc})")
+            parser.set_defaults(_run=_unavailable(name, module_name, exc))
+            continue
         parser = subparsers.add_parser(name, help=help_text, description=(module.__doc__ or help_text).strip())
         module.add_arguments(parser)
         parser.set_defaults(_run=module.run)
+
+
+def _unavailable(name: str, module_name: str, exc: Exception):
+    def run(_args: argparse.Namespace) -> int:
+        print(f"elm-footstep {name}: unavailable, {module_name} failed to import: {exc!r}", file=sys.stderr)
+        return 1
+    return run
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -133,7 +133,9 @@ def test_cli_help_lists_the_subcommands():
     run = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "--help"], cwd=REPO,
                          capture_output=True, text=True, timeout=60)
     assert run.returncode == 0
-    assert "bench" in run.stdout and "fit-demo" in run.stdout
+    assert "bench" in run.stdout and "fit-demo" in run.stdout and "demo" in run.stdout
+    assert "UNAVAILABLE" not in run.stdout, run.stdout
     bench = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "bench", "--help"], cwd=REPO,
                            capture_output=True, text=True, timeout=60)
     assert "opelm" in bench.stdout and "eval" in bench.stdout
+    assert "UNAVAILABLE" not in bench.stdout, bench.stdout

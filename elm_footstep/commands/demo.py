@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         "sim_time_s": data["duration_s"],
         "messages_recorded": data["messages"],
         "round_trip_p50_ms": sim_stats.get("p50_ms", float("nan")),
-        "ip_fallback_ticks": int(sim_stats.get("ip_fallback_ticks", 0)),
+        "ip_fallback_queries": int(sim_stats.get("ip_fallback_queries", 0)),
         "pushes": sum(1 for e in sent["events"] if e[1] == "push"),
         "balls": sum(1 for e in sent["events"] if e[1] == "ball"),
         "policy": data["policy"],

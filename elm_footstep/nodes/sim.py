@@ -244,7 +244,7 @@ def _make_node() -> Any:
             status.level = DiagnosticStatus.OK if c.falls == 0 else DiagnosticStatus.WARN
             status.message = f"{c.falls} falls" if c.falls else "trotting"
             values = {"sim_time_s": self.live.time_s, "falls": c.falls, "impulses": c.impulses, "balls": c.balls,
-                      "footholds_received": c.footholds_received, "ip_fallback_ticks": self.live.external.stale_count,
+                      "footholds_received": c.footholds_received, "ip_fallback_queries": self.live.external.stale_count,
                       "command_timeouts": c.command_timeouts, **{f"round_trip_{k}": v for k, v in fig.items()}}
             status.values = [KeyValue(key=k, value=f"{v:.4g}" if isinstance(v, float) else str(v))
                              for k, v in values.items()]
@@ -266,7 +266,7 @@ def _make_node() -> Any:
 
                 figures = {"sim_time_s": self.live.time_s, "falls": c.falls, "fall_reasons": c.fall_reasons,
                            "impulses": c.impulses, "balls": c.balls, "footholds_received": c.footholds_received,
-                           "ip_fallback_ticks": self.live.external.stale_count, **self.round_trip_figures()}
+                           "ip_fallback_queries": self.live.external.stale_count, **self.round_trip_figures()}
                 Path(self.p.stats_file).write_text(json.dumps(figures, indent=2))
             import sys
             sys.stderr.write(  # plain stderr: after SIGINT the context (and /rosout) may already be gone

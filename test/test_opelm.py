@@ -252,3 +252,23 @@ def test_kernelset_subset_keeps_kinds():
     sub = ks.subset(np.array([8, 0, 4]))
     assert (sub.n_linear, sub.n_sigmoid, sub.n_gaussian) == (1, 1, 1)
     assert sub.sigmoid_bias[0] == 1.0
+
+
+def test_slfn_evaluation_matches_the_documented_formula():
+    """predict/predict_one (folded, exp-based) against the model file's formula with numpy's tanh in float64."""
+    X, Y = smooth_problem(seed=12)
+    for dtype in ("float32", "float64"):
+        m = OPELM(n_kernels=80, n_sigmoid=200, n_gaussian=40, random_state=0, dtype=dtype,
+                  sigmoid_gain=3.0).fit(X, Y).model_
+        Xq = np.random.default_rng(1).uniform(-3, 3, (300, X.shape[1]))  # also outside the data: saturation
+        ks = m.kernels.astype(np.float64)
+        z = (Xq - m.input_mean.astype(np.float64)) / m.input_scale.astype(np.float64)
+        H = ks.columns(z)
+        ref = m.output_mean.astype(np.float64) + m.output_scale.astype(np.float64) * (
+            H @ m.output_weight.astype(np.float64) + m.output_bias.astype(np.float64))
+        tol = 2e-4 if dtype == "float32" else 1e-9
+        scale = np.abs(ref).max()
+        np.testing.assert_allclose(m.predict(Xq), ref, atol=tol * scale)
+        np.testing.assert_allclose(np.array([m.predict_one(x) for x in Xq[:50]]), ref[:50], atol=tol * scale)
+        big = np.full(X.shape[1], 1e6)  # far saturation: finite, no overflow warnings escaping
+        assert np.all(np.isfinite(m.predict_one(big))) and np.all(np.isfinite(m.predict(big[None, :])))

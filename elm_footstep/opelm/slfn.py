@@ -138,8 +138,14 @@ class SLFN:
         np.add.at(lin_full, ks.linear_index, bl)  # linear kernels as one (d, p) matrix on raw x
         self._d = d = self.n_inputs
         # sigmoid weights with the bias as an extra input row: h = tanh([x, 1] · WbT)
-        self._sig_WbT = np.ascontiguousarray(np.vstack([W.T, b[None, :]]), dtype=dt)
-        self._sig_beta = np.ascontiguousarray(beta[nl:nl + ns], dtype=dt)
+        # tanh(u) = 1 − 2 / (exp(2u) + 1): numpy's exp is vectorised where its tanh is not (about 2-3×
+        # faster on CPUs without AVX-512); the 2 goes into the weights, the 1 and the −2 into the output
+        # layer, so the hidden layer costs exp, +1, reciprocal. exp overflows to inf for large u,
+        # giving exactly the limit tanh = 1; nothing can produce NaN.
+        beta_s = beta[nl:nl + ns]
+        const = const + beta_s.sum(axis=0)
+        self._sig_WbT = np.ascontiguousarray(2.0 * np.vstack([W.T, b[None, :]]), dtype=dt)
+        self._sig_beta = np.ascontiguousarray(-2.0 * beta_s, dtype=dt)
         self._lin_full = np.ascontiguousarray(lin_full, dtype=dt)
         self._gau_beta = np.ascontiguousarray(beta[nl + ns:], dtype=dt)
         self._gau_CT = np.ascontiguousarray(ks.gaussian_centre.T, dtype=dt)
@@ -162,7 +168,10 @@ class SLFN:
         y = self._const.copy()
         if self._has_sig:
             h = xb @ self._sig_WbT
-            np.tanh(h, out=h)
+            with np.errstate(over="ignore"):
+                np.exp(h, out=h)
+            h += 1.0
+            np.reciprocal(h, out=h)
             y += h @ self._sig_beta
         if self._has_lin:
             y += xb[:d] @ self._lin_full
@@ -193,7 +202,10 @@ class SLFN:
             if self._has_sig:
                 hs = h[:m]
                 np.matmul(xs, self._sig_WbT, out=hs)
-                np.tanh(hs, out=hs)
+                with np.errstate(over="ignore"):
+                    np.exp(hs, out=hs)
+                hs += 1.0
+                np.reciprocal(hs, out=hs)
                 y += hs @ self._sig_beta
             if self._has_lin:
                 y += xs[:, :d] @ self._lin_full

@@ -1,0 +1,65 @@
+"""Run the paper's impulse protocol on a foothold policy: failure rate (95 % Wilson CI), mean cost of
+the successful runs, the case-by-case CSV and the paper's Fig. 5 (I_x vs I_y, failed vs survived).
+
+Same ``--seed`` -> the same cases, so two policies can be compared case by case.
+"""
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--policy", default="ip", help="foothold policy: 'ip' (the inverted-pendulum rule)")
+    parser.add_argument("--impulses", type=int, default=1000, help="number of impulse cases (default 1000)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the case sampler (default 0)")
+    parser.add_argument("--json", help="write the summary figures to this JSON file")
+    parser.add_argument("--out", default="out/evaluate", help="directory for fig5.png and cases.csv")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--vx-range", type=float, nargs=2, default=(0.0, 0.6), metavar=("LOW", "HIGH"),
+                        help="command v_x range, m/s (default 0 0.6)")
+    parser.add_argument("--wz-range", type=float, nargs=2, default=(-0.3, 0.3), metavar=("LOW", "HIGH"),
+                        help="command omega_z range, rad/s (default -0.3 0.3)")
+    parser.add_argument("--ix-range", type=float, nargs=2, default=(-20.0, 20.0), metavar=("LOW", "HIGH"),
+                        help="impulse I_x range, kg m/s (default -20 20)")
+    parser.add_argument("--iy-range", type=float, nargs=2, default=(0.0, 15.0), metavar=("LOW", "HIGH"),
+                        help="impulse I_y range, kg m/s (default 0 15)")
+    parser.add_argument("--impulse-scale", type=float, default=1.0,
+                        help="multiply both impulse ranges (1 = the paper's protocol, default; 3 is the "
+                             "calibration for this model, see elm_footstep/evaluation.py)")
+    parser.add_argument("--impulse-duration", type=float, default=0.01,
+                        help="force window of an impulse, s (default 0.01)")
+    parser.add_argument("--duration", type=float, default=5.0, help="trotting after the impulse, s (default 5)")
+    parser.add_argument("--physics", choices=("nominal", "perturbed"), default="nominal",
+                        help="physics set-up: nominal, or perturbed (step 1.25 ms, friction 0.65, softer "
+                             "contacts, +10 %% torso mass unknown to the controller)")
+
+
+def run(args: argparse.Namespace) -> int:
+    import time
+    from pathlib import Path
+
+    from elm_footstep.evaluation import (ProtocolParameters, evaluate, plot_fig5, protocol_figures,
+                                         write_cases_csv)
+    from elm_footstep.report import format_table, write_json
+    from sim_bridge import IMPULSE_METHOD
+
+    protocol = ProtocolParameters(vx_range_mps=tuple(args.vx_range), wz_range_radps=tuple(args.wz_range),
+                                  ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
+                                  impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
+                                  duration_s=args.duration)
+    t0 = time.perf_counter()
+    result = evaluate(args.policy, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
+    wall = time.perf_counter() - t0
+    out = Path(args.out)
+    write_cases_csv(result.rows, out / "cases.csv")
+    f = result.figures
+    plot_fig5(result.rows, out / "fig5.png",
+              title=f"{args.policy} ({args.physics}, impulses x{args.impulse_scale:g}): failure rate {100 * f['failure_rate']:.1f} % "
+                    f"of {f['n']} impulses")
+    rows = [(k, f"{v:.4g}" if isinstance(v, float) else str(v)) for k, v in f.items()]
+    print(format_table(rows, ("figure", "value")))
+    print(f"wrote {out / 'fig5.png'} and {out / 'cases.csv'} ({wall:.0f} s)")
+    figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f,
+               "impulse_method": IMPULSE_METHOD, **protocol_figures(protocol), "wall_s": wall}
+    write_json(args.json, figures)
+    return 0

@@ -1,0 +1,29 @@
+"""sim_bridge: StarlETH in MuJoCo with its onboard walking-trot controller (plain Python, no ROS).
+
+Modules: ``robot`` (MJCF loading, named state, leg kinematics), ``gait`` (pattern + speed adaptation),
+``command`` (velocity command limits/smoothing), ``footholds`` (the foothold-policy interface, its
+state, the IP rule, IP + correction, external footholds, the sample recorder), ``force_distribution``
+(the contact-force QP), ``controller`` (the 400 Hz tick: leg state machine, swing, VMC),
+``disturbances`` (the impulse definition, the ball), ``cost`` (eq. 9 and the failure test),
+``simulation`` (cases, rollouts, results), ``config`` (ROS-style parameter files).
+
+Quick use::
+
+    from sim_bridge import Case, Impulse, rollout
+    result = rollout(Case(command=(0.4, 0.0, 0.0), impulse=Impulse(10.0, 5.0, time_s=2.3)))
+    result.failed, result.cost
+"""
+from .controller import ControllerParameters, TrotController
+from .cost import CostWeights, FailureCriteria
+from .disturbances import IMPULSE_METHOD, BallThrow, Impulse
+from .footholds import (FEATURE_NAMES, CorrectedPolicy, ExternalPolicy, FootholdPolicy, FootholdRecorder,
+                        FootholdState, InvertedPendulumPolicy)
+from .robot import JOINT_NAMES, LEGS, StarlETH, load_model, model_path
+from .simulation import Case, PhysicsVariant, RolloutResult, SimConfig, Simulation, rollout
+
+__all__ = [
+    "BallThrow", "Case", "ControllerParameters", "CorrectedPolicy", "CostWeights", "ExternalPolicy",
+    "FEATURE_NAMES", "FailureCriteria", "FootholdPolicy", "FootholdRecorder", "FootholdState", "IMPULSE_METHOD",
+    "Impulse", "InvertedPendulumPolicy", "JOINT_NAMES", "LEGS", "PhysicsVariant", "RolloutResult", "SimConfig",
+    "Simulation", "StarlETH", "TrotController", "load_model", "model_path", "rollout",
+]

@@ -1,0 +1,466 @@
+"""StarlETH's onboard trot controller (Gehring et al., ICRA 2013; ethz-asl/loco), one 400 Hz tick.
+
+Per tick: the gait pattern plans stance/swing; a leg state machine turns the plan and the measured
+contacts into support legs (torque mode) and position-mode legs (swing, or a planned stance that has
+not found the ground); the foothold policy gives each swing leg its foothold relative to the hip;
+swing legs follow the blended swing trajectory through analytic IK and joint PD; the torso follows
+virtual model control, whose wrench the contact force distribution QP spreads over the support legs;
+support-leg torques are ``tau = bias - J^T f`` (``bias`` = MuJoCo's gravity + Coriolis of the legs).
+Gains and rules are loco's (STARLETH.md §2); estimates are marked where no public number exists.
+
+Call order (see :class:`sim_bridge.simulation.Simulation`): ``mujoco.mj_step1`` (kinematics at the
+current state), :meth:`TrotController.update` (writes ``data.ctrl``), ``mujoco.mj_step2``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .command import CommandLimits, VelocityCommand
+from .footholds import FootholdPolicy, FootholdRecorder, FootholdState, InvertedPendulumPolicy
+from .force_distribution import ContactForceDistribution, ForceDistributionParameters
+from .gait import GaitParameters, GaitPattern
+from .robot import KNEE_SIGN, StarlETH, leg_ik
+
+
+@dataclass
+class VirtualModelGains:
+    """loco VirtualModelController gains, heading frame: (heading, lateral, vertical) and (roll, pitch, yaw)."""
+
+    kp_n_per_m: tuple[float, float, float] = (0.0, 640.0, 600.0)
+    kd_ns_per_m: tuple[float, float, float] = (150.0, 100.0, 120.0)
+    kff_ns_per_m: tuple[float, float, float] = (60.0, 0.0, 0.0)  # vertical: m g feed-forward instead
+    kp_nm_per_rad: tuple[float, float, float] = (400.0, 200.0, 0.0)
+    kd_nms_per_rad: tuple[float, float, float] = (6.0, 9.0, 100.0)
+    kff_nms_per_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class SwingParameters:
+    """Swing trajectory (loco FootPlacementStrategyInvertedPendulum) and joint PD (gains: estimate)."""
+
+    apex_height_m: float = 0.09
+    apex_phase: float = 0.5
+    heading_blend_end_phase: float = 0.6  # heading weight (0,0) -> (0.6,1)
+    lateral_blend_start_phase: float = 0.3  # lateral weight clamp((phi-0.3)/0.5, 0, 1)
+    lateral_blend_span: float = 0.5
+    kp_nm_per_rad: tuple[float, float, float] = (80.0, 80.0, 80.0)  # estimate (STARLETH.md: 40-80)
+    kd_nms_per_rad: tuple[float, float, float] = (2.0, 2.0, 2.0)  # estimate (1-2)
+    lost_contact_depth_m: float = 0.01  # a planned stance leg without contact reaches 1 cm down
+    max_joint_velocity_radps: float = 10.0  # clamp of the feed-forward joint velocity
+
+
+@dataclass
+class ControllerParameters:
+    """Everything the trot controller is tuned with (defaults: loco's WalkingTrotSim + estimates)."""
+
+    control_period_s: float = 0.0025  # 400 Hz
+    nominal_height_m: float = 0.41
+    contact_threshold_n: float = 10.0
+    late_liftoff_phase: float = 0.3
+    early_touchdown_phase: float = 0.6
+    stand_before_trot_s: float = 0.25  # all four legs in support before the gait starts (loads the feet)
+    slip_speed_mps: float = 0.3  # estimate: a support foot sliding faster than this counts as slipping
+    stance_weight_drop: tuple[float, float, float] = (0.7, 1.0, 0.15)  # CoM target weights (start, end, min)
+    #: Ours, not loco's: scale the m g feed-forward by 1 / (2 duty) when the trot has flight phases
+    #: (duty < 0.5 above 0 m/s), so that the support phases carry the weight over the stride and the
+    #: torso does not sag by (1 - 2 duty) m g / kp_z (6 cm at 0.4 m/s).
+    stride_gravity_compensation: bool = True
+    gait: GaitParameters = field(default_factory=GaitParameters)
+    vmc: VirtualModelGains = field(default_factory=VirtualModelGains)
+    swing: SwingParameters = field(default_factory=SwingParameters)
+    force: ForceDistributionParameters = field(default_factory=ForceDistributionParameters)
+    command: CommandLimits = field(default_factory=CommandLimits)
+
+
+def _rows_view(array: np.ndarray, index: np.ndarray):
+    """A zero-argument getter of ``array[index]``: a cached strided view if ``index`` is an arithmetic
+    progression (the usual MJCF layout), else a fancy-index copy per call."""
+    idx = np.asarray(index)
+    step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
+    if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
+        view = array[int(idx[0]):int(idx[-1]) + 1:step]
+        return lambda: view
+    return lambda: array[idx]
+
+
+# leg modes (for logs): support (torque), swing (position), searching (planned stance, no contact)
+SUPPORT, SWING, SEARCHING = 0, 1, 2
+EVENT_NAMES = ("liftoff", "touchdown", "early_touchdown", "late_touchdown", "late_liftoff", "lost_contact",
+               "slipping")
+
+
+class TrotController:
+    """The 400 Hz walking-trot controller of StarlETH with a pluggable foothold policy.
+
+    The per-tick code works on Python floats and lists (one ``tolist()`` per MuJoCo array): at this
+    size that is several times faster than numpy element access, and the tick must stay well under
+    100 µs for the trainer's throughput. numpy is used where it pays: the QP and the policy's state.
+    """
+
+    def __init__(self, robot: StarlETH, params: ControllerParameters | None = None,
+                 policy: FootholdPolicy | None = None) -> None:
+        self.robot = robot
+        self.params = params or ControllerParameters()
+        self.policy = policy if policy is not None else InvertedPendulumPolicy()
+        self.recorder: FootholdRecorder | None = None
+        p = self.params
+        self.dt = p.control_period_s
+        self.gait = GaitPattern(p.gait)
+        self.command = VelocityCommand(p.command)
+        self.distribution = ContactForceDistribution(p.force)
+        self.state = FootholdState()
+        self.state.gravity_mps2 = float(-robot.model.opt.gravity[2])
+        self._g = self.state.gravity_mps2
+        self.assumed_mass_kg = robot.mass_kg  # the VMC's gravity feed-forward uses this mass
+        self._foot_r = robot.geometry.foot_radius_m
+        geo = robot.geometry
+        self._l = (geo.hip_length_m, geo.thigh_length_m, geo.shank_length_m)
+        v = p.vmc
+        self._kp = tuple(v.kp_n_per_m)
+        self._kd = tuple(v.kd_ns_per_m)
+        self._kff = tuple(v.kff_ns_per_m)
+        self._kp_rot = tuple(v.kp_nm_per_rad)
+        self._kd_rot = tuple(v.kd_nms_per_rad)
+        self._kff_rot = tuple(v.kff_nms_per_rad)
+        s = p.swing
+        self._sw_kp = tuple(s.kp_nm_per_rad) * 4
+        self._sw_kd = tuple(s.kd_nms_per_rad) * 4
+        if not np.array_equal(robot.actuator, np.arange(12)) or not robot.model.actuator_ctrllimited.all():
+            raise ValueError("expected actuators 0..11 in JOINT_NAMES order with ctrl limits")
+        # views into MjData (its arrays never move), so the tick does not look them up again
+        d = robot.data
+        self._xmat_base = d.xmat[robot.base_body]
+        self._qpos, self._qvel = d.qpos, d.qvel
+        self._root_q = d.qpos[0:3]
+        self._root_v = d.qvel[0:6]
+        self._ctrl = d.ctrl
+        self._com_base = d.subtree_com[robot.base_body]
+        # the rows the tick reads, as strided views where the MJCF's layout allows (no fancy-index copy)
+        self._hip_view = _rows_view(d.xpos, robot.hip_body)
+        self._foot_view = _rows_view(d.site_xpos, robot.foot_site)
+        self._touch_view = _rows_view(d.sensordata, robot.foot_touch_adr)
+        self._q_view = _rows_view(d.qpos, robot.joint_qpos)
+        self._qd_view = _rows_view(d.qvel, robot.joint_dof)
+        self._bias_view = _rows_view(d.qfrc_bias, robot.joint_dof)
+        self._qpos_adr = robot.joint_qpos.tolist()
+        self._dof_adr = robot.joint_dof.tolist()
+        self._wrench = np.zeros(6)
+        self._q_des = [0.0] * 12
+        self._q_des_prev = [0.0] * 12
+        self._have_q_des_prev = [False] * 4
+        self.foot_force_des = np.zeros((4, 3))  # last QP forces (world, N), zero for non-support legs
+        self.mode = np.full(4, SUPPORT, dtype=np.int64)
+        self._mode = [SUPPORT] * 4
+        self.events = dict.fromkeys(EVENT_NAMES, 0)
+        # the last tick's commanded torques and measured joint state (lists of 12, JOINT_NAMES order)
+        self.torque_command = [0.0] * 12
+        self.joint_positions = [0.0] * 12
+        self.joint_velocities = [0.0] * 12
+        self.reset()
+
+    # ------------------------------------------------------------------ set-up
+    def reset(self, cycle_phase: float = 0.0) -> None:
+        """Start a run: gait at ``cycle_phase``, all legs support, counters cleared, policy reset."""
+        self.gait.reset(cycle_phase - 1e-9)  # so that the first advance lands on cycle_phase
+        self.command = VelocityCommand(self.params.command)
+        self._prev_planned_stance = [True] * 4
+        self._liftoff_offset = [[0.0, 0.0] for _ in range(4)]  # foot - hip at lift-off, heading frame (m)
+        self._target = self.robot.data.site_xpos[self.robot.foot_site].tolist()  # position-mode targets (world)
+        self._early = [False] * 4  # latched early touchdown in this swing
+        self._late = [False] * 4  # late lift-off counted in this swing
+        self._grounded_prev = [True] * 4
+        self._slipping = [False] * 4
+        self._foot_prev = [list(f) for f in self._target]
+        self._have_q_des_prev = [False] * 4
+        self._next_event = 0
+        self.state.swing_event[:] = -1
+        self.state.liftoff_time_s[:] = 0.0
+        self._mode = [SUPPORT] * 4
+        self.mode[:] = SUPPORT
+        self.foot_force_des[:] = 0.0
+        for k in self.events:
+            self.events[k] = 0
+        self.policy.reset()
+        self._ticks = 0
+
+    @property
+    def next_swing_event(self) -> int:
+        """Index the next lift-off will get (= number of swing events so far in this run)."""
+        return self._next_event
+
+    def set_command(self, vx_mps: float, vy_mps: float = 0.0, wz_radps: float = 0.0,
+                    immediate: bool = False) -> None:
+        """Velocity command target (heading frame); NaN raises, out-of-range values are clamped (warning)."""
+        self.command.set(vx_mps, vy_mps, wz_radps, immediate=immediate)
+
+    # ------------------------------------------------------------------ the tick
+    def update(self, time_s: float) -> None:
+        """Compute and write joint torques into ``data.ctrl`` (kinematics must be current: mj_step1)."""
+        robot, d, p, st = self.robot, self.robot.data, self.params, self.state
+        dt = self.dt
+        # ---- measured state (Python floats)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._xmat_base.tolist()
+        px, py, pz = self._root_q.tolist()
+        vx, vy, vz, wbx, wby, wbz = self._root_v.tolist()
+        wwx = r00 * wbx + r01 * wby + r02 * wbz
+        wwy = r10 * wbx + r11 * wby + r12 * wbz
+        wwz = r20 * wbx + r21 * wby + r22 * wbz
+        roll = math.atan2(r21, r22)
+        pitch = -math.asin(max(-1.0, min(1.0, r20)))
+        yaw = math.atan2(r10, r00)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        hip = self._hip_view().tolist()
+        foot = self._foot_view().tolist()
+        thr = p.contact_threshold_n
+        grounded = [f >= thr for f in self._touch_view().tolist()]
+        hip_vel = []
+        for h in hip:
+            rx, ry, rz = h[0] - px, h[1] - py, h[2] - pz
+            hip_vel.append((vx + wwy * rz - wwz * ry, vy + wwz * rx - wwx * rz, vz + wwx * ry - wwy * rx))
+
+        # ---- command and gait
+        gait = self.gait
+        if self._ticks * dt < p.stand_before_trot_s:
+            cvx = cvy = cwz = 0.0
+            gait.hold_stance()
+            grounded = [True] * 4
+        else:
+            self.command.advance(dt)
+            cvx, cvy, cwz = self.command.current
+            gait.advance(dt, math.hypot(cvx, cvy))
+        in_stance, swing_phase = gait.in_stance, gait.swing_phase
+
+        # ---- the policy's view (numpy arrays, filled in place)
+        st.time_s = time_s
+        flat = [px, py, pz, vx, vy, vz,
+                r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz, r02 * vx + r12 * vy + r22 * vz,
+                wbx, wby, wbz]
+        flat += swing_phase
+        flat += gait.stance_phase
+        for rows in (hip, hip_vel, foot):
+            for row in rows:
+                flat += row
+        st.fill_arrays(flat)
+        st.base_height_m = pz - st.terrain_height_m
+        st.roll_rad, st.pitch_rad, st.yaw_rad = roll, pitch, yaw
+        st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = cvx, cvy, cwz
+        st.in_swing[:] = [not s for s in in_stance]
+        st.stance_duration_s = gait.stance_duration_s
+        st.swing_duration_s = gait.swing_duration_s
+
+        # ---- leg state machine and position-mode targets
+        sw = p.swing
+        events = self.events
+        mode = self._mode
+        target = self._target
+        support = [False] * 4
+        recorder = self.recorder
+        record_now = recorder is not None and self._ticks % recorder.every_ticks == 0
+        ground_z = st.terrain_height_m + self._foot_r
+        for leg in range(4):
+            g = grounded[leg]
+            if in_stance[leg]:
+                if not self._prev_planned_stance[leg]:  # planned touchdown now
+                    if not self._early[leg]:
+                        events["touchdown" if g else "late_touchdown"] += 1
+                    self._early[leg] = False
+                elif self._grounded_prev[leg] and not g and mode[leg] == SUPPORT:
+                    events["lost_contact"] += 1
+                if g:
+                    mode[leg] = SUPPORT
+                    support[leg] = True
+                else:  # late touchdown / lost contact: keep the landing point, reach 1 cm into the ground
+                    mode[leg] = SEARCHING
+                    target[leg][2] = ground_z - sw.lost_contact_depth_m
+                continue
+            phi = swing_phase[leg]
+            hl, fl = hip[leg], foot[leg]
+            if self._prev_planned_stance[leg]:  # planned lift-off now
+                events["liftoff"] += 1
+                st.swing_event[leg] = self._next_event
+                self._next_event += 1
+                st.liftoff_time_s[leg] = time_s
+                dx, dy = fl[0] - hl[0], fl[1] - hl[1]
+                self._liftoff_offset[leg] = [cy * dx + sy * dy, -sy * dx + cy * dy]
+                target[leg] = list(fl)
+                self._early[leg] = False
+                self._late[leg] = False
+                record_leg = recorder is not None
+            else:
+                record_leg = record_now
+            if self._early[leg] or (g and phi > p.early_touchdown_phase):
+                if not self._early[leg]:
+                    events["early_touchdown"] += 1
+                    self._early[leg] = True
+                if g:
+                    mode[leg] = SUPPORT
+                    support[leg] = True
+                else:
+                    mode[leg] = SEARCHING
+                    target[leg][2] = ground_z - sw.lost_contact_depth_m
+                continue
+            mode[leg] = SWING
+            a = self.policy.foothold(st, leg)
+            if record_leg:
+                recorder.record(st, leg, a)
+            if g and phi <= p.late_liftoff_phase:
+                # still on the ground early in swing: the horizontal target stays frozen
+                if phi >= 0.1 and not self._late[leg]:
+                    events["late_liftoff"] += 1
+                    self._late[leg] = True
+            else:
+                wx = min(phi / sw.heading_blend_end_phase, 1.0)
+                wy = min(max((phi - sw.lateral_blend_start_phase) / sw.lateral_blend_span, 0.0), 1.0)
+                lo = self._liftoff_offset[leg]
+                ax, ay = float(a[0]), float(a[1])
+                ox = (1.0 - wx) * lo[0] + wx * ax
+                oy = (1.0 - wy) * lo[1] + wy * ay
+                target[leg][0] = hl[0] + cy * ox - sy * oy
+                target[leg][1] = hl[1] + sy * ox + cy * oy
+            if phi < sw.apex_phase:
+                h = sw.apex_height_m * phi / sw.apex_phase
+            else:
+                h = sw.apex_height_m * (1.0 - phi) / (1.0 - sw.apex_phase)
+            target[leg][2] = ground_z + h
+        self._prev_planned_stance = list(in_stance)
+        self._grounded_prev = grounded
+
+        # ---- position-mode legs: IK + joint PD (+ gravity/Coriolis of the legs)
+        bias = self._bias_view().tolist()
+        q = self._q_view().tolist()
+        qd = self._qd_view().tolist()
+        tau = [0.0] * 12
+        l0, l1, l2 = self._l
+        kp, kd = self._sw_kp, self._sw_kd
+        qd_max = sw.max_joint_velocity_radps
+        q_des, q_prev = self._q_des, self._q_des_prev
+        have_prev = self._have_q_des_prev
+        inv_dt = 1.0 / dt
+        for leg in range(4):
+            j = 3 * leg
+            if support[leg]:
+                have_prev[leg] = False
+                continue
+            tl, hl = target[leg], hip[leg]
+            ex, ey, ez = tl[0] - hl[0], tl[1] - hl[1], tl[2] - hl[2]
+            # R^T (target - hip): the target in the base frame
+            q1, q2, q3 = leg_ik(r00 * ex + r10 * ey + r20 * ez, r01 * ex + r11 * ey + r21 * ez,
+                                r02 * ex + r12 * ey + r22 * ez, l0, l1, l2, KNEE_SIGN[leg])
+            q_des[j], q_des[j + 1], q_des[j + 2] = q1, q2, q3
+            # desired joint velocity: finite difference while the leg stays in swing, else zero
+            swinging = mode[leg] == SWING
+            ff = swinging and have_prev[leg]
+            have_prev[leg] = swinging
+            for i in (j, j + 1, j + 2):
+                if ff:
+                    qdd = (q_des[i] - q_prev[i]) * inv_dt
+                    qdd = qd_max if qdd > qd_max else (-qd_max if qdd < -qd_max else qdd)
+                else:
+                    qdd = 0.0
+                tau[i] = kp[i] * (q_des[i] - q[i]) + kd[i] * (qdd - qd[i]) + bias[i]
+                q_prev[i] = q_des[i]
+
+        # ---- torso: virtual model control -> wrench (world) about the torso origin -> QP -> torques
+        stance_idx = [leg for leg in range(4) if support[leg]]
+        ffd = self.foot_force_des
+        ffd[:] = 0.0
+        if stance_idx:
+            wrench = self._virtual_model(px, py, pz, vx, vy, vz, wwx, wwy, wwz, (r00, r01, r10, r11, r20, r21,
+                                         r02, r12), foot, cy, sy, cvx, cvy, cwz, st.terrain_height_m)
+            rel = [(foot[leg][0] - px, foot[leg][1] - py, foot[leg][2] - pz) for leg in stance_idx]
+            forces = self.distribution.solve_list(rel, wrench)
+            for k, leg in enumerate(stance_idx):
+                fx, fy, fz = forces[3 * k], forces[3 * k + 1], forces[3 * k + 2]
+                ffd[leg] = (fx, fy, fz)
+                # force in the base frame, then tau = bias - J_base^T f_base (analytic leg Jacobian)
+                bfx = r00 * fx + r10 * fy + r20 * fz
+                bfy = r01 * fx + r11 * fy + r21 * fz
+                bfz = r02 * fx + r12 * fy + r22 * fz
+                j = 3 * leg
+                c1, s1 = math.cos(q[j]), math.sin(q[j])
+                q23 = q[j + 1] + q[j + 2]
+                s2, c2 = math.sin(q[j + 1]), math.cos(q[j + 1])
+                s23, c23 = math.sin(q23), math.cos(q23)
+                zs = -l0 - l1 * c2 - l2 * c23
+                dxs2, dzs2 = -l1 * c2 - l2 * c23, l1 * s2 + l2 * s23
+                dxs3, dzs3 = -l2 * c23, l2 * s23
+                tau[j] = bias[j] - (-c1 * zs * bfy - s1 * zs * bfz)
+                tau[j + 1] = bias[j + 1] - (dxs2 * bfx - s1 * dzs2 * bfy + c1 * dzs2 * bfz)
+                tau[j + 2] = bias[j + 2] - (dxs3 * bfx - s1 * dzs3 * bfy + c1 * dzs3 * bfz)
+        # ---- slipping: a support foot sliding over the ground faster than slip_speed_mps (logged)
+        slip2 = p.slip_speed_mps * p.slip_speed_mps
+        for leg in stance_idx:
+            fl, prev = foot[leg], self._foot_prev[leg]
+            sx, sy_ = (fl[0] - prev[0]) / dt, (fl[1] - prev[1]) / dt
+            slipping = sx * sx + sy_ * sy_ > slip2
+            if slipping and not self._slipping[leg]:
+                events["slipping"] += 1
+            self._slipping[leg] = slipping
+        self._foot_prev = foot
+        self.torque_command = tau
+        self.joint_positions = q
+        self.joint_velocities = qd
+        self._ctrl[:12] = tau  # MuJoCo clamps to the actuators' ctrlrange (|tau| <= 30 N m)
+        self.mode[:] = mode
+        self._ticks += 1
+
+    def _virtual_model(self, px: float, py: float, pz: float, vx: float, vy: float, vz: float, wwx: float,
+                       wwy: float, wwz: float, r: tuple, foot: list, cy: float, sy: float, cvx: float,
+                       cvy: float, cwz: float, terrain: float) -> np.ndarray:
+        """Desired torso wrench [F; T] (world frame, about the torso origin), loco's VMC.
+
+        ``r`` = (R00, R01, R10, R11, R20, R21, R02, R12) of the torso rotation (world <- base).
+        """
+        p = self.params
+        gait = self.gait
+        t0, t1, wmin = p.stance_weight_drop
+        # horizontal CoM target: weighted mean of the feet
+        wsum = tx = ty = 0.0
+        for leg in range(4):
+            if gait.in_stance[leg]:
+                ph = gait.stance_phase[leg]
+                w = 1.0 if ph < t0 else 1.0 + (wmin - 1.0) * min((ph - t0) / (t1 - t0), 1.0)
+            else:
+                ph = gait.swing_phase[leg]
+                w = wmin if ph < t0 else wmin + (1.0 - wmin) * min((ph - t0) / (t1 - t0), 1.0)
+            wsum += w
+            tx += w * foot[leg][0]
+            ty += w * foot[leg][1]
+        ex, ey = tx / wsum - px, ty / wsum - py
+        ez = terrain + p.nominal_height_m - pz
+        e_h = (cy * ex + sy * ey, -sy * ex + cy * ey, ez)
+        v_h = (cy * vx + sy * vy, -sy * vx + cy * vy, vz)
+        vdes = (cvx, cvy, 0.0)
+        kp, kd, kff = self._kp, self._kd, self._kff
+        fh = [kp[i] * e_h[i] + kd[i] * (vdes[i] - v_h[i]) + kff[i] * vdes[i] for i in range(3)]
+        # orientation error: rotation from the current attitude to the desired one (roll = pitch = 0,
+        # yaw kept): e ~ vee(R_des R^T - R R_des^T) / 2 with R_des = Rz(yaw)
+        r00, r01, r10, r11, r20, r21, r02, r12 = r
+        m01 = cy * r10 - sy * r11
+        m02 = cy * r20 - sy * r21
+        m10 = sy * r00 + cy * r01
+        m12 = sy * r20 + cy * r21
+        ewx, ewy, ewz = 0.5 * (r12 - m12), 0.5 * (m02 - r02), 0.5 * (m10 - m01)
+        er = (cy * ewx + sy * ewy, -sy * ewx + cy * ewy, ewz)
+        wh = (cy * wwx + sy * wwy, -sy * wwx + cy * wwy, wwz)
+        wdes = (0.0, 0.0, cwz)
+        kpr, kdr, kffr = self._kp_rot, self._kd_rot, self._kff_rot
+        th = [kpr[i] * er[i] + kdr[i] * (wdes[i] - wh[i]) + kffr[i] * wdes[i] for i in range(3)]
+        mg = self.assumed_mass_kg * self._g
+        if p.stride_gravity_compensation:
+            mg /= min(1.0, 2.0 * gait.duty)
+        cx, cyy, _ = self._com_base.tolist()
+        cx -= px
+        cyy -= py
+        w = self._wrench
+        w[0] = cy * fh[0] - sy * fh[1]
+        w[1] = sy * fh[0] + cy * fh[1]
+        w[2] = fh[2] + mg
+        # plus the gravity moment (c - p) x (0, 0, m g)
+        w[3] = cy * th[0] - sy * th[1] + cyy * mg
+        w[4] = sy * th[0] + cy * th[1] - cx * mg
+        w[5] = th[2]
+        return w

@@ -1,0 +1,143 @@
+"""Disturbances on StarlETH: the one definition of a torso impulse, and the thrown 4 kg ball.
+
+Impulse (the paper's I_x, I_y in kg m/s, x = heading, y = lateral): applied as a constant horizontal
+force ``I / duration_s`` on the torso's centre of mass through ``xfrc_applied`` for ``duration_s``
+(default 10 ms = 4 control ticks), in the heading frame frozen at the impulse's onset. A force window,
+not a velocity jump, so that the stance legs' contacts and the controller act during the push as on
+a real robot; the torso's linear momentum changes by exactly I (plus whatever the contacts add).
+
+Ball: a real MuJoCo body (``ball`` in the MJCF, 4 kg) parked above the scene and held still by an
+applied force until thrown; ``throw`` sets its position and velocity so that it flies at the torso
+from a given horizontal direction with the given speed (6 m/s), compensating gravity so that it
+arrives at torso height.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .robot import StarlETH
+
+IMPULSE_METHOD = "force_window"  # recorded in results: how impulses are applied
+
+
+@dataclass(frozen=True)
+class Impulse:
+    """A horizontal impulse on the torso: ``(ix_nsec, iy_nsec)`` kg m/s in the heading frame at ``time_s``."""
+
+    ix_nsec: float
+    iy_nsec: float
+    time_s: float
+    duration_s: float = 0.01
+
+    def __post_init__(self) -> None:
+        for name in ("ix_nsec", "iy_nsec", "time_s", "duration_s"):
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"impulse {name} must be finite")
+        if self.duration_s <= 0.0:
+            raise ValueError("impulse duration_s must be > 0")
+
+    @property
+    def magnitude_nsec(self) -> float:
+        return math.hypot(self.ix_nsec, self.iy_nsec)
+
+
+class ImpulseApplier:
+    """Applies an :class:`Impulse` through ``data.xfrc_applied`` of the torso, tick by tick."""
+
+    def __init__(self, robot: StarlETH, impulse: Impulse | None) -> None:
+        self.robot = robot
+        self.impulse = impulse
+        self._force_world: np.ndarray | None = None
+        self.applied_nsec = np.zeros(2)  # integral of the applied force (world x, y), N s
+        self.started = False
+        self.done = impulse is None
+
+    def apply(self, time_s: float, dt_s: float) -> None:
+        """Set the torso's applied force for the physics step starting at ``time_s``."""
+        if self.done:
+            return
+        imp = self.impulse
+        xfrc = self.robot.data.xfrc_applied[self.robot.base_body]
+        # step k covers [t, t + dt): apply while the step's midpoint lies in the window
+        mid = time_s + 0.5 * dt_s
+        if mid < imp.time_s:
+            return
+        if mid >= imp.time_s + imp.duration_s:
+            xfrc[0:3] = 0.0
+            self.done = True
+            return
+        if self._force_world is None:
+            rot = self.robot.base_rotation
+            yaw = math.atan2(rot[1, 0], rot[0, 0])
+            c, s = math.cos(yaw), math.sin(yaw)
+            n_steps = max(1, round(imp.duration_s / dt_s))
+            scale = 1.0 / (n_steps * dt_s)  # exact impulse whatever the rounding of the window
+            self._force_world = np.array([(c * imp.ix_nsec - s * imp.iy_nsec) * scale,
+                                          (s * imp.ix_nsec + c * imp.iy_nsec) * scale, 0.0])
+            self._steps_left = n_steps
+            self.started = True
+        if self._steps_left > 0:
+            xfrc[0:3] = self._force_world
+            self.applied_nsec += self._force_world[:2] * dt_s
+            self._steps_left -= 1
+        else:
+            xfrc[0:3] = 0.0
+            self.done = True
+
+
+@dataclass(frozen=True)
+class BallThrow:
+    """The paper's qualitative test: a ball (the MJCF's, 4 kg) thrown at the torso.
+
+    ``direction_rad``: horizontal direction *from which* the ball comes, in the heading frame at the
+    throw (0 = from straight ahead, pi/2 = from the left). ``distance_m``: horizontal start distance
+    from the torso. The ball is aimed at where the torso will be (constant-velocity prediction).
+    """
+
+    time_s: float
+    speed_mps: float = 6.0
+    direction_rad: float = math.pi / 2
+    distance_m: float = 0.8
+    height_offset_m: float = 0.0  # aim above (+) / below (-) the torso origin
+
+
+class Ball:
+    """Parks, holds and throws the ball body."""
+
+    PARK_POSITION = np.array([0.0, 0.0, 30.0])
+
+    def __init__(self, robot: StarlETH) -> None:
+        self.robot = robot
+        m = robot.model
+        self.mass_kg = float(m.body_mass[robot.ball_body])
+        self._g = -float(m.opt.gravity[2])
+        self.thrown = False
+
+    def park(self) -> None:
+        d, r = self.robot.data, self.robot
+        d.qpos[r.ball_qpos:r.ball_qpos + 3] = self.PARK_POSITION
+        d.qpos[r.ball_qpos + 3:r.ball_qpos + 7] = (1.0, 0.0, 0.0, 0.0)
+        d.qvel[r.ball_dof:r.ball_dof + 6] = 0.0
+        d.xfrc_applied[r.ball_body, :] = 0.0
+        d.xfrc_applied[r.ball_body, 2] = self.mass_kg * self._g  # hold it against gravity
+        self.thrown = False
+
+    def throw(self, throw: BallThrow) -> None:
+        d, r = self.robot.data, self.robot
+        rot = r.base_rotation
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        ang = yaw + throw.direction_rad
+        u = np.array([math.cos(ang), math.sin(ang)])  # from torso towards the ball's start
+        flight_s = throw.distance_m / throw.speed_mps
+        target = r.base_position + r.base_linear_velocity_world * flight_s
+        start = np.array([target[0] + u[0] * throw.distance_m, target[1] + u[1] * throw.distance_m,
+                          target[2] + throw.height_offset_m])
+        vz = 0.5 * self._g * flight_s  # rises and falls back to the aim height on arrival
+        d.qpos[r.ball_qpos:r.ball_qpos + 3] = start
+        d.qvel[r.ball_dof:r.ball_dof + 3] = (-u[0] * throw.speed_mps, -u[1] * throw.speed_mps, vz)
+        d.qvel[r.ball_dof + 3:r.ball_dof + 6] = 0.0
+        d.xfrc_applied[r.ball_body, :] = 0.0
+        self.thrown = True

@@ -1,0 +1,236 @@
+"""The foothold-policy interface, the state it sees, and its implementations.
+
+A foothold policy answers one question, every control tick, for every swing leg: *where, relative to
+that leg's hip (HAA joint), should the foot touch down?* The answer is a horizontal 2-vector
+``(x, y)`` in metres in the **heading frame** (the torso's yaw frame: x along the torso's heading
+projected on the ground, y to its left, z up). The controller turns it into a world foothold
+``hip_xy(t) + R_yaw @ a`` and blends the swing trajectory towards it; because it asks again every
+tick, the foothold moves with the hip as the torso moves, as in loco's IP strategy.
+
+Implementations here: :class:`InvertedPendulumPolicy` (the onboard controller's rule, the default),
+:class:`CorrectedPolicy` (a base policy plus one correction vector per swing event, what a trajectory
+optimiser searches over) and :class:`ExternalPolicy` (footholds set from outside, e.g. a ROS topic,
+with a stale fallback). A learned SLFN policy implements the same :class:`FootholdPolicy` and reads
+:meth:`FootholdState.features`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+#: The paper's state X in R^12 (Hwangbo et al., Sec. IV-C), in this order, for one leg.
+FEATURE_NAMES: tuple[str, ...] = (
+    "base_vx_body_mps", "base_vy_body_mps", "base_vz_body_mps",
+    "base_wx_body_radps", "base_wy_body_radps", "base_wz_body_radps",
+    "base_height_m", "roll_rad", "pitch_rad",
+    "command_vx_mps", "command_wz_radps",
+    "swing_phase",
+)
+N_FEATURES = len(FEATURE_NAMES)
+
+
+class FootholdState:
+    """What a foothold policy may look at, updated in place by the controller every tick.
+
+    Arrays are preallocated and overwritten (a policy must copy what it keeps). Frames: ``world``
+    (inertial, z up), ``body`` (torso-fixed), ``heading`` (world rotated by the torso's yaw).
+
+    Torso (the paper's features): ``base_linear_velocity_body`` (3,) m/s, ``base_angular_velocity_body``
+    (3,) rad/s, ``base_height_m`` (above the terrain), ``roll_rad``, ``pitch_rad``, ``yaw_rad`` (ZYX).
+    Command (smoothed, heading frame): ``command_vx_mps``, ``command_vy_mps``, ``command_wz_radps``.
+    Gait, per leg (4,) in LF, RF, LH, RH order: ``swing_phase`` (0..1 while the leg is planned in swing,
+    0 in stance), ``stance_phase``, ``in_swing`` (bool, planned), ``swing_event`` (int: index, counted
+    from the start of the run over all legs in lift-off order, of the leg's current or last swing;
+    -1 before its first), ``liftoff_time_s``; and ``stance_duration_s``, ``swing_duration_s`` (planned,
+    the same for all legs).
+    For model-based rules: ``base_position_world`` (3,), ``base_linear_velocity_world`` (3,),
+    ``hip_position_world`` (4, 3), ``hip_velocity_world`` (4, 3), ``foot_position_world`` (4, 3),
+    ``terrain_height_m``, ``gravity_mps2``, ``time_s``.
+    """
+
+    # layout of the packed float buffer behind the array fields (one copy per tick fills them all)
+    _LAYOUT: tuple[tuple[str, tuple[int, ...]], ...] = (
+        ("base_position_world", (3,)), ("base_linear_velocity_world", (3,)),
+        ("base_linear_velocity_body", (3,)), ("base_angular_velocity_body", (3,)),
+        ("swing_phase", (4,)), ("stance_phase", (4,)),
+        ("hip_position_world", (4, 3)), ("hip_velocity_world", (4, 3)), ("foot_position_world", (4, 3)),
+    )
+
+    def __init__(self) -> None:
+        size = sum(int(np.prod(shape)) for _, shape in self._LAYOUT)
+        self._buf = np.zeros(size)
+        offset = 0
+        for name, shape in self._LAYOUT:
+            n = int(np.prod(shape))
+            setattr(self, name, self._buf[offset:offset + n].reshape(shape))
+            offset += n
+        self.time_s = 0.0
+        self.base_height_m = 0.0
+        self.roll_rad = 0.0
+        self.pitch_rad = 0.0
+        self.yaw_rad = 0.0
+        self.command_vx_mps = 0.0
+        self.command_vy_mps = 0.0
+        self.command_wz_radps = 0.0
+        self.in_swing = np.zeros(4, dtype=bool)
+        self.swing_event = np.full(4, -1, dtype=np.int64)
+        self.liftoff_time_s = np.zeros(4)
+        self.stance_duration_s = 0.4
+        self.swing_duration_s = 0.4
+        self.terrain_height_m = 0.0
+        self.gravity_mps2 = 9.81
+
+    def fill_arrays(self, values: list[float]) -> None:
+        """Overwrite all array fields at once from a flat list in ``_LAYOUT`` order (the controller's tick)."""
+        self._buf[:] = values
+
+    def features(self, leg: int, out: np.ndarray | None = None) -> np.ndarray:
+        """The paper's 12 raw (unnormalised, unmirrored) features for ``leg``, in FEATURE_NAMES order."""
+        x = np.empty(N_FEATURES) if out is None else out
+        x[0:3] = self.base_linear_velocity_body
+        x[3:6] = self.base_angular_velocity_body
+        x[6] = self.base_height_m
+        x[7] = self.roll_rad
+        x[8] = self.pitch_rad
+        x[9] = self.command_vx_mps
+        x[10] = self.command_wz_radps
+        x[11] = self.swing_phase[leg]
+        return x
+
+
+class FootholdPolicy:
+    """Interface: ``foothold(state, leg) -> (2,)`` foothold of ``leg`` relative to its hip, heading frame, m.
+
+    Called every control tick (400 Hz) for each leg in swing, so it must be cheap (tens of µs).
+    ``reset()`` is called at the start of each run. Subclasses override ``foothold``.
+    """
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget per-run state (default: none)."""
+
+
+@dataclass
+class InvertedPendulumPolicy(FootholdPolicy):
+    """loco's inverted-pendulum foothold rule (FootPlacementStrategyInvertedPendulum.cpp).
+
+    With v_ref = (v_hip + v_base)/2 (world, horizontal), h = hip height above the terrain, v_des the
+    commanded torso velocity rotated into the world by the heading:
+        a = R_yaw^T [ v_des_heading * T_stance / 2  +  k_fb * (v_ref - v_des) * sqrt(h / g) ]
+    then each component is clamped to +-``clamp_m``. loco's feed-forward term uses the heading
+    command only; the lateral command enters it the same way here (identical for v_y = 0).
+    """
+
+    feedback_gain: float = 1.1  # k_fb (WalkingTrotSim.xml; 1.2 in the 2012 original)
+    clamp_m: float = 0.25  # +-0.5 leg length (STARLETH.md §2)
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        hv = state.hip_velocity_world[leg]
+        bv = state.base_linear_velocity_world
+        vrx = 0.5 * (hv[0] + bv[0])
+        vry = 0.5 * (hv[1] + bv[1])
+        cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        # v_ref in the heading frame
+        vhx = cy * vrx + sy * vry
+        vhy = -sy * vrx + cy * vry
+        h = max(state.hip_position_world[leg][2] - state.terrain_height_m, 0.0)
+        t_pend = math.sqrt(h / state.gravity_mps2)
+        half_stance = 0.5 * state.stance_duration_s
+        k = self.feedback_gain
+        ax = state.command_vx_mps * half_stance + k * (vhx - state.command_vx_mps) * t_pend
+        ay = state.command_vy_mps * half_stance + k * (vhy - state.command_vy_mps) * t_pend
+        c = self.clamp_m
+        return np.array((min(max(ax, -c), c), min(max(ay, -c), c)))
+
+
+class CorrectedPolicy(FootholdPolicy):
+    """A base policy plus one correction vector per swing event: what the trajectory optimiser tunes.
+
+    ``corrections`` (n, 2), heading frame, m: row k is added to the base foothold during the swing
+    whose ``state.swing_event`` equals ``first_event + k``; other swings get the base foothold.
+    """
+
+    def __init__(self, base: FootholdPolicy, corrections: np.ndarray | Sequence[Sequence[float]],
+                 first_event: int = 0) -> None:
+        self.base = base
+        self.corrections = np.asarray(corrections, dtype=float).reshape(-1, 2)
+        self.first_event = int(first_event)
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        a = self.base.foothold(state, leg)
+        k = int(state.swing_event[leg]) - self.first_event
+        if 0 <= k < len(self.corrections):
+            a = a + self.corrections[k]
+        return a
+
+    def reset(self) -> None:
+        self.base.reset()
+
+
+class ExternalPolicy(FootholdPolicy):
+    """Footholds set from outside (e.g. a ROS ``/footholds`` topic), with a fallback when stale.
+
+    ``set_foothold(leg, xy, stamp_s)`` stores a heading-frame foothold relative to the hip; it is used
+    while ``state.time_s - stamp_s <= max_age_s``, otherwise ``fallback`` answers (the IP rule).
+    ``stale_count`` counts the fallback answers.
+    """
+
+    def __init__(self, fallback: FootholdPolicy | None = None, max_age_s: float = 0.05) -> None:
+        self.fallback = fallback if fallback is not None else InvertedPendulumPolicy()
+        self.max_age_s = float(max_age_s)
+        self._xy = np.zeros((4, 2))
+        self._stamp = np.full(4, -np.inf)
+        self.stale_count = 0
+
+    def set_foothold(self, leg: int, xy: Sequence[float], stamp_s: float) -> None:
+        xy = np.asarray(xy, dtype=float)
+        if xy.shape != (2,) or not np.all(np.isfinite(xy)):
+            raise ValueError(f"foothold must be a finite 2-vector, got {xy!r}")
+        self._xy[leg] = xy
+        self._stamp[leg] = float(stamp_s)
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        if state.time_s - self._stamp[leg] <= self.max_age_s:
+            return self._xy[leg].copy()
+        self.stale_count += 1
+        return self.fallback.foothold(state, leg)
+
+    def reset(self) -> None:
+        self._stamp[:] = -np.inf
+        self.stale_count = 0
+        self.fallback.reset()
+
+
+@dataclass
+class FootholdRecorder:
+    """Records (features, foothold) samples while legs swing: the trainer's raw dataset.
+
+    One sample per swing leg every ``every_ticks`` control ticks (and always at the tick of
+    lift-off). ``arrays()`` returns ``time_s`` (n,), ``leg`` (n,), ``swing_event`` (n,), ``features``
+    (n, 12; FEATURE_NAMES) and ``foothold`` (n, 2; heading frame, relative to the hip, m).
+    """
+
+    every_ticks: int = 4
+    _rows: list = field(default_factory=list)
+
+    def record(self, state: FootholdState, leg: int, foothold: np.ndarray) -> None:
+        self._rows.append((state.time_s, leg, int(state.swing_event[leg]), state.features(leg),
+                           np.array(foothold[:2], dtype=float)))
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        n = len(self._rows)
+        if n == 0:
+            return {"time_s": np.zeros(0), "leg": np.zeros(0, dtype=np.int64),
+                    "swing_event": np.zeros(0, dtype=np.int64), "features": np.zeros((0, N_FEATURES)),
+                    "foothold": np.zeros((0, 2))}
+        t, leg, ev, x, a = zip(*self._rows)
+        return {"time_s": np.array(t), "leg": np.array(leg, dtype=np.int64),
+                "swing_event": np.array(ev, dtype=np.int64), "features": np.vstack(x), "foothold": np.vstack(a)}

@@ -1,0 +1,204 @@
+"""Contact force distribution of loco (ContactForceDistribution.cpp) as a small dense QP.
+
+Over the n stance legs, find ground reaction forces f in R^{3n} (world frame, on the feet) that
+minimise ``(A f - b)^T S (A f - b) + f^T W f`` with ``A = [I ... I; [r_1]x ... [r_n]x]`` (r_i: foot
+relative to the torso origin) and ``b`` the desired torso wrench ``[F; T]``, subject to a normal
+force >= ``min_normal_force_n`` and a 4-face friction pyramid ``|f_x|, |f_y| <= mu f_z`` per foot
+(flat ground, normal = world z).
+
+Solver: quadprog (Goldfarb-Idnani dual active set, dense). For this size (<= 12 variables, <= 20
+inequalities) it is the fastest maintained option measured here (see ``elm-footstep bench sim``
+and :func:`compare_solvers`): ~10 µs a solve, no setup phase, exact active-set solution. OSQP and
+Clarabel are first-order / interior-point solvers for large sparse problems; their per-problem setup
+(sparse matrix conversion, factorisation) alone costs several times quadprog's full solve.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import quadprog
+
+
+@dataclass
+class ForceDistributionParameters:
+    """loco ContactForceDistribution parameters (STARLETH.md §2)."""
+
+    friction_coefficient: float = 0.7
+    min_normal_force_n: float = 2.0
+    wrench_weights: tuple[float, ...] = (1.0, 1.0, 1.0, 20.0, 20.0, 5.0)  # S = diag(F_xyz, T_xyz)
+    regularisation: float = 1e-5  # W = w I
+
+
+class ContactForceDistribution:
+    """Solves the force distribution QP; matrices for each stance count are preallocated."""
+
+    def __init__(self, params: ForceDistributionParameters | None = None) -> None:
+        self.params = params or ForceDistributionParameters()
+        p = self.params
+        self._s = np.asarray(p.wrench_weights, dtype=float)
+        self._s2 = 2.0 * self._s
+        mu = p.friction_coefficient
+        # constraint block per foot, quadprog form C^T f >= b: f_z >= fmin, mu f_z -+ f_x >= 0, -+ f_y
+        block = np.array([
+            [0.0, 0.0, 1.0],
+            [-1.0, 0.0, mu],
+            [1.0, 0.0, mu],
+            [0.0, -1.0, mu],
+            [0.0, 1.0, mu],
+        ])
+        self._c = {}
+        self._b = {}
+        self._a = {}
+        for n in range(1, 5):
+            c = np.zeros((5 * n, 3 * n))
+            for i in range(n):
+                c[5 * i:5 * i + 5, 3 * i:3 * i + 3] = block
+            self._c[n] = np.ascontiguousarray(c.T)  # (3n, 5n)
+            b = np.zeros(5 * n)
+            b[0::5] = p.min_normal_force_n
+            self._b[n] = b
+            a = np.zeros((6, 3 * n))
+            for i in range(n):
+                a[0:3, 3 * i:3 * i + 3] = np.eye(3)
+            self._a[n] = a
+        self._reg = {n: 2.0 * p.regularisation * np.eye(3 * n) for n in range(1, 5)}
+        # A^T per stance count, identity blocks preset; the cross-product entries are filled per solve
+        self._at, self._at_rows, self._at_cols = {}, {}, {}
+        for n in range(1, 5):
+            self._at[n] = np.ascontiguousarray(self._a[n].T.copy())
+            r, c = [], []
+            for i in range(n):
+                j = 3 * i
+                # (row, col) of z, -y (f_x row), -z, x (f_y row), y, -x (f_z row)
+                r += [j, j, j + 1, j + 1, j + 2, j + 2]
+                c += [4, 5, 3, 5, 3, 4]
+            self._at_rows[n], self._at_cols[n] = np.array(r), np.array(c)
+        self._at_flat = {n: self._at_rows[n] * 6 + self._at_cols[n] for n in range(1, 5)}
+        self._buffers = {n: (self._at[n], self._at[n].T, self._at_flat[n], np.empty((3 * n, 6)),
+                             np.empty((3 * n, 3 * n)), np.empty(3 * n), self._reg[n], self._c[n], self._b[n])
+                         for n in range(1, 5)}
+        self.last_iterations = 0
+
+    def wrench_matrix(self, foot_rel_base: np.ndarray) -> np.ndarray:
+        """A (6, 3n) mapping stacked foot forces to the wrench about the torso origin (a view reused)."""
+        n = len(foot_rel_base)
+        a = self._a[n]
+        for i in range(n):
+            x, y, z = foot_rel_base[i]
+            j = 3 * i
+            # [r]x
+            a[3, j + 1] = -z
+            a[3, j + 2] = y
+            a[4, j] = z
+            a[4, j + 2] = -x
+            a[5, j] = -y
+            a[5, j + 1] = x
+        return a
+
+    def solve_list(self, foot_rel_base: list, wrench: np.ndarray) -> list[float]:
+        """As :meth:`solve` for the controller's tick: feet as a list of (x, y, z), forces as a flat list.
+
+        Works in preallocated buffers (the tick runs at 400 Hz; numpy allocation is a visible cost).
+        """
+        at, at_t, flat, as_, h, g, reg, c, b = self._buffers[len(foot_rel_base)]
+        vals = []
+        for x, y, z in foot_rel_base:  # the [r]x entries of A^T, in `flat` order
+            vals += (z, -y, -z, x, y, -x)
+        at.put(flat, vals)
+        np.multiply(at, self._s2, out=as_)  # 2 A^T S
+        np.dot(as_, at_t, out=h)
+        np.add(h, reg, out=h)
+        np.dot(as_, wrench, out=g)
+        return quadprog.solve_qp(h, g, c, b, 0)[0].tolist()
+
+    def solve(self, foot_rel_base: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        """Forces (n, 3) on the n stance feet (world frame, N) realising ``wrench`` [F; T] (6,) best.
+
+        ``foot_rel_base`` (n, 3): stance foot positions minus the torso origin, world frame (m).
+        With n = 0 returns an empty (0, 3) array.
+        """
+        n = len(foot_rel_base)
+        if n == 0:
+            return np.zeros((0, 3))
+        a = self.wrench_matrix(foot_rel_base)
+        as_ = a.T * self._s  # A^T S  (3n, 6)
+        h = as_ @ a
+        h *= 2.0
+        h += self._reg[n]
+        g = as_ @ wrench
+        g *= 2.0
+        f, _, _, it, _, _ = quadprog.solve_qp(h, g, self._c[n], self._b[n], 0)
+        self.last_iterations = int(it[0])
+        return f.reshape(n, 3)
+
+
+def compare_solvers(repeats: int = 2000, seed: int = 0) -> dict[str, float]:
+    """Median solve time (µs) of this QP with quadprog, OSQP and Clarabel on random 4-leg stances.
+
+    Each solver builds its problem from scratch per call, as the controller must (the matrices
+    change every tick). Missing solvers are skipped. ``*_max_diff_n`` is the largest force difference
+    to quadprog's exact active-set solution: ~1-2 N, all of it along the force distribution's null
+    space, which only the tiny regulariser W = 1e-5 I decides (objective differences ~1e-5), i.e.
+    within the first-order / interior-point solvers' tolerances.
+    """
+    import time
+
+    rng = np.random.default_rng(seed)
+    dist = ContactForceDistribution()
+    feet = np.array([[0.25, 0.19, -0.41], [0.25, -0.19, -0.41], [-0.25, 0.19, -0.41], [-0.25, -0.19, -0.41]])
+    cases = [(feet + rng.normal(0, 0.03, feet.shape), np.r_[rng.normal(0, 30, 2), 263 + rng.normal(0, 20),
+                                                             rng.normal(0, 5, 3)]) for _ in range(repeats)]
+    out: dict[str, float] = {}
+
+    def timed(fn) -> float:
+        ts = []
+        for r, w in cases:
+            t0 = time.perf_counter()
+            fn(r, w)
+            ts.append(time.perf_counter() - t0)
+        return float(np.median(ts) * 1e6)
+
+    out["quadprog_us"] = timed(dist.solve)
+    reference = [dist.solve(r, w).ravel() for r, w in cases[:50]]
+
+    def agreement(fn) -> float:  # largest force difference to quadprog's solution, N
+        return float(max(np.abs(np.asarray(fn(r, w)) - ref).max() for (r, w), ref in zip(cases[:50], reference)))
+
+    def matrices(r, w):
+        a = dist.wrench_matrix(r).copy()
+        s = dist._s
+        h = 2.0 * (a.T * s) @ a + dist._reg[len(r)]
+        g = 2.0 * (a.T * s) @ w
+        return h, g, dist._c[len(r)].T, dist._b[len(r)]
+
+    try:
+        import osqp
+        from scipy import sparse
+
+        def osqp_solve(r, w):
+            h, g, c, b = matrices(r, w)
+            prob = osqp.OSQP()
+            prob.setup(sparse.csc_matrix(np.triu(h)), -g, sparse.csc_matrix(c), b, np.full(len(b), np.inf),
+                       verbose=False, eps_abs=1e-7, eps_rel=1e-7)
+            return prob.solve(raise_error=False).x
+        out["osqp_us"] = timed(osqp_solve)
+        out["osqp_max_diff_n"] = agreement(osqp_solve)
+    except ImportError:  # pragma: no cover - optional comparison
+        pass
+    try:
+        import clarabel
+        from scipy import sparse
+
+        def clarabel_solve(r, w):
+            h, g, c, b = matrices(r, w)
+            settings = clarabel.DefaultSettings()
+            settings.verbose = False
+            solver = clarabel.DefaultSolver(sparse.csc_matrix(np.triu(h)), -g, sparse.csc_matrix(-c), -b,
+                                            [clarabel.NonnegativeConeT(len(b))], settings)
+            return solver.solve().x
+        out["clarabel_us"] = timed(clarabel_solve)
+        out["clarabel_max_diff_n"] = agreement(clarabel_solve)
+    except ImportError:  # pragma: no cover
+        pass
+    return out

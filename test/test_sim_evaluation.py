@@ -1,0 +1,41 @@
+"""The impulse protocol: deterministic case sampling, Wilson interval, policy resolution, a tiny run."""
+import pytest
+
+from elm_footstep.evaluation import (ProtocolParameters, make_policy, run_cases, sample_cases, summarise,
+                                     wilson_interval)
+from sim_bridge import InvertedPendulumPolicy
+
+
+def test_same_seed_same_cases():
+    a, b, c = sample_cases(20, 7), sample_cases(20, 7), sample_cases(20, 8)
+    assert a == b and a != c
+    assert sample_cases(5, 7) == a[:5]  # case i does not depend on n
+    p = ProtocolParameters()
+    for case in a:
+        assert p.ix_range_nsec[0] <= case.impulse.ix_nsec <= p.ix_range_nsec[1]
+        assert p.iy_range_nsec[0] <= case.impulse.iy_nsec <= p.iy_range_nsec[1]
+        assert 0.0 <= case.command[0] <= 0.6 and -0.3 <= case.command[2] <= 0.3
+        assert p.warmup_s <= case.impulse.time_s <= p.warmup_s + 0.8
+
+
+def test_wilson_interval():
+    assert wilson_interval(0, 10) == pytest.approx((0.0, 0.2775), abs=1e-4)
+    lo, hi = wilson_interval(293, 1000)
+    assert lo == pytest.approx(0.2656, abs=1e-3) and hi == pytest.approx(0.3220, abs=1e-3)
+
+
+def test_make_policy():
+    assert isinstance(make_policy("ip"), InvertedPendulumPolicy)
+    with pytest.raises(ValueError, match="unknown foothold policy"):
+        make_policy("no-such-policy")
+    with pytest.raises(ValueError):
+        ProtocolParameters(vx_range_mps=(0.6, 0.0))
+
+
+def test_tiny_evaluation_runs_and_summarises():
+    cases = sample_cases(2, 3, ProtocolParameters(duration_s=1.0))
+    rows = run_cases(cases, "ip", workers=1)
+    assert [r["index"] for r in rows] == [0, 1]
+    f = summarise(rows)
+    assert f["n"] == 2 and 0.0 <= f["failure_rate"] <= 1.0
+    assert f["failure_ci_low"] <= f["failure_rate"] <= f["failure_ci_high"]

@@ -1,0 +1,83 @@
+"""The IP foothold rule against hand-computed values, and the other foothold policies."""
+import math
+
+import numpy as np
+import pytest
+
+from sim_bridge.footholds import (FEATURE_NAMES, CorrectedPolicy, ExternalPolicy, FootholdState,
+                                  InvertedPendulumPolicy)
+
+
+def make_state(yaw=0.0):
+    st = FootholdState()
+    st.yaw_rad = yaw
+    st.gravity_mps2 = 9.81
+    st.stance_duration_s = 0.3
+    st.command_vx_mps = 0.4
+    st.base_linear_velocity_world[:] = (0.5, 0.1, 0.0)
+    st.hip_velocity_world[0] = (0.7, -0.1, 0.0)
+    st.hip_position_world[0] = (0.25, 0.185, 0.41)
+    return st
+
+
+def test_ip_rule_hand_computed():
+    st = make_state()
+    a = InvertedPendulumPolicy().foothold(st, 0)
+    t = math.sqrt(0.41 / 9.81)  # 0.2044 s
+    # v_ref = ((0.7 + 0.5)/2, (-0.1 + 0.1)/2) = (0.6, 0.0); ff = 0.4 * 0.3 / 2 = 0.06
+    expected = (0.06 + 1.1 * (0.6 - 0.4) * t, 1.1 * (0.0 - 0.0) * t)
+    assert a == pytest.approx(expected, abs=1e-12)
+    assert a[0] == pytest.approx(0.10497, abs=1e-4)
+
+
+def test_ip_rule_is_in_the_heading_frame():
+    yaw = 0.7
+    st = make_state(yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
+    rot = np.array([[c, -s], [s, c]])
+    for arr in (st.base_linear_velocity_world, st.hip_velocity_world[0]):
+        arr[:2] = rot @ arr[:2]  # the same motion, seen from a yawed torso
+    a = InvertedPendulumPolicy().foothold(st, 0)
+    assert a == pytest.approx(InvertedPendulumPolicy().foothold(make_state(), 0), abs=1e-12)
+
+
+def test_ip_rule_clamps_each_component():
+    st = make_state()
+    st.base_linear_velocity_world[:] = (5.0, -4.0, 0.0)
+    st.hip_velocity_world[0] = (5.0, -4.0, 0.0)
+    a = InvertedPendulumPolicy(clamp_m=0.25).foothold(st, 0)
+    assert a == pytest.approx((0.25, -0.25))
+
+
+def test_corrected_policy_adds_per_swing_event():
+    st = make_state()
+    base = InvertedPendulumPolicy()
+    pol = CorrectedPolicy(base, [[0.01, -0.02], [0.03, 0.04]], first_event=5)
+    st.swing_event[0] = 6
+    assert pol.foothold(st, 0) == pytest.approx(base.foothold(st, 0) + np.array([0.03, 0.04]))
+    st.swing_event[0] = 4  # before the first corrected event: the base foothold
+    assert pol.foothold(st, 0) == pytest.approx(base.foothold(st, 0))
+
+
+def test_external_policy_falls_back_when_stale():
+    st = make_state()
+    pol = ExternalPolicy(max_age_s=0.05)
+    st.time_s = 1.0
+    pol.set_foothold(0, (0.1, 0.02), stamp_s=0.98)
+    assert pol.foothold(st, 0) == pytest.approx((0.1, 0.02))
+    st.time_s = 1.2
+    assert pol.foothold(st, 0) == pytest.approx(InvertedPendulumPolicy().foothold(st, 0))
+    assert pol.stale_count == 1
+    with pytest.raises(ValueError):
+        pol.set_foothold(0, (float("nan"), 0.0), 1.0)
+
+
+def test_features_order():
+    st = make_state()
+    st.base_linear_velocity_body[:] = (1, 2, 3)
+    st.base_angular_velocity_body[:] = (4, 5, 6)
+    st.base_height_m, st.roll_rad, st.pitch_rad = 7, 8, 9
+    st.command_vx_mps, st.command_wz_radps = 10, 11
+    st.swing_phase[2] = 12
+    assert len(FEATURE_NAMES) == 12
+    assert list(st.features(2)) == list(range(1, 13))

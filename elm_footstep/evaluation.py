@@ -40,14 +40,20 @@ logger = logging.getLogger(__name__)
 
 
 def make_policy(spec: str) -> FootholdPolicy:
-    """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default).
+    """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default), or the
+    path of an SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
 
-    This is the one place a command-line policy name is resolved; learned policies (a model file
-    path) are added here.
+    This is the one place a command-line policy name is resolved.
     """
-    if spec.strip().lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
+    name = spec.strip()
+    if name.lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
         return InvertedPendulumPolicy()
-    raise ValueError(f"unknown foothold policy {spec!r}: only 'ip' (the inverted-pendulum rule) is available")
+    path = Path(name)
+    if path.suffix.lower() in (".xml", ".slfn", ".bin") or path.exists():
+        from .policy import load_policy
+
+        return load_policy(path)  # ModelFileError names the file and the fault
+    raise ValueError(f"unknown foothold policy {spec!r}: use 'ip' (the inverted-pendulum rule) or a model file path")
 
 
 @dataclass(frozen=True)

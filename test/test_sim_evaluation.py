@@ -39,3 +39,18 @@ def test_tiny_evaluation_runs_and_summarises():
     f = summarise(rows)
     assert f["n"] == 2 and 0.0 <= f["failure_rate"] <= 1.0
     assert f["failure_ci_low"] <= f["failure_rate"] <= f["failure_ci_high"]
+
+
+def test_make_policy_loads_a_model_file_and_names_a_bad_one(tmp_path):
+    import numpy as np
+
+    from elm_footstep.opelm import SLFN, KernelSet, ModelFileError, save_model
+    from elm_footstep.policy import SLFNFootholdPolicy
+
+    d = 12
+    model = SLFN(KernelSet(np.arange(d), np.zeros((0, d)), np.zeros(0), np.zeros((0, d)), np.zeros(0)),
+                 np.zeros((d, 2)), np.zeros(2), np.zeros(d), np.ones(d), np.zeros(2), np.ones(2))
+    path = save_model(model, tmp_path / "m.slfn")
+    assert isinstance(make_policy(str(path)), SLFNFootholdPolicy)
+    with pytest.raises(ModelFileError, match="no such model file"):
+        make_policy(str(tmp_path / "missing.xml"))

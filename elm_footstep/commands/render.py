@@ -117,35 +117,14 @@ def run(args: argparse.Namespace) -> int:
     print(f"rollout: {status}, cost {res.cost:.1f}, {len(log['time_s'])} frames at {fps:.0f} fps")
     written = _plots(log, out, args.push_time, args.ball_time, res.failure_time_s)
 
+    from elm_footstep.video import render_frames, write_mp4
+
     video_ok = False
-    try:
-        import mujoco
-
-        renderer = mujoco.Renderer(sim.model, height=args.height, width=args.width)
-    except Exception as exc:  # no GL backend: EGL / OSMesa missing or unusable
-        print(f"no OpenGL backend for offscreen rendering (MUJOCO_GL={os.environ.get('MUJOCO_GL')}): {exc}\n"
-              "  install libegl1 + libgl1-mesa-dri (MUJOCO_GL=egl) or libosmesa6 (MUJOCO_GL=osmesa) for the "
-              "video; the plots were written.")
-        renderer = None
-    if renderer is not None:
-        import imageio.v2 as imageio
-        import mujoco
-
-        try:
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-            cam.distance, cam.azimuth, cam.elevation = 2.0, 120.0, -20.0
-            d = mujoco.MjData(sim.model)
-            frames = []
-            for qpos in log["qpos"]:
-                d.qpos[:] = qpos
-                mujoco.mj_forward(sim.model, d)
-                cam.lookat[:] = (qpos[0], qpos[1], 0.3)
-                renderer.update_scene(d, cam)
-                frames.append(renderer.render().copy())
-        finally:
-            renderer.close()
-        imageio.mimwrite(out / "rollout.mp4", frames, fps=fps, macro_block_size=1)
+    frames, why = render_frames(sim.model, log["qpos"], width=args.width, height=args.height)
+    if why is not None:
+        print(f"{why}; the plots were written.")
+    if frames:
+        write_mp4(frames, out / "rollout.mp4", fps=fps)
         written.append(out / "rollout.mp4")
         # contact sheet: 12 frames, 3 x 4
         import matplotlib

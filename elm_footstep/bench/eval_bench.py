@@ -48,13 +48,13 @@ def run(args: argparse.Namespace) -> int:
         times[i] = clock() - t0
     single_us = float(np.median(times)) / 1000.0
     # the floor on this machine: the two operations no SLFN evaluation can avoid (one 13 x k product
-    # and k transcendental functions), timed the same way
+    # and k tanh, as the single-query path computes them), timed the same way
     WbT = np.ones((13, model.kernels.n_sigmoid), dtype=np.float32)
     xb = np.ones(13, dtype=np.float32)
     floor = np.empty(2000)
     for i in range(floor.size):
         t0 = clock()
-        np.exp(xb @ WbT)
+        np.tanh(xb @ WbT)
         floor[i] = clock() - t0
     floor_us = float(np.median(floor)) / 1000.0
     p99_us = float(np.percentile(times, 99)) / 1000.0
@@ -81,7 +81,7 @@ def run(args: argparse.Namespace) -> int:
     print(format_table([
         ("single query, median (us)", f"{single_us:.2f}", "<= 15 (paper: 68 on an i7 core)"),
         ("single query, p99 (us)", f"{p99_us:.2f}", "-"),
-        ("  floor: one 13 x k product + k exp", f"{floor_us:.2f}", "(numpy on this CPU)"),
+        ("  floor: one 13 x k product + k tanh", f"{floor_us:.2f}", "(numpy on this CPU)"),
         ("batched queries per s", f"{qps:,.0f}", ">= 500,000"),
         ("  ceiling: numpy float32 tanh alone", f"{tanh_ceiling_qps:,.0f}", f"({tanh_per_s / 1e9:.2f}e9 tanh/s on this CPU)"),
         ("binary model (bytes)", f"{bin_bytes:,}", "<= 131,072"),

@@ -13,6 +13,7 @@ stay the documented ones.
 """
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -152,31 +153,42 @@ class SLFN:
         self._gau_C2 = (ks.gaussian_centre.astype(np.float64) ** 2).sum(1).astype(dt)
         self._gau_inv = (1.0 / (d * ks.gaussian_width.astype(np.float64) ** 2)).astype(dt)
         self._const = const.astype(dt)
+        # single-query path: numpy's per-call overhead (~2 µs a call on slow VMs) dominates 1,000 values,
+        # so it uses tanh itself (one call instead of exp, +1, reciprocal) and the output bias as one
+        # more row of the output weights, fed by a constant 1
+        self._one_WbT = np.ascontiguousarray(np.vstack([W.T, b[None, :]]), dtype=dt)
+        self._one_beta_aug = np.ascontiguousarray(np.vstack([beta_s, (const - beta_s.sum(axis=0))[None, :]]), dtype=dt)
+        self._tls = threading.local()  # per-thread buffers of predict_one (no allocation per query)
         self._mu = mu.astype(dt)
         self._inv_sc = (1.0 / sc).astype(dt)
         self._has_lin, self._has_sig, self._has_gau = nl > 0, ns > 0, ks.n_gaussian > 0
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
-        """One input (d,) → one output (p,) in float64; the path a controller calls per foothold."""
-        d = self._d
-        xb = np.empty(d + 1, dtype=self.dtype)
+        """One input (d,) → one output (p,) in float64; the path a controller calls per foothold.
+
+        Works in per-thread buffers (thread-safe, nothing allocated but the result).
+        """
+        bufs = getattr(self._tls, "bufs", None)
+        if bufs is None:
+            d, k = self._d, self.kernels.n_sigmoid
+            xb = np.ones(d + 1, dtype=self.dtype)
+            hb = np.ones(k + 1, dtype=self.dtype)
+            bufs = self._tls.bufs = (xb, xb[:d], hb, hb[:k])
+        xb, xv, hb, hv = bufs
         try:
-            xb[:d] = x
+            xv[:] = x
         except ValueError:
-            raise ValueError(f"predict_one expects a vector of {d} inputs, got shape {np.shape(x)}") from None
-        xb[d] = 1.0
-        y = self._const.copy()
+            raise ValueError(f"predict_one expects a vector of {self._d} inputs, got shape {np.shape(x)}") from None
         if self._has_sig:
-            h = xb @ self._sig_WbT
-            with np.errstate(over="ignore"):
-                np.exp(h, out=h)
-            h += 1.0
-            np.reciprocal(h, out=h)
-            y += h @ self._sig_beta
+            np.matmul(xb, self._one_WbT, out=hv)
+            np.tanh(hv, out=hv)
+            y = hb @ self._one_beta_aug  # includes the output bias (hb's last entry is 1)
+        else:
+            y = self._const.copy()
         if self._has_lin:
-            y += xb[:d] @ self._lin_full
+            y += xv @ self._lin_full
         if self._has_gau:
-            z = (xb[:d] - self._mu) * self._inv_sc
+            z = (xv - self._mu) * self._inv_sc
             sq = (z @ z) - 2.0 * (z @ self._gau_CT) + self._gau_C2
             np.maximum(sq, 0, out=sq)
             y += np.exp(-sq * self._gau_inv) @ self._gau_beta

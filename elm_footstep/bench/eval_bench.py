@@ -72,11 +72,15 @@ def run(args: argparse.Namespace) -> int:
     np.tanh(vals, out=vals)
     tanh_per_s = 1e6 / (time.perf_counter() - t0)
     tanh_ceiling_qps = tanh_per_s / model.kernels.n_sigmoid
+    vals = np.random.default_rng(1).uniform(-3, 3, 1_000_000).astype(np.float32)
+    t0 = time.perf_counter()
+    np.exp(vals, out=vals)  # the batched path computes tanh through exp (see SLFN)
+    exp_ceiling_qps = 1e6 / (time.perf_counter() - t0) / model.kernels.n_sigmoid
 
     figures = {"single_query_us_median": single_us, "single_query_us_p99": p99_us,
                "batch_queries_per_s": qps, "model_bytes_binary": bin_bytes, "model_bytes_xml": xml_bytes,
                "kernels": model.n_kernels, "numpy_tanh_values_per_s": tanh_per_s, "single_query_floor_us": floor_us,
-               "tanh_ceiling_queries_per_s": tanh_ceiling_qps}
+               "tanh_ceiling_queries_per_s": tanh_ceiling_qps, "exp_ceiling_queries_per_s": exp_ceiling_qps}
     print(f"SLFN evaluation, {model.n_kernels} kernels, 12 -> 2, dtype {model.dtype}")
     print(format_table([
         ("single query, median (us)", f"{single_us:.2f}", "<= 15 (paper: 68 on an i7 core)"),
@@ -84,6 +88,7 @@ def run(args: argparse.Namespace) -> int:
         ("  floor: one 13 x k product + k tanh", f"{floor_us:.2f}", "(numpy on this CPU)"),
         ("batched queries per s", f"{qps:,.0f}", ">= 500,000"),
         ("  ceiling: numpy float32 tanh alone", f"{tanh_ceiling_qps:,.0f}", f"({tanh_per_s / 1e9:.2f}e9 tanh/s on this CPU)"),
+        ("  ceiling: numpy float32 exp alone", f"{exp_ceiling_qps:,.0f}", "(the batched path's tanh is exp-based)"),
         ("binary model (bytes)", f"{bin_bytes:,}", "<= 131,072"),
         ("XML model (bytes)", f"{xml_bytes:,}", "<= 614,400 (paper: < 600 kB)"),
     ], ("figure", "value", "target")))

@@ -6,4 +6,5 @@
     cmd_vel_timeout_s: 0.5
     state_timeout_s: 0.5
     marker_rate_hz: 20.0
+    state_queue_depth: 5        # keep-last depth of odom/gait_state: fresh states over a backlog
     diagnostics_period_s: 1.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import time
 
 import pytest
 
@@ -122,20 +123,31 @@ def test_policy_rejects_nan_states_and_reports_them(ros):
         g.effort = [0.0, 100.0, 100.0, 0.0]
         return o, g
 
-    for sec in range(1, 4):
+    def rejected() -> int:
+        vals = [_diag_values(m, "policy") for m in diags]
+        return max([int(v["states_rejected"]) for v in vals if v] or [0])
+
+    # discovery may still drop the first messages: send NaN states until three are reported rejected
+    sec = 0
+    deadline = time.monotonic() + 20
+    while rejected() < 3:
+        assert time.monotonic() < deadline, "the policy node never reported the NaN states"
+        sec += 1
         o, g = state(sec, float("nan"))
         po.publish(o)
         pg.publish(g)
-        ctx.spin(0.1)
+        ctx.spin(0.2)
     ctx.spin(0.5)
-    assert got == []
-    wait_for(lambda: any(_diag_values(m, "policy") and int(_diag_values(m, "policy")["states_rejected"]) >= 3
-                         for m in diags), 10, "the rejected states to be reported", ctx.spin)
-    o, g = state(5, 0.3)
-    po.publish(o)
-    pg.publish(g)
-    wait_for(lambda: len(got) == 1, 10, "a foothold from a good state", ctx.spin)
-    assert got[0].header.stamp.sec == 5 and len(got[0].poses) == 4
+    assert got == []  # no foothold from any of them
+    good = 1000
+    while not got:
+        assert time.monotonic() < deadline + 10, "no foothold from a good state"
+        good += 1
+        o, g = state(good, 0.3)
+        po.publish(o)
+        pg.publish(g)
+        ctx.spin(0.2)
+    assert got[0].header.stamp.sec > 1000 and len(got[0].poses) == 4
 
 
 def _run_node(module: str, *args: str, tmp_path) -> subprocess.CompletedProcess:

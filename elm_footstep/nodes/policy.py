@@ -30,6 +30,8 @@ PARAMS = (
     Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (wall s) counts as a zero command (as the sim bridge does)"),
     Param("state_timeout_s", 0.5, "no state for this long (wall s): report it stale"),
     Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz (0 = off)"),
+    Param("state_queue_depth", 5, "states queued per topic (reliable, keep last): a node that falls behind "
+                                  "answers fresh states instead of a backlog (5 = 12.5 ms at 400 Hz)"),
     Param("diagnostics_period_s", 1.0, "period of the latency report on /diagnostics and the log, s"),
 )
 
@@ -38,17 +40,9 @@ SHIPPED_MODEL = "config/models/starleth_footholds.slfn"
 
 def shipped_model() -> Path | None:
     """The model shipped with the package (installed share/ or the source tree), if any."""
-    candidates = []
-    try:
-        from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-        try:
-            candidates.append(Path(get_package_share_directory("elm_footstep")) / SHIPPED_MODEL)
-        except PackageNotFoundError:
-            pass
-    except ImportError:
-        pass
-    candidates.append(Path(__file__).resolve().parents[2] / SHIPPED_MODEL)
-    return next((c for c in candidates if c.is_file()), None)
+    from elm_footstep.share import share_file
+
+    return share_file(SHIPPED_MODEL)
 
 
 def resolve_policy(spec: str) -> tuple[Any, str]:
@@ -92,8 +86,11 @@ def _make_node() -> Any:
             p = self.p = declare_parameters(self, PARAMS)
             self.policy, what = resolve_policy(p.model)
             single_thread_blas()  # small products: one thread is fastest (see SLFN docs)
-            qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-            self.pub_footholds = self.create_publisher(PoseArray, "footholds", qos)
+            if p.state_queue_depth < 1:
+                raise StartupError("parameter 'state_queue_depth' must be >= 1")
+            qos = QoSProfile(depth=p.state_queue_depth, reliability=ReliabilityPolicy.RELIABLE)
+            self.pub_footholds = self.create_publisher(PoseArray, "footholds",
+                                                       QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
             self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers/policy", 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
             self.create_subscription(Odometry, "odom", self._on_odom, qos)

@@ -1,0 +1,71 @@
+# The offline trainer: campaign presets and the node's own parameters.
+#   ros2 run elm_footstep trainer --ros-args --params-file config/trainer.yaml -p preset:=tiny -p out:=/tmp/campaign
+#   elm-footstep train --preset tiny --out /tmp/campaign        (the CLI reads the same presets)
+# Every preset key is a field of elm_footstep.trainer.presets.TrainerPreset (units in the names,
+# impulses in kg m/s); a key left out takes the dataclass default.
+/**:
+  ros__parameters:
+    preset: tiny            # tiny | small | paper
+    out: ""                 # campaign directory (required)
+    workers: 0              # local worker processes; 0 = os.cpu_count()
+    scheduler: ""           # Dask scheduler tcp://HOST:PORT; "" = local process pool
+    seed: 1                 # campaign seed (the evaluation protocol uses seed 0 by default: different cases)
+    diagnostics_period_s: 1.0
+    # sparsify_threshold: minimum Mahalanobis distance (in standard deviations of the training states)
+    # between kept states; measured on 4 tiny bags (10,526 window tuples): 0.3 keeps 32 %, 0.5 19 %,
+    # 1.0 8 %; more bags fill the space, so the same threshold keeps a smaller share. Calibrate paper's
+    # to ~60,000 tuples from the dataset line of the summary.
+    presets:
+      # keys not given take the TrainerPreset defaults (e.g. sigma_cold_m 0.02, sigma_warm_m 0.01,
+      # correction_penalty 200 per m^2, correction_bound_m 0.15, min_improvement 0.002)
+      # tests: end to end in well under 2 min on 2 cores (4 cases, 2 waves, short optimisations)
+      tiny:
+        n_cases: 4
+        duration_s: 2.0
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 1.0
+        popsize: 4
+        max_evals: 9
+        patience_generations: 2
+        wave_size: 2
+        neighbours: 2
+        sparsify_threshold: 0.5
+        test_fraction: 0.25
+        n_sigmoid: 300
+        n_kernels: 40
+        eval_cases: 4
+      # one hour on 2 cores: ~48 cases x ~60 rollouts of 2.5 s + 48 bags, then a 5,000-kernel pool
+      small:
+        n_cases: 48
+        duration_s: 5.0
+        n_events: 6
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 5000
+        n_kernels: 300
+        eval_cases: 0
+      # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000
+      paper:
+        n_cases: 880
+        duration_s: 5.0
+        n_events: 8
+        events_before_impact: 2
+        opt_duration_s: 5.0
+        popsize: 10
+        max_evals: 300
+        patience_generations: 5
+        wave_size: 32
+        neighbours: 4
+        sparsify_threshold: 1.0
+        test_fraction: 0.1
+        n_sigmoid: 30000
+        n_kernels: 1000
+        eval_cases: 0

@@ -1,0 +1,121 @@
+"""Trainer throughput on one core: rollouts per second (the paper preset's optimisation window), the
+median case optimisation (CMA-ES + final rollouts + bag) of a preset, with and without warm starts,
+the OP-ELM fit time, and from these the time the ``paper`` preset needs.
+
+Warm versus cold: the bench's cases are solved cold (from the IP rule), then each again warm-started
+from the other cases' solutions (leave-one-out neighbours), with the same seeds; it reports the
+median rollouts each needed (to stop, and to reach 95 % of the final improvement) and the costs.
+"""
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--json", help="write the figures to this JSON file")
+    parser.add_argument("--preset", default="tiny", help="preset whose case optimisation is timed (default tiny)")
+    parser.add_argument("--cases", type=int, default=4, help="cases optimised, cold and warm (default 4)")
+    parser.add_argument("--rollouts", type=int, default=6, help="rollouts timed for the rollout rate (default 6)")
+    parser.add_argument("--fit-tuples", type=int, default=10000, help="tuples of the timed OP-ELM fit")
+    parser.add_argument("--fit-pool", type=int, default=3000, help="sigmoid pool of the timed fit")
+    parser.add_argument("--fit-kernels", type=int, default=300, help="kernels of the timed fit")
+    parser.add_argument("--cores", type=int, default=4, help="cores of the paper-preset estimate (the paper: 4)")
+    parser.add_argument("--seed", type=int, default=1)
+
+
+def run(args: argparse.Namespace) -> int:
+    import logging
+    import tempfile
+    import time
+    from dataclasses import replace
+
+    import numpy as np
+
+    from elm_footstep.report import write_json
+    from elm_footstep.trainer import load_preset
+    from elm_footstep.trainer.campaign import CaseTask, _simulation, sample_campaign, solve_case, warm_start
+
+    log = logging.getLogger("elm_footstep.bench.train")
+    if args.cases < 2:
+        raise SystemExit("--cases must be >= 2 (warm starts need neighbours)")
+    paper = load_preset("paper")
+    preset = load_preset(args.preset)
+    sim = _simulation()
+
+    # 1. rollout rate at the paper preset's optimisation window (IP rule, one core)
+    cases = [c.case for c in sample_campaign(replace(paper, n_cases=args.rollouts), args.seed)]
+    sim.run(replace(cases[0], duration_s=0.2))  # warm caches
+    t0 = time.perf_counter()
+    sim_s = 0.0
+    for c in cases:
+        r = sim.run(replace(c, duration_s=paper.opt_duration_s))
+        sim_s += r.sim_time_s
+    rollout_wall = (time.perf_counter() - t0) / len(cases)
+    rate = 1.0 / rollout_wall
+    log.info("rollouts of the paper window (%.1f s after the impulse): %.2f /s/core (real-time factor %.1f)",
+             paper.opt_duration_s, rate, sim_s / (rollout_wall * len(cases)))
+
+    # 2. case optimisation, cold then warm (leave-one-out neighbours), on the preset's cases
+    bench_cases = sample_campaign(replace(preset, n_cases=args.cases), args.seed)
+    cold, warm = [], []
+    with tempfile.TemporaryDirectory(prefix="train_bench_") as tmp:
+        for c in bench_cases:
+            cold.append(solve_case(CaseTask(tmp, c.index, c.case, preset, args.seed, None)))
+        keys = {c.index: c.key(preset) for c in bench_cases}
+        for c in bench_cases:
+            others = [(keys[r.index], r.solution()) for r in cold if r.index != c.index]
+            x0 = warm_start(keys[c.index], others, preset.neighbours)
+            warm.append(solve_case(CaseTask(tmp + "/warm", c.index, c.case, preset, args.seed, tuple(x0.tolist()),
+                                            record_bag=False)))
+    case_s = float(np.median([r.wall_s for r in cold]))
+    record_s = float(np.median([r.wall_s - r.rollout_s for r in cold]))
+    # per-rollout wall of the preset's own window (its optimisation rollouts are shorter than the paper's)
+
+    # 3. OP-ELM fit on a smooth 12 -> 2 map of the requested size
+    from elm_footstep.opelm import OPELM
+    rng = np.random.default_rng(args.seed)
+    X = rng.normal(size=(args.fit_tuples, 12))
+    Y = np.c_[np.tanh(X[:, 0] + 0.5 * X[:, 1] * X[:, 11]), np.sin(X[:, 2]) * X[:, 9]] * 0.1
+    t0 = time.perf_counter()
+    est = OPELM(n_kernels=args.fit_kernels, n_sigmoid=args.fit_pool, random_state=0).fit(X, Y)
+    fit_s = time.perf_counter() - t0
+    mrsr_s = float(est.mrsr_.seconds)
+
+    # 4. the paper preset: 880 cases x (rollouts per case) at the measured rate, + bags, + the fit
+    evals_frac = float(np.median([r.evaluations / preset.max_evals for r in warm]))
+    paper_evals_expected = max(paper.popsize, evals_frac * paper.max_evals)
+    paper_case_s_max = paper.max_evals * rollout_wall + record_s * paper.duration_s / preset.duration_s
+    paper_case_s = paper_evals_expected * rollout_wall + record_s * paper.duration_s / preset.duration_s
+    # MRSR scales with n x pool x kernels (one pass over H per few steps); the rest (pool, H, QR) with n x pool
+    nm = (60000 / args.fit_tuples) * (30000 / args.fit_pool)
+    paper_fit_s = mrsr_s * nm * (1000 / args.fit_kernels) + max(fit_s - mrsr_s, 0.0) * nm
+    figures = {
+        "rollouts_per_s_per_core": rate,
+        "rollout_window_s": paper.opt_duration_s,
+        "case_optimisation_s": case_s,
+        "case_optimisation_preset": preset.name,
+        "case_record_and_overhead_s": record_s,
+        "cold_rollouts_median": float(np.median([r.evaluations for r in cold])),
+        "warm_rollouts_median": float(np.median([r.evaluations for r in warm])),
+        "cold_rollouts_to_95_median": float(np.median([r.evals_to_95 for r in cold])),
+        "warm_rollouts_to_95_median": float(np.median([r.evals_to_95 for r in warm])),
+        "cold_cost_median": float(np.median([r.best_cost_opt for r in cold])),
+        "warm_cost_median": float(np.median([r.best_cost_opt for r in warm])),
+        "ip_cost_median": float(np.median([r.ip_cost_opt for r in cold])),
+        "fit_s": fit_s,
+        "fit_mrsr_s": mrsr_s,
+        "fit_tuples": args.fit_tuples, "fit_pool": args.fit_pool, "fit_kernels": args.fit_kernels,
+        "paper_case_s_expected": paper_case_s,
+        "paper_case_s_max_evals": paper_case_s_max,
+        "paper_fit_s_estimate": paper_fit_s,
+        "paper_estimate_cores": args.cores,
+        "paper_estimate_h": (paper.n_cases * paper_case_s / args.cores + paper_fit_s) / 3600.0,
+        "paper_estimate_h_max_evals": (paper.n_cases * paper_case_s_max / args.cores + paper_fit_s) / 3600.0,
+    }
+    for k, v in figures.items():
+        print(f"{k:32s} {v:.4g}" if isinstance(v, float) else f"{k:32s} {v}")
+    print(f"paper preset ({paper.n_cases} cases, <= {paper.max_evals} rollouts of {paper.opt_duration_s:.0f} s each, "
+          f"{args.cores} cores): about {figures['paper_estimate_h']:.1f} h expected "
+          f"({figures['paper_estimate_h_max_evals']:.1f} h if every case uses its whole budget); the paper: 3 days")
+    write_json(args.json, figures)
+    return 0

@@ -1,0 +1,492 @@
+"""The optimisation campaign: impulse cases → CMA-ES on the IP footholds' corrections → one bag each.
+
+Cases are drawn with :func:`elm_footstep.evaluation.sample_cases` (the one case definition; the
+campaign seed differs from the evaluation's), sorted by growing impulse magnitude and cut into
+*waves* of ``wave_size`` cases. Every case of a wave is one task to a ``concurrent.futures.Executor``
+(a local process pool, or Dask's ``Client.get_executor()``); a wave's cases warm-start from the
+solutions of already solved cases (the ``neighbours`` nearest in (I_x, I_y, gait phase, command)),
+so parallel workers get warm starts and the result does not depend on the number of workers.
+
+A task (:func:`solve_case`, run in a worker process that never starts rclpy) runs the IP rule once,
+optimises ``n_events`` correction vectors of a :class:`~sim_bridge.footholds.CorrectedPolicy` from
+the swing event ``events_before_impact`` before the first one inside the costed window, re-runs the
+best solution over the full window, and writes ``results/case_NNNNN.json`` and the bag
+``bags/case_NNNNN/`` (written under ``.work/``, renamed into place: a bag exists only once finished),
+the result JSON being moved in right after the bag. A case is done exactly when its bag and result
+exist, so a campaign killed at any moment resumes with the unfinished cases only; ``campaign.json``
+(atomic) describes the campaign and its progress.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import shutil
+import time
+from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait, FIRST_COMPLETED
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Callable, Iterable, Sequence
+
+import numpy as np
+
+from sim_bridge import Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation
+from sim_bridge.gait import GaitPattern
+
+from .presets import TrainerPreset
+
+logger = logging.getLogger(__name__)
+
+MANIFEST = "campaign.json"
+BAGS_DIR = "bags"
+RESULTS_DIR = "results"
+WORK_DIR = ".work"
+FORMAT_VERSION = 1
+
+
+def case_name(index: int) -> str:
+    return f"case_{index:05d}"
+
+
+# ------------------------------------------------------------------ cases and waves
+@dataclass(frozen=True)
+class CampaignCase:
+    """One campaign case: its index (in sampling order), the simulated case, and its warm-start key."""
+
+    index: int
+    case: Case
+
+    @property
+    def magnitude_nsec(self) -> float:
+        return self.case.impulse.magnitude_nsec if self.case.impulse else 0.0
+
+    def phase_proxy(self) -> float:
+        """Gait-cycle phase of the impulse's onset after the warm-up (as sampled), 0..1."""
+        imp = self.case.impulse
+        cycle = GaitPattern().cycle_duration_s(self.case.command[0])
+        return ((imp.time_s - self.case.warmup_s) / cycle) % 1.0 if imp else 0.0
+
+    def key(self, preset: TrainerPreset) -> np.ndarray:
+        """Normalised neighbour-search coordinates: impulse, phase on the unit circle, command."""
+        imp = self.case.impulse
+        ix_w = max(abs(v) for v in preset.ix_range_nsec) or 1.0
+        iy_w = max(abs(v) for v in preset.iy_range_nsec) or 1.0
+        vx_w = (preset.vx_range_mps[1] - preset.vx_range_mps[0]) or 1.0
+        wz_w = (preset.wz_range_radps[1] - preset.wz_range_radps[0]) or 1.0
+        ph = 2 * math.pi * self.phase_proxy()
+        return np.array([imp.ix_nsec / ix_w, imp.iy_nsec / iy_w, 0.5 * math.cos(ph), 0.5 * math.sin(ph),
+                         self.case.command[0] / vx_w, self.case.command[2] / wz_w])
+
+
+def sample_campaign(preset: TrainerPreset, seed: int) -> list[CampaignCase]:
+    """The preset's cases, deterministic in ``seed``, in sampling order (index = position)."""
+    from elm_footstep.evaluation import ProtocolParameters, sample_cases
+
+    protocol = ProtocolParameters(vx_range_mps=preset.vx_range_mps, wz_range_radps=preset.wz_range_radps,
+                                  ix_range_nsec=preset.ix_range_nsec, iy_range_nsec=preset.iy_range_nsec,
+                                  warmup_s=preset.warmup_s, duration_s=preset.duration_s)
+    return [CampaignCase(i, c) for i, c in enumerate(sample_cases(preset.n_cases, seed, protocol))]
+
+
+def make_waves(cases: Sequence[CampaignCase], wave_size: int) -> list[list[CampaignCase]]:
+    """Cases by growing impulse magnitude (ties by index), cut into waves of ``wave_size``."""
+    order = sorted(cases, key=lambda c: (c.magnitude_nsec, c.index))
+    return [order[i:i + wave_size] for i in range(0, len(order), wave_size)]
+
+
+def warm_start(key: np.ndarray, solved: Sequence[tuple[np.ndarray, np.ndarray]], k: int) -> np.ndarray | None:
+    """Inverse-distance weighted mean of the ``k`` nearest solved solutions (None when none is solved)."""
+    if not solved:
+        return None
+    keys = np.array([s[0] for s in solved])
+    dist = np.linalg.norm(keys - key, axis=1)
+    near = np.argsort(dist, kind="stable")[:k]
+    w = 1.0 / (dist[near] + 1e-3)
+    sols = np.array([solved[i][1] for i in near])
+    return (w[:, None] * sols).sum(axis=0) / w.sum()
+
+
+# ------------------------------------------------------------------ the worker's task
+@dataclass(frozen=True)
+class CaseTask:
+    """Everything a worker needs for one case (picklable, small)."""
+
+    campaign_dir: str
+    index: int
+    case: Case
+    preset: TrainerPreset
+    seed: int
+    x0: tuple[float, ...] | None  # warm start (None: cold, from the IP rule)
+    record_bag: bool = True
+
+
+@dataclass
+class CaseResult:
+    """A solved case, as stored in ``results/case_NNNNN.json``."""
+
+    index: int
+    ix_nsec: float
+    iy_nsec: float
+    impulse_time_s: float
+    vx_mps: float
+    wz_radps: float
+    impulse_cycle_phase: float
+    warm: bool
+    first_event: int
+    corrections: list[list[float]]
+    ip_cost_opt: float  # IP rule, optimisation window
+    best_cost_opt: float  # optimised, optimisation window
+    ip_cost: float  # IP rule, full window
+    cost: float  # optimised, full window (what the bag carries)
+    ip_failed: bool
+    failed: bool
+    failure_reason: str
+    evaluations: int  # rollouts of the optimisation (IP rollout included)
+    evals_to_95: int  # rollouts until 95 % of the final improvement was reached
+    rollouts: int  # all rollouts of the task
+    wall_s: float
+    rollout_s: float  # wall time inside rollouts
+    ticks_recorded: int = 0
+    history: list[float] = field(default_factory=list)  # best-so-far cost after each evaluation
+
+    def solution(self) -> np.ndarray:
+        return np.asarray(self.corrections, dtype=float).ravel()
+
+
+_SIM: dict[str, Any] = {}
+
+
+def _simulation() -> Simulation:
+    sim = _SIM.get("sim")
+    if sim is None:
+        sim = _SIM["sim"] = Simulation(SimConfig())
+    return sim
+
+
+def evals_to_fraction(history: Sequence[float], fraction: float = 0.95) -> int:
+    """Evaluations until the best-so-far cost achieved ``fraction`` of its final improvement."""
+    if not history:
+        return 0
+    h = np.asarray(history, dtype=float)
+    gain = h[0] - h[-1]
+    if not (gain > 0 and math.isfinite(gain)):
+        return 1
+    target = h[0] - fraction * gain
+    return int(np.argmax(h <= target + 1e-12)) + 1
+
+
+def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: float, bound: float,
+             popsize: int, max_evals: int, patience: int, min_improvement: float, seed: int,
+             initial_cost: float, abort: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, list[float]]:
+    """CMA-ES (``cma`` package) from ``x0`` within ±``bound``; returns (best x, best cost, best-so-far history).
+
+    ``initial_cost`` is the cost of the IP rule (x = 0), counted as the first evaluation; when ``x0`` is
+    a warm start it is evaluated too. Stops after ``max_evals`` rollouts or ``patience`` generations
+    without a relative improvement of ``min_improvement``.
+    """
+    import cma
+
+    dim = x0.size
+    best_x, best_f = np.zeros(dim), float(initial_cost)
+    history = [best_f]
+    if np.any(x0 != 0):
+        f0 = cost_of(x0)
+        if f0 < best_f:
+            best_x, best_f = x0.copy(), f0
+        history.append(best_f)
+    opts = {"popsize": popsize, "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9, "bounds": [-bound, bound],
+            "maxfevals": max_evals, "CMA_diagonal": False}
+    es = cma.CMAEvolutionStrategy(np.clip(x0, -0.9 * bound, 0.9 * bound).tolist(), sigma0, opts)
+    stale, gen_best = 0, best_f
+    while len(history) < max_evals:
+        if abort is not None and abort():
+            raise RuntimeError("the campaign process is gone: task abandoned")
+        n = min(popsize, max_evals - len(history))
+        xs = es.ask()
+        fs = []
+        for i, x in enumerate(xs):
+            if i < n:
+                f = cost_of(np.asarray(x))
+                if f < best_f:
+                    best_x, best_f = np.asarray(x, dtype=float).copy(), f
+                history.append(best_f)
+            else:  # budget exhausted mid-generation: the rest is not evaluated
+                f = float("inf")
+            fs.append(f if math.isfinite(f) else 1e12)
+        if n < popsize:
+            break
+        es.tell(xs, fs)
+        if best_f < gen_best - min_improvement * abs(gen_best):
+            gen_best, stale = best_f, 0
+        else:
+            stale += 1
+            if stale >= patience:
+                break
+    return best_x, best_f, history
+
+
+def solve_case(task: CaseTask) -> CaseResult:
+    """Optimise one case and write its result JSON and bag (the executor's task; never starts rclpy)."""
+    t0 = time.perf_counter()
+    parent = os.getppid()
+    p = task.preset
+    sim = _simulation()
+    ip = InvertedPendulumPolicy()
+    case = task.case
+    opt_case = replace(case, duration_s=p.opt_duration_s)
+    rollouts = 0
+    rollout_s = 0.0
+
+    def run(c: Case, policy: Any) -> Any:
+        nonlocal rollouts, rollout_s
+        sim.policy = policy
+        r = sim.run(c)
+        rollouts += 1
+        rollout_s += r.wall_time_s
+        return r
+
+    base = run(opt_case, ip)
+    first_event = max(0, base.first_window_swing_event - p.events_before_impact)
+
+    def cost_of(x: np.ndarray) -> float:
+        # eq. (9) plus a small quadratic penalty: corrections that do not pay are driven back to zero, so
+        # the dataset does not learn the optimiser's noise
+        penalty = p.correction_penalty * float(x @ x)
+        return float(run(opt_case, CorrectedPolicy(ip, x.reshape(-1, 2), first_event)).cost) + penalty
+
+    x0 = np.zeros(p.dimension) if task.x0 is None else np.asarray(task.x0, dtype=float)
+    if x0.size != p.dimension:
+        raise ValueError(f"warm start has {x0.size} numbers, the preset optimises {p.dimension}")
+    sigma = p.sigma_cold_m if task.x0 is None else p.sigma_warm_m
+    best_x, best_f, history = optimise(cost_of, x0, sigma, p.correction_bound_m, p.popsize, p.max_evals,
+                                       p.patience_generations, p.min_improvement, task.seed * 100003 + task.index,
+                                       base.cost, abort=lambda: os.getppid() != parent)
+    policy = CorrectedPolicy(ip, best_x.reshape(-1, 2), first_event)
+    full_ip = run(case, ip) if p.opt_duration_s < p.duration_s else base
+    final = run(case, policy) if p.opt_duration_s < p.duration_s or np.any(best_x != 0) else full_ip
+    if final.cost > full_ip.cost and np.any(best_x != 0):
+        # better over the optimisation window but worse over the full one: keep the IP footholds, so the
+        # dataset never learns a correction that does not pay
+        logger.info("case %d: the correction costs %.1f > IP %.1f over the full window; keeping the IP rule",
+                    task.index, final.cost, full_ip.cost)
+        best_x = np.zeros_like(best_x)
+        policy = CorrectedPolicy(ip, best_x.reshape(-1, 2), first_event)
+        final = full_ip
+    imp = case.impulse
+    result = CaseResult(
+        index=task.index, ix_nsec=imp.ix_nsec, iy_nsec=imp.iy_nsec, impulse_time_s=imp.time_s,
+        vx_mps=case.command[0], wz_radps=case.command[2],
+        impulse_cycle_phase=float(base.impulse_cycle_phase if base.impulse_cycle_phase is not None else float("nan")),
+        warm=task.x0 is not None, first_event=first_event, corrections=best_x.reshape(-1, 2).tolist(),
+        ip_cost_opt=float(base.cost), best_cost_opt=float(best_f), ip_cost=float(full_ip.cost), cost=float(final.cost),
+        ip_failed=bool(full_ip.failed), failed=bool(final.failed), failure_reason=final.failure_reason or "",
+        evaluations=len(history), evals_to_95=evals_to_fraction(history), rollouts=rollouts,
+        wall_s=0.0, rollout_s=rollout_s, history=[float(h) for h in history])
+    if task.record_bag:
+        result.ticks_recorded = _write_case(task, result, sim, policy)
+    result.wall_s = time.perf_counter() - t0
+    return result
+
+
+def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: CorrectedPolicy) -> int:
+    """The bag (written under .work/, renamed into bags/: the commit) and results/case.json."""
+    from elm_footstep.bags import BagWriter
+
+    from .recording import record_rollout, write_solution
+
+    root = Path(task.campaign_dir)
+    name = case_name(task.index)
+    final = root / BAGS_DIR / name
+    work = root / WORK_DIR / f"{name}.{os.getpid()}"
+    if work.exists():
+        shutil.rmtree(work)
+    with BagWriter(work, compression=task.preset.bag_compression,
+                   custom_data={"elm_footstep.trainer.case": str(task.index)}) as bag:
+        rec = record_rollout(sim, task.case, policy, bag, cmd_vel_rate_hz=task.preset.cmd_vel_rate_hz)
+        summary = {k: v for k, v in result.__dict__.items() if k not in ("corrections", "history")}
+        summary["ticks_recorded"] = rec.ticks
+        summary["window_start_s"] = task.case.window_start_s
+        summary["campaign_seed"] = task.seed
+        summary["preset"] = task.preset.name
+        write_solution(bag, policy.corrections, policy.first_event, summary, int(round(rec.end_time_s * 1e9)))
+    if rec.failure_reason != (result.failure_reason or None):
+        logger.warning("%s: the recorded rollout ended with %s, the costed one with %s", name,
+                       rec.failure_reason, result.failure_reason or None)
+    result.ticks_recorded = rec.ticks
+    # the result is staged next to its final name, the bag renamed into place (the commit point), then the
+    # result moved in: a kill in between leaves a bag without a result, which a restart re-runs
+    staged = root / RESULTS_DIR / f".{name}.{os.getpid()}.json"
+    atomic_write_json(staged, result.__dict__)
+    final.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        os.rename(work, final)  # atomic; fails when another process finished this case first
+    except OSError:
+        staged.unlink(missing_ok=True)
+        if (final / "metadata.yaml").is_file():
+            logger.warning("%s was finished by another worker; discarding this copy", name)
+            shutil.rmtree(work, ignore_errors=True)
+            return rec.ticks
+        raise
+    os.replace(staged, root / RESULTS_DIR / f"{name}.json")
+    return rec.ticks
+
+
+def atomic_write_json(path: Path, obj: Any) -> None:
+    """Write JSON to ``path`` through a temporary file and ``os.replace`` (never half-written)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w") as fh:
+        json.dump(obj, fh, indent=1, default=float)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+# ------------------------------------------------------------------ the campaign
+@dataclass
+class CampaignSummary:
+    """What :func:`run_campaign` returns."""
+
+    campaign_dir: Path
+    n_cases: int
+    solved_now: int
+    resumed: int
+    results: list[CaseResult]
+    wall_s: float
+
+    def figures(self) -> dict[str, float]:
+        res = self.results
+        warm = [r for r in res if r.warm]
+        cold = [r for r in res if not r.warm]
+        rollouts = sum(r.rollouts for r in res)
+        rollout_s = sum(r.rollout_s for r in res)
+
+        def med(values: Iterable[float]) -> float:
+            v = list(values)
+            return float(np.median(v)) if v else float("nan")
+        return {
+            "cases": float(len(res)),
+            "solved_now": float(self.solved_now),
+            "resumed": float(self.resumed),
+            "wall_s": self.wall_s,
+            "rollouts": float(rollouts),
+            "rollouts_per_s_per_core": rollouts / rollout_s if rollout_s > 0 else float("nan"),
+            "case_optimisation_s_median": med(r.wall_s for r in res),
+            "evaluations_median_cold": med(r.evaluations for r in cold),
+            "evaluations_median_warm": med(r.evaluations for r in warm),
+            "evals_to_95_median_cold": med(r.evals_to_95 for r in cold),
+            "evals_to_95_median_warm": med(r.evals_to_95 for r in warm),
+            "ip_cost_mean": float(np.mean([r.ip_cost for r in res])) if res else float("nan"),
+            "optimised_cost_mean": float(np.mean([r.cost for r in res])) if res else float("nan"),
+            "ip_failures": float(sum(r.ip_failed for r in res)),
+            "optimised_failures": float(sum(r.failed for r in res)),
+        }
+
+
+def load_result(path: Path) -> CaseResult:
+    return CaseResult(**json.loads(path.read_text()))
+
+
+def finished_cases(campaign_dir: Path) -> dict[int, CaseResult]:
+    """Cases whose bag exists (the commit point), with their results; a bag without a result is re-run."""
+    out: dict[int, CaseResult] = {}
+    bags = campaign_dir / BAGS_DIR
+    if not bags.is_dir():
+        return out
+    for bag in sorted(bags.iterdir()):
+        if not bag.name.startswith("case_") or not (bag / "metadata.yaml").is_file():
+            continue
+        try:
+            index = int(bag.name[5:])
+            out[index] = load_result(campaign_dir / RESULTS_DIR / f"{bag.name}.json")
+        except (ValueError, OSError, TypeError, json.JSONDecodeError) as exc:
+            logger.warning("%s has no readable result (%s): re-running that case", bag, exc)
+            shutil.rmtree(bag, ignore_errors=True)
+    return out
+
+
+def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> None:
+    path = campaign_dir / MANIFEST
+    if not path.is_file():
+        return
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path} is not readable ({exc}); move the directory away to start afresh") from None
+    if old.get("preset") != preset.as_dict() or old.get("seed") != seed:
+        raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
+                         f"seed {old.get('seed')}); choose another --out or the same preset and seed")
+
+
+def make_executor(workers: int, scheduler: str = "", mp_context: Any = None) -> tuple[Executor, Callable[[], None]]:
+    """(executor, close): a local process pool, or a Dask ``Client(scheduler).get_executor()``."""
+    if scheduler:
+        try:
+            from distributed import Client
+        except ImportError as exc:
+            raise RuntimeError(f"--scheduler needs dask distributed: {exc}") from None
+        client = Client(scheduler, timeout=20)
+        executor = client.get_executor()
+
+        def close() -> None:
+            executor.shutdown(wait=True)
+            client.close()
+        return executor, close
+    n = workers if workers > 0 else (os.cpu_count() or 1)
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp_context)
+    return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)
+
+
+def run_campaign(campaign_dir: str | os.PathLike[str], preset: TrainerPreset, seed: int,
+                 executor: Executor, progress: Callable[[dict[str, Any]], None] | None = None,
+                 command: str = "") -> CampaignSummary:
+    """Run (or resume) the campaign in ``campaign_dir`` on ``executor``; see the module docstring."""
+    t0 = time.perf_counter()
+    root = Path(campaign_dir)
+    root.mkdir(parents=True, exist_ok=True)
+    _check_manifest(root, preset, seed)
+    work = root / WORK_DIR
+    if work.exists():
+        shutil.rmtree(work)  # bags of tasks that never finished
+    for staged in (root / RESULTS_DIR).glob(".case_*.json") if (root / RESULTS_DIR).is_dir() else ():
+        staged.unlink()  # results staged by tasks killed before their bag was renamed
+    (root / BAGS_DIR).mkdir(exist_ok=True)
+    cases = sample_campaign(preset, seed)
+    waves = make_waves(cases, preset.wave_size)
+    done = finished_cases(root)
+    resumed = len(done)
+    manifest = {"format": FORMAT_VERSION, "preset": preset.as_dict(), "seed": seed, "command": command,
+                "n_cases": len(cases), "waves": [[c.index for c in w] for w in waves],
+                "finished": sorted(done), "started_unix": time.time()}
+    atomic_write_json(root / MANIFEST, manifest)
+    if resumed:
+        logger.info("resuming %s: %d of %d cases already finished", root, resumed, len(cases))
+    keys = {c.index: c.key(preset) for c in cases}
+    solved_now = 0
+    for w, wave in enumerate(waves):
+        solved = [(keys[i], r.solution()) for i, r in done.items()] if preset.warm_start else []
+        pending: dict[Future, CampaignCase] = {}
+        for c in wave:
+            if c.index in done:
+                continue
+            x0 = warm_start(keys[c.index], solved, preset.neighbours)
+            task = CaseTask(str(root), c.index, c.case, preset, seed, None if x0 is None else tuple(x0.tolist()))
+            pending[executor.submit(solve_case, task)] = c
+        while pending:
+            finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
+            for fut in finished:
+                c = pending.pop(fut)
+                result = fut.result()  # a failing task fails the campaign (resumable)
+                done[c.index] = result
+                solved_now += 1
+                manifest["finished"] = sorted(done)
+                atomic_write_json(root / MANIFEST, manifest)
+                if progress is not None:
+                    progress({"done": len(done), "total": len(cases), "wave": w + 1, "waves": len(waves),
+                              "case": c.index, "result": result, "elapsed_s": time.perf_counter() - t0,
+                              "solved_now": solved_now})
+    manifest["finished_unix"] = time.time()
+    atomic_write_json(root / MANIFEST, manifest)
+    results = [done[c.index] for c in cases]
+    return CampaignSummary(root, len(cases), solved_now, resumed, results, time.perf_counter() - t0)

@@ -1,0 +1,216 @@
+"""Bags → the paper's training tuples (X ∈ R¹², a ∈ R²), sparsified, with a held-out test set.
+
+Each bag is read with :class:`elm_footstep.bags.BagReader`; every state (``/odom`` and
+``/gait_state`` with the same stamp, and the latest ``/cmd_vel``) goes through the policy node's
+feature map (:func:`elm_footstep.features.state_from_messages` and ``FootholdState.features``) and is
+paired with the ``/footholds`` message of the same stamp. Only legs in swing give tuples (the
+foothold of a stance leg is never used), and only states inside the costed window (from the
+impulse on, ``window_start_s`` of ``/trainer/case``; a bag without it is used whole). The right legs
+are mirrored onto the left (``mirror_features`` / ``mirror_action``): one model for all four feet.
+
+Sparsification (:func:`sparsify`): the states are whitened with the training set's covariance
+(Mahalanobis metric, z = L⁻¹(x − μ) with Σ = L Lᵀ); a tuple is kept when its state is at least
+``threshold`` (in Mahalanobis units: standard deviations) from every tuple kept before it, in bag
+order. Consecutive 400 Hz states are nearly identical, so most of them go; distinct states stay.
+The test set is whole bags (separate trajectories), chosen by a seeded shuffle, and is not sparsified.
+
+A corrupt or truncated bag is skipped with a warning naming it (and kept in ``Dataset.skipped``);
+every other bag is used.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from elm_footstep.features import StateError, mirror_action, mirror_features, state_from_messages
+from sim_bridge.footholds import N_FEATURES, FootholdState
+
+from .recording import TOPIC_CASE, TOPIC_CMD, TOPIC_FOOTHOLDS, TOPIC_GAIT, TOPIC_ODOM, case_summary_from_status
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class BagTuples:
+    """The tuples of one bag: X (n, 12), a (n, 2), and which leg / stamp each came from."""
+
+    path: Path
+    X: np.ndarray
+    a: np.ndarray
+    leg: np.ndarray
+    stamp_ns: np.ndarray
+
+
+def bag_tuples(path: str | os.PathLike[str], window_only: bool = True) -> BagTuples:
+    """All swing-leg tuples of one bag (raises ``BagDamagedError`` / ``BagError`` when it is unreadable)."""
+    from elm_footstep.bags import BagReader
+    from elm_footstep.messages import footholds_from_msg
+
+    path = Path(path)
+    reader = BagReader(path, strict=True)
+    window_start_ns = None
+    if window_only and TOPIC_CASE in reader.topics:
+        for _t, _ty, _s, msg in reader.messages([TOPIC_CASE]):
+            info = case_summary_from_status(msg)
+            if "window_start_s" in info:
+                window_start_ns = int(round(float(info["window_start_s"]) * 1e9))
+    odom: dict[int, object] = {}
+    gait: dict[int, object] = {}
+    feet: dict[int, np.ndarray] = {}
+    cmd = (0.0, 0.0, 0.0)
+    cmd_at: dict[int, tuple[float, float, float]] = {}
+    rows_x: list[np.ndarray] = []
+    rows_a: list[np.ndarray] = []
+    legs: list[int] = []
+    stamps: list[int] = []
+    state = FootholdState()
+    x = np.empty(N_FEATURES)
+
+    def emit(stamp: int) -> None:
+        o, g, f, c = odom.pop(stamp), gait.pop(stamp), feet.pop(stamp), cmd_at.pop(stamp)
+        if window_start_ns is not None and stamp < window_start_ns:
+            return
+        try:
+            st = state_from_messages(o, g, c, state)
+        except StateError as exc:
+            logger.warning("%s: state at %d ns rejected: %s", path, stamp, exc)
+            return
+        for leg in range(4):
+            if st.swing_phase[leg] <= 0.0:
+                continue
+            rows_x.append(mirror_features(st.features(leg, out=x), leg).copy())
+            rows_a.append(mirror_action(f[leg], leg))
+            legs.append(leg)
+            stamps.append(stamp)
+
+    for topic, _type, _stamp, msg in reader.messages([TOPIC_CMD, TOPIC_ODOM, TOPIC_GAIT, TOPIC_FOOTHOLDS]):
+        if topic == TOPIC_CMD:
+            tw = msg.twist if hasattr(msg, "twist") else msg
+            cmd = (tw.linear.x, tw.linear.y, tw.angular.z)
+            continue
+        hs = msg.header.stamp
+        stamp = hs.sec * 1_000_000_000 + hs.nanosec
+        if topic == TOPIC_ODOM:
+            odom[stamp] = msg
+        elif topic == TOPIC_GAIT:
+            gait[stamp] = msg
+        else:
+            xy, _ = footholds_from_msg(msg)
+            feet[stamp] = xy
+        if stamp not in cmd_at:
+            cmd_at[stamp] = cmd  # the command in force when the state was published
+        if stamp in odom and stamp in gait and stamp in feet:
+            emit(stamp)
+    X = np.array(rows_x).reshape(-1, N_FEATURES)
+    a = np.array(rows_a).reshape(-1, 2)
+    return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64))
+
+
+def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
+    """Indices of the tuples kept by greedy Mahalanobis sparsification (see the module docstring)."""
+    from scipy.spatial import cKDTree
+
+    if not (threshold > 0 and math.isfinite(threshold)):
+        raise ValueError(f"sparsification threshold must be positive, got {threshold}")
+    n = X.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    mu = X.mean(axis=0)
+    cov = np.cov(X, rowvar=False) + 1e-9 * np.eye(X.shape[1])
+    # constant features (e.g. a fixed command) have zero variance: give them unit scale
+    d = np.diag(cov).copy()
+    flat = d < 1e-12
+    cov[flat, :] = 0.0
+    cov[:, flat] = 0.0
+    cov[flat, flat] = 1.0
+    L = np.linalg.cholesky(cov)
+    Z = np.linalg.solve(L, (X - mu).T).T
+    kept: list[int] = []
+    kept_z = np.zeros((0, X.shape[1]))
+    for s in range(0, n, chunk):
+        zc = Z[s:s + chunk]
+        if kept_z.shape[0]:
+            dist, _ = cKDTree(kept_z).query(zc, k=1, distance_upper_bound=threshold)
+            candidates = np.flatnonzero(~(dist < threshold))
+        else:
+            candidates = np.arange(zc.shape[0])
+        new: list[int] = []
+        for i in candidates:  # greedy within the chunk, in order
+            if new:
+                dd = np.linalg.norm(zc[new] - zc[i], axis=1)
+                if dd.min() < threshold:
+                    continue
+            new.append(int(i))
+        kept.extend(s + j for j in new)
+        if new:
+            kept_z = np.vstack([kept_z, zc[new]])
+    return np.asarray(kept, dtype=np.int64)
+
+
+@dataclass
+class Dataset:
+    """Training (sparsified) and test (whole held-out bags) tuples."""
+
+    X_train: np.ndarray
+    a_train: np.ndarray
+    X_test: np.ndarray
+    a_test: np.ndarray
+    train_bags: list[Path]
+    test_bags: list[Path]
+    raw_train_tuples: int
+    skipped: list[tuple[Path, str]] = field(default_factory=list)
+    threshold: float = 0.0
+
+    def figures(self) -> dict[str, float]:
+        return {"train_tuples": float(len(self.X_train)), "raw_train_tuples": float(self.raw_train_tuples),
+                "test_tuples": float(len(self.X_test)), "train_bags": float(len(self.train_bags)),
+                "test_bags": float(len(self.test_bags)), "skipped_bags": float(len(self.skipped)),
+                "sparsify_threshold": self.threshold}
+
+
+def split_bags(bags: Sequence[Path], test_fraction: float, seed: int) -> tuple[list[Path], list[Path]]:
+    """(train, test): at least one bag on each side when there are two or more; seeded, order-free."""
+    bags = sorted(Path(b) for b in bags)
+    if len(bags) < 2:
+        raise ValueError(f"need at least 2 bags for a train/test split, got {len(bags)}")
+    n_test = min(len(bags) - 1, max(1, int(round(test_fraction * len(bags)))))
+    order = np.random.default_rng(seed).permutation(len(bags))
+    test = sorted(bags[i] for i in order[:n_test])
+    train = sorted(bags[i] for i in order[n_test:])
+    return train, test
+
+
+def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
+                  seed: int) -> Dataset:
+    """Read ``bags``, skip the damaged ones (warning naming each), split by bag, sparsify the training set."""
+    from elm_footstep.bags import BagError
+
+    tuples: dict[Path, BagTuples] = {}
+    skipped: list[tuple[Path, str]] = []
+    for b in sorted(Path(p) for p in bags):
+        try:
+            tuples[b] = bag_tuples(b)
+        except (BagError, OSError, ValueError) as exc:
+            logger.warning("skipping bag %s: %s", b, exc)
+            skipped.append((b, str(exc)))
+    usable = [b for b, t in tuples.items() if len(t.X)]
+    for b in tuples:
+        if b not in usable:
+            logger.warning("bag %s has no swing-leg tuples in its window: not used", b)
+    train, test = split_bags(usable, test_fraction, seed)
+
+    def stack(names: Sequence[Path]) -> tuple[np.ndarray, np.ndarray]:
+        return (np.vstack([tuples[b].X for b in names]), np.vstack([tuples[b].a for b in names]))
+    X_tr, a_tr = stack(train)
+    X_te, a_te = stack(test)
+    keep = sparsify(X_tr, threshold)
+    logger.info("dataset: %d bags (%d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
+                "%d test tuples from %d held-out bags", len(usable), len(skipped), len(X_tr), keep.size, threshold,
+                len(X_te), len(test))
+    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold)

@@ -1,0 +1,79 @@
+"""Fit the foothold model: OP-ELM on the dataset, test reconstruction error in mm, model files + card."""
+from __future__ import annotations
+
+import logging
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+
+from elm_footstep.features import ACTION_NAMES, ACTION_UNITS, FEATURE_NAMES, FEATURE_UNITS
+
+from .dataset import Dataset
+from .presets import TrainerPreset
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass
+class FitResult:
+    """The fitted model's files and figures."""
+
+    xml_path: Path
+    binary_path: Path
+    test_rmse_mm: float  # RMS of the Euclidean foothold error on the held-out bags
+    test_mean_error_mm: float  # mean Euclidean error
+    train_rmse_mm: float
+    fit_s: float
+    n_kernels: int
+    card: dict[str, str]
+
+
+def foothold_errors_mm(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """Euclidean foothold errors (mm) of (n, 2) predictions against targets (m)."""
+    return 1000.0 * np.linalg.norm(np.asarray(pred) - np.asarray(target), axis=1)
+
+
+def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLike[str], seed: int,
+              card_extra: Mapping[str, str] | None = None) -> FitResult:
+    """OP-ELM with the preset's pool (linear + ``n_sigmoid`` tanh) and budget; writes model.xml and model.slfn."""
+    from elm_footstep.opelm import OPELM, save_model
+
+    n = len(dataset.X_train)
+    if n < 2:
+        raise ValueError(f"only {n} training tuples: too few to fit a model")
+    budget = min(preset.n_kernels, n - 1)
+    if budget < preset.n_kernels:
+        logger.warning("only %d training tuples: keeping %d kernels instead of %d", n, budget, preset.n_kernels)
+    t0 = time.perf_counter()
+    est = OPELM(n_kernels=budget, n_sigmoid=preset.n_sigmoid, linear=True, sigmoid_gain=preset.sigmoid_gain,
+                random_state=seed, input_names=FEATURE_NAMES, input_units=FEATURE_UNITS,
+                output_names=ACTION_NAMES, output_units=ACTION_UNITS).fit(dataset.X_train, dataset.a_train)
+    fit_s = time.perf_counter() - t0
+    model = est.model_
+    test_err = foothold_errors_mm(model.predict(dataset.X_test), dataset.a_test)
+    train_err = foothold_errors_mm(model.predict(dataset.X_train), dataset.a_train)
+    rmse = float(np.sqrt(np.mean(test_err ** 2)))
+    card = dict(model.card)
+    card.update({
+        "data_train_tuples": str(n), "data_raw_train_tuples": str(dataset.raw_train_tuples),
+        "data_test_tuples": str(len(dataset.X_test)), "data_train_bags": str(len(dataset.train_bags)),
+        "data_test_bags": str(len(dataset.test_bags)), "data_skipped_bags": str(len(dataset.skipped)),
+        "sparsify_threshold_mahalanobis": repr(dataset.threshold),
+        "test_rmse_mm": f"{rmse:.3f}", "test_mean_error_mm": f"{float(np.mean(test_err)):.3f}",
+        "train_rmse_mm": f"{float(np.sqrt(np.mean(train_err ** 2))):.3f}",
+        "fit_s": f"{fit_s:.2f}", "symmetry": "right legs mirrored onto the left (y -> -y); fore and hind shared",
+    })
+    card.update({str(k): str(v) for k, v in (card_extra or {}).items()})
+    model.card = card
+    out = Path(out_dir)
+    xml, binary = out / "model.xml", out / "model.slfn"
+    save_model(model, xml)
+    save_model(model, binary)
+    logger.info("model: %d kernels, test error %.2f mm RMS (%.2f mm mean) on %d tuples, fit %.1f s -> %s",
+                model.n_kernels, rmse, float(np.mean(test_err)), len(test_err), fit_s, xml)
+    return FitResult(xml, binary, rmse, float(np.mean(test_err)), float(card["train_rmse_mm"]), fit_s,
+                     model.n_kernels, card)

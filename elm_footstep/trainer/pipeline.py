@@ -1,0 +1,81 @@
+"""The whole offline trainer in one call: campaign → bags → dataset → OP-ELM → model files → summary.
+
+:func:`train` is what ``elm-footstep train`` and the trainer node run. It writes, under the campaign
+directory: ``campaign.json`` (the campaign and its progress), ``results/`` (one JSON per solved
+case), ``bags/case_NNNNN/`` (rosbag2 MCAP bags), ``model.xml`` / ``model.slfn`` (with the card) and
+``summary.json`` (every figure of the run, flat).
+"""
+from __future__ import annotations
+
+import logging
+import os
+import time
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from .campaign import BAGS_DIR, CampaignSummary, atomic_write_json, make_executor, run_campaign
+from .dataset import build_dataset
+from .fit import fit_model
+from .presets import TrainerPreset
+
+logger = logging.getLogger(__name__)
+
+
+def quick_evaluation(model_path: Path, n: int, seed: int = 0) -> dict[str, float]:
+    """Both policies (IP rule, the model through ``SLFNFootholdPolicy``) on the same ``n`` protocol cases."""
+    from elm_footstep.evaluation import sample_cases, summarise
+    from elm_footstep.policy import load_policy
+    from sim_bridge import InvertedPendulumPolicy, SimConfig, Simulation
+
+    cases = sample_cases(n, seed)
+    sim = Simulation(SimConfig())
+    out: dict[str, float] = {}
+    for name, policy in (("ip", InvertedPendulumPolicy()), ("learned", load_policy(model_path))):
+        sim.policy = policy
+        rows = []
+        for c in cases:
+            r = sim.run(c)
+            rows.append({"failed": r.failed, "cost": r.cost, "failure_reason": r.failure_reason or ""})
+        s = summarise(rows)
+        out.update({f"eval_{name}_failure_rate": float(s["failure_rate"]),
+                    f"eval_{name}_mean_cost_success": float(s["mean_cost_success"])})
+    out["eval_cases"] = float(n)
+    out["eval_seed"] = float(seed)
+    return out
+
+
+def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, workers: int = 0,
+          scheduler: str = "", command: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
+          mp_context: Any = None) -> dict[str, Any]:
+    """Run or resume the campaign, build the dataset, fit and save the model; returns the flat summary."""
+    t0 = time.perf_counter()
+    root = Path(out)
+    executor, close = make_executor(workers, scheduler, mp_context)
+    try:
+        camp: CampaignSummary = run_campaign(root, preset, seed, executor, progress=progress, command=command)
+    finally:
+        close()
+    summary: dict[str, Any] = {"preset": preset.name, "seed": seed, "command": command,
+                               "scheduler": scheduler or "local", "workers": workers or (os.cpu_count() or 1)}
+    summary.update({f"campaign_{k}": v for k, v in camp.figures().items()})
+    t_data = time.perf_counter()
+    bags = sorted(p for p in (root / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
+    data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed)
+    summary["dataset_s"] = time.perf_counter() - t_data
+    summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
+    summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)
+    card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)",
+            "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid"}
+    fit = fit_model(data, preset, root, seed, card_extra=card)
+    summary.update({"fit_s": fit.fit_s, "test_rmse_mm": fit.test_rmse_mm, "test_mean_error_mm": fit.test_mean_error_mm,
+                    "train_rmse_mm": fit.train_rmse_mm, "model_kernels": fit.n_kernels,
+                    "model_xml": str(fit.xml_path), "model_binary": str(fit.binary_path),
+                    "model_xml_bytes": fit.xml_path.stat().st_size})
+    if preset.eval_cases > 0:
+        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases))
+    summary["total_wall_s"] = time.perf_counter() - t0
+    atomic_write_json(root / "summary.json", {k: (float(v) if isinstance(v, np.floating) else v)
+                                              for k, v in summary.items()})
+    return summary

@@ -1,0 +1,157 @@
+"""Campaign presets of the offline trainer (``config/trainer.yaml``): one dataclass, one YAML file.
+
+The YAML is a ROS 2 parameter file (``/**: ros__parameters``) so the trainer node reads the same file
+(``ros2 run elm_footstep trainer --ros-args --params-file config/trainer.yaml``); its ``presets``
+group holds one block per preset (``tiny``, ``small``, ``paper``), every key a :class:`TrainerPreset`
+field. A key missing from a block takes the dataclass default; an unknown key is an error.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+PRESET_NAMES = ("tiny", "small", "paper")
+
+
+@dataclass(frozen=True)
+class TrainerPreset:
+    """Everything that defines a campaign besides its seed. Units in the names; impulses in kg m/s."""
+
+    name: str = "custom"
+    # ---- cases (the paper's distribution; the command range is evaluation.ProtocolParameters')
+    n_cases: int = 880
+    ix_range_nsec: tuple[float, float] = (-20.0, 20.0)
+    iy_range_nsec: tuple[float, float] = (0.0, 15.0)
+    vx_range_mps: tuple[float, float] = (0.0, 0.6)
+    wz_range_radps: tuple[float, float] = (-0.3, 0.3)
+    warmup_s: float = 2.0
+    duration_s: float = 5.0  # the recorded (and finally costed) window after the impulse
+    # ---- what is optimised
+    n_events: int = 8  # correction vectors (2 numbers each): consecutive swing events
+    events_before_impact: int = 2  # of which this many start before the impulse (the swings under way at impact)
+    correction_bound_m: float = 0.15  # box on each correction component
+    correction_penalty: float = 200.0  # objective = eq. (9) cost + this * sum of squared corrections (m^2)
+    opt_duration_s: float = 5.0  # costed window during optimisation (<= duration_s; shorter = cheaper rollouts)
+    # ---- CMA-ES
+    popsize: int = 8
+    max_evals: int = 200  # rollouts per case at most
+    patience_generations: int = 5  # stop after this many generations without a relative improvement of min_improvement
+    min_improvement: float = 0.002
+    # initial step sizes: measured on 3 small-preset cases (48 rollouts, no penalty), 0.02 m gained 8-22 %
+    # where 0.05 m gained 0-10 % (random 5 cm corrections mostly hurt)
+    sigma_cold_m: float = 0.02  # from the IP rule
+    sigma_warm_m: float = 0.01  # from the neighbours' solution
+    # ---- warm starts
+    warm_start: bool = True
+    wave_size: int = 8  # cases per wave (ordered by impulse magnitude); a wave warm-starts from earlier waves
+    neighbours: int = 3
+    # ---- bags
+    cmd_vel_rate_hz: float = 20.0
+    bag_compression: str = "zstd"
+    # ---- dataset
+    sparsify_threshold: float = 0.25  # minimum Mahalanobis distance between kept states
+    test_fraction: float = 0.2  # whole bags held out for the test set
+    # ---- OP-ELM
+    n_sigmoid: int = 30000
+    n_kernels: int = 1000
+    sigmoid_gain: float = 0.5
+    # ---- evaluation right after training (0 = none)
+    eval_cases: int = 0
+
+    def __post_init__(self) -> None:
+        def positive_int(name: str) -> None:
+            v = getattr(self, name)
+            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
+                raise ValueError(f"preset {self.name!r}: {name} must be an integer >= 1, got {v!r}")
+        for name in ("n_cases", "n_events", "popsize", "max_evals", "patience_generations", "wave_size",
+                     "neighbours", "n_sigmoid", "n_kernels"):
+            positive_int(name)
+        if not (0 <= self.events_before_impact <= self.n_events):
+            raise ValueError(f"preset {self.name!r}: events_before_impact must lie in 0..n_events")
+        for name in ("warmup_s", "duration_s", "opt_duration_s", "correction_bound_m", "sigma_cold_m",
+                     "sigma_warm_m", "cmd_vel_rate_hz", "sparsify_threshold", "sigmoid_gain"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise ValueError(f"preset {self.name!r}: {name} must be a positive number, got {v!r}")
+        if self.opt_duration_s > self.duration_s + 1e-9:
+            raise ValueError(f"preset {self.name!r}: opt_duration_s must be <= duration_s")
+        if not (0.0 < self.test_fraction < 1.0):
+            raise ValueError(f"preset {self.name!r}: test_fraction must lie in (0, 1)")
+        if not (math.isfinite(self.correction_penalty) and self.correction_penalty >= 0):
+            raise ValueError(f"preset {self.name!r}: correction_penalty must be >= 0")
+        if self.eval_cases < 0:
+            raise ValueError(f"preset {self.name!r}: eval_cases must be >= 0")
+        for name in ("ix_range_nsec", "iy_range_nsec", "vx_range_mps", "wz_range_radps"):
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ValueError(f"preset {self.name!r}: {name} must be (low, high) with low <= high")
+        if self.bag_compression not in ("none", "zstd", "lz4"):
+            raise ValueError(f"preset {self.name!r}: bag_compression must be none, zstd or lz4")
+
+    @property
+    def dimension(self) -> int:
+        """Numbers CMA-ES searches over per case."""
+        return 2 * self.n_events
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+    @classmethod
+    def from_mapping(cls, name: str, values: Mapping[str, Any]) -> "TrainerPreset":
+        known = {f.name: f for f in fields(cls)}
+        kwargs: dict[str, Any] = {"name": name}
+        for key, value in values.items():
+            if key not in known or key == "name":
+                raise ValueError(f"preset {name!r}: unknown key {key!r} (known: {', '.join(sorted(known))})")
+            default = known[key].default
+            if isinstance(default, tuple):
+                value = tuple(float(v) for v in value)
+                if len(value) != 2:
+                    raise ValueError(f"preset {name!r}: {key} must be a [low, high] pair")
+            elif isinstance(default, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            elif isinstance(default, bool) and not isinstance(value, bool):
+                raise ValueError(f"preset {name!r}: {key} must be true or false, got {value!r}")
+            kwargs[key] = value
+        return cls(**kwargs)
+
+
+def default_config_path() -> Path:
+    """``config/trainer.yaml`` of the installed share directory or the source tree."""
+    from ..share import share_candidates, share_file
+
+    path = share_file("config/trainer.yaml")
+    if path is None:
+        raise FileNotFoundError("config/trainer.yaml not found (looked in "
+                                f"{', '.join(map(str, share_candidates('config/trainer.yaml')))})")
+    return path
+
+
+def load_parameters(path: str | os.PathLike[str] | None = None) -> dict[str, Any]:
+    """The ``ros__parameters`` mapping of the trainer's parameter file."""
+    p = Path(path) if path is not None else default_config_path()
+    try:
+        doc = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"{p}: not valid YAML: {exc}") from None
+    try:
+        params = doc["/**"]["ros__parameters"]
+    except (TypeError, KeyError):
+        raise ValueError(f"{p}: expected '/**: ros__parameters:' at the top") from None
+    if not isinstance(params.get("presets"), dict):
+        raise ValueError(f"{p}: no 'presets' group under ros__parameters")
+    return params
+
+
+def load_preset(name: str, path: str | os.PathLike[str] | None = None) -> TrainerPreset:
+    """Preset ``name`` from the parameter file (default ``config/trainer.yaml``)."""
+    presets = load_parameters(path)["presets"]
+    if name not in presets:
+        raise ValueError(f"unknown preset {name!r}; the file has: {', '.join(presets)}")
+    return TrainerPreset.from_mapping(name, presets[name] or {})

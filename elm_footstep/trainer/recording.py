@@ -1,0 +1,176 @@
+"""Record one rollout tick by tick as a rosbag2 bag with the online topics (and the trainer's extras).
+
+:func:`record_rollout` runs a :class:`~sim_bridge.simulation.Case` on a
+:class:`~sim_bridge.simulation.Simulation` with the same tick order as ``Simulation.run`` (impulse
+force, controller + physics, failure test), takes a :class:`~sim_bridge.live.TickState` snapshot of
+every tick (what the controller acted on, as ``LiveSimulation.snapshot`` does for the live node), and
+turns it into the online messages with :mod:`elm_footstep.messages`. The footholds published are the
+policy's answers for that tick's state (the optimised ``CorrectedPolicy``): for the legs in swing they
+are exactly what the simulated controller used (checked in the tests against its FootholdRecorder).
+
+Topics of a trainer bag (standard message types only):
+
+| topic | type | content |
+|---|---|---|
+| ``/clock`` | rosgraph_msgs/Clock | sim time, every tick (400 Hz) |
+| ``/odom`` | nav_msgs/Odometry | every tick (``elm_footstep.messages.odometry``) |
+| ``/joint_states`` | sensor_msgs/JointState | every tick |
+| ``/imu/data`` | sensor_msgs/Imu | every tick |
+| ``/gait_state`` | sensor_msgs/JointState | every tick: swing/stance phase, foot force |
+| ``/cmd_vel`` | geometry_msgs/Twist | the case's command target, ``cmd_vel_rate_hz`` (what teleop sends) |
+| ``/footholds`` | geometry_msgs/PoseArray | every tick: the optimised footholds of the 4 legs (hip-relative, heading frame), stamped like the state they answer |
+| ``/trainer/ip_footholds`` | geometry_msgs/PoseArray | every tick: the IP rule's answer for the same state (the correction is the difference) |
+| ``/trainer/corrections`` | std_msgs/Float64MultiArray | once: the optimised correction vectors, dims ``swing_event`` (n) × ``xy`` (2), m, heading frame |
+| ``/trainer/case`` | diagnostic_msgs/DiagnosticStatus | once: case index, impulse, command, first corrected swing event, costs (optimised and IP), failure, evaluations |
+
+Bag timestamps are the messages' stamps (sim time, ns); the once-only topics are stamped at the end.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+
+from sim_bridge.disturbances import ImpulseApplier
+from sim_bridge.footholds import FootholdPolicy, FootholdRecorder, InvertedPendulumPolicy
+from sim_bridge.live import TickState, tick_state
+from sim_bridge.robot import JOINT_NAMES
+from sim_bridge.simulation import Case, Simulation
+
+logger = logging.getLogger(__name__)
+
+TOPIC_CLOCK = "/clock"
+TOPIC_ODOM = "/odom"
+TOPIC_JOINTS = "/joint_states"
+TOPIC_IMU = "/imu/data"
+TOPIC_GAIT = "/gait_state"
+TOPIC_CMD = "/cmd_vel"
+TOPIC_FOOTHOLDS = "/footholds"
+TOPIC_IP_FOOTHOLDS = "/trainer/ip_footholds"
+TOPIC_CORRECTIONS = "/trainer/corrections"
+TOPIC_CASE = "/trainer/case"
+ONLINE_TOPICS = (TOPIC_CLOCK, TOPIC_ODOM, TOPIC_JOINTS, TOPIC_IMU, TOPIC_GAIT, TOPIC_CMD, TOPIC_FOOTHOLDS)
+TRAINER_TOPICS = (TOPIC_IP_FOOTHOLDS, TOPIC_CORRECTIONS, TOPIC_CASE)
+
+
+def snapshot(sim: Simulation) -> TickState:
+    """The state of the last tick, exactly as the sim bridge node publishes it."""
+    return tick_state(sim, ("trainer",) * 4)
+
+
+@dataclass
+class RecordedRollout:
+    """What :func:`record_rollout` saw: ticks recorded, failure, and the controller's own foothold samples."""
+
+    ticks: int
+    failure_reason: str | None
+    end_time_s: float
+    controller_footholds: dict[str, np.ndarray]  # FootholdRecorder.arrays() with every_ticks=1
+
+
+def _ns(t_s: float) -> int:
+    return int(round(t_s * 1e9))
+
+
+def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any,
+                   cmd_vel_rate_hz: float = 20.0) -> RecordedRollout:
+    """Run ``case`` with ``policy`` on ``sim`` and write every tick's online messages into ``bag``.
+
+    ``bag`` is an open :class:`elm_footstep.bags.BagWriter`. The tick loop is ``Simulation.run``'s
+    (same reset, impulse application, step and failure test), so the trajectory is the one the
+    optimiser costed.
+    """
+    from geometry_msgs.msg import Twist
+
+    from elm_footstep import messages as M
+
+    if cmd_vel_rate_hz <= 0 or not math.isfinite(cmd_vel_rate_hz):
+        raise ValueError(f"cmd_vel_rate_hz must be positive, got {cmd_vel_rate_hz}")
+    sim.policy = policy
+    ip_rule = InvertedPendulumPolicy()
+    ctrl = sim.controller
+    sim.reset(case.command, case.initial_cycle_phase)
+    ctrl.recorder = FootholdRecorder(every_ticks=1)
+    d = sim.robot.data
+    dt = ctrl.dt
+    n_ticks = int(round(case.end_s / dt))
+    cmd_every = max(1, int(round(1.0 / (cmd_vel_rate_hz * dt))))
+    impulse = ImpulseApplier(sim.robot, case.impulse)
+    failure: str | None = None
+    xy = np.zeros((4, 2))
+    xy_ip = np.zeros((4, 2))
+    twist = Twist()
+    twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in case.command)
+    ticks = 0
+    try:
+        for tick in range(n_ticks):
+            t = tick * dt
+            if not impulse.done:
+                impulse.apply(d.time, dt)
+            if tick % cmd_every == 0:
+                bag.write(TOPIC_CMD, twist, _ns(t))
+            try:
+                sim.step()
+            except (ValueError, ArithmeticError) as exc:
+                logger.debug("recorded rollout diverged at t=%.4f s: %s", t, exc)
+                failure = "diverged"
+                break
+            failure = sim.check_failure()
+            snap = snapshot(sim)
+            st = ctrl.state
+            for leg in range(4):
+                xy[leg] = policy.foothold(st, leg)
+                xy_ip[leg] = ip_rule.foothold(st, leg)
+            stamp = _ns(snap.time_s)
+            bag.write(TOPIC_CLOCK, M.clock(snap.time_s), stamp)
+            bag.write(TOPIC_ODOM, M.odometry(snap), stamp)
+            bag.write(TOPIC_JOINTS, M.joint_state(snap), stamp)
+            bag.write(TOPIC_IMU, M.imu(snap), stamp)
+            bag.write(TOPIC_GAIT, M.gait_state(snap), stamp)
+            bag.write(TOPIC_FOOTHOLDS, M.footholds(xy, snap.time_s), stamp)
+            bag.write(TOPIC_IP_FOOTHOLDS, M.footholds(xy_ip, snap.time_s), stamp)
+            ticks += 1
+            if failure is not None:
+                break
+    finally:
+        recorder, ctrl.recorder = ctrl.recorder, None
+    return RecordedRollout(ticks=ticks, failure_reason=failure, end_time_s=float(d.time),
+                           controller_footholds=recorder.arrays())
+
+
+def write_solution(bag: Any, corrections: np.ndarray, first_event: int, summary: Mapping[str, Any],
+                   stamp_ns: int) -> None:
+    """The once-only topics: correction vectors and the case's summary (key/values as strings)."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    c = np.asarray(corrections, dtype=float).reshape(-1, 2)
+    arr = Float64MultiArray()
+    arr.layout.dim = [MultiArrayDimension(label=f"swing_event_from_{int(first_event)}", size=c.shape[0],
+                                          stride=c.size),
+                      MultiArrayDimension(label="xy_heading_m", size=2, stride=2)]
+    arr.data = [float(v) for v in c.ravel()]
+    bag.write(TOPIC_CORRECTIONS, arr, stamp_ns)
+    status = DiagnosticStatus(name="trainer_case", hardware_id="elm_footstep_trainer")
+    status.level = DiagnosticStatus.OK
+    status.message = "optimised rollout"
+    status.values = [KeyValue(key=str(k), value=repr(v) if isinstance(v, float) else str(v))
+                     for k, v in summary.items()]
+    bag.write(TOPIC_CASE, status, stamp_ns)
+
+
+def case_summary_from_status(status: Any) -> dict[str, str]:
+    """The key/values of a ``/trainer/case`` message."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+def bag_size_bytes(path: str | os.PathLike[str]) -> int:
+    """Total size of a bag directory's files."""
+    total = 0
+    for root, _dirs, files in os.walk(path):
+        total += sum(os.path.getsize(os.path.join(root, f)) for f in files)
+    return total

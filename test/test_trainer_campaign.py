@@ -1,0 +1,103 @@
+"""The tiny preset end to end through the CLI, killed with SIGKILL mid-campaign and resumed:
+no finished case re-run, none lost or duplicated, every bag readable by rosbags, model fitted,
+a short evaluation of the model through SLFNFootholdPolicy."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+
+pytestmark = pytest.mark.slow
+
+
+def _finished(out: Path) -> dict[str, tuple[int, int]]:
+    bags = out / "bags"
+    if not bags.is_dir():
+        return {}
+    return {p.name: (p.stat().st_ino, (p / "metadata.yaml").stat().st_mtime_ns)
+            for p in bags.iterdir() if p.name.startswith("case_") and (p / "metadata.yaml").is_file()
+            and (out / "results" / f"{p.name}.json").is_file()}
+
+
+def test_tiny_preset_killed_resumed_end_to_end(tmp_path):
+    out = tmp_path / "campaign"
+    cmd = [sys.executable, "-m", "elm_footstep.cli", "train", "--preset", "tiny", "--out", str(out),
+           "--workers", "2", "--seed", "1"]
+    env = dict(os.environ, PYTHONPATH=str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    first = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                             start_new_session=True)
+    try:
+        deadline = time.monotonic() + 150
+        while not _finished(out) and time.monotonic() < deadline and first.poll() is None:
+            time.sleep(0.1)
+        assert first.poll() is None, first.stdout.read().decode()[-3000:]
+        os.killpg(first.pid, signal.SIGKILL)  # the whole campaign, workers included, at once
+    finally:
+        first.wait(timeout=30)
+        first.stdout.close()
+    before = _finished(out)
+    assert 1 <= len(before) < 4, before
+    manifest = json.loads((out / "campaign.json").read_text())  # written atomically: always readable
+    assert set(manifest["finished"]) <= {int(n[5:]) for n in before}
+
+    run = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True, timeout=170)
+    assert run.returncode == 0, run.stdout + run.stderr
+    after = _finished(out)
+    assert sorted(after) == [f"case_{i:05d}" for i in range(4)]  # none lost, none duplicated
+    for name, stamp in before.items():
+        assert after[name] == stamp, f"{name} was re-run"
+    rerun = {int(m) for m in re.findall(r"case\s+(\d+) \|I\|", run.stderr)}
+    assert rerun == set(range(4)) - {int(n[5:]) for n in before}, run.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["campaign_resumed"] == len(before) and summary["campaign_solved_now"] == 4 - len(before)
+    assert not list((out / "bags").glob("*.partial")) and not (out / ".work").exists() or \
+        not any((out / ".work").iterdir())
+    assert len(list((out / "results").glob("case_*.json"))) == 4
+    assert "test error" in run.stdout and "rollouts/s/core" in run.stdout
+
+    # every bag: rosbags reads it, with the online topics and the trainer's extras
+    from rosbags.highlevel import AnyReader
+    from elm_footstep.trainer import ONLINE_TOPICS, TRAINER_TOPICS
+    for name in after:
+        with AnyReader([out / "bags" / name]) as reader:
+            topics = {c.topic: c.msgcount for c in reader.connections}
+            assert set(ONLINE_TOPICS) | set(TRAINER_TOPICS) <= set(topics), topics
+            assert topics["/odom"] == topics["/footholds"] == topics["/gait_state"] > 1000
+            conn = [c for c in reader.connections if c.topic == "/trainer/corrections"]
+            (_, _, raw), = list(reader.messages(connections=conn))
+            msg = reader.deserialize(raw, conn[0].msgtype)
+            assert len(msg.data) == 2 * 4
+            assert reader.duration > 0
+
+    # the model: both files, same model, a card, and usable as a foothold policy
+    from elm_footstep.opelm import load_model
+    from elm_footstep.policy import load_policy
+    xml, binary = load_model(out / "model.xml"), load_model(out / "model.slfn")
+    assert xml.n_kernels == binary.n_kernels == summary["model_kernels"] > 0
+    for key in ("campaign", "command", "data_train_tuples", "pool", "test_rmse_mm"):
+        assert key in xml.card, key
+    assert "elm-footstep train" in xml.card["command"] and "--preset tiny" in xml.card["command"]
+    assert summary["test_rmse_mm"] > 0 and summary["dataset_train_tuples"] > 100
+    assert summary["eval_cases"] == 4 and 0.0 <= summary["eval_learned_failure_rate"] <= 1.0
+    load_policy(out / "model.slfn")
+
+
+def test_train_refuses_another_campaign_in_the_same_directory(tmp_path):
+    from elm_footstep.trainer.campaign import MANIFEST, _check_manifest
+    from elm_footstep.trainer import load_preset
+    (tmp_path / MANIFEST).write_text(json.dumps({"preset": load_preset("tiny").as_dict(), "seed": 1}))
+    _check_manifest(tmp_path, load_preset("tiny"), 1)
+    with pytest.raises(ValueError, match="another campaign"):
+        _check_manifest(tmp_path, load_preset("tiny"), 2)
+    run = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "train", "--preset", "nope", "--out",
+                          str(tmp_path / "x")], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2 and "unknown preset" in run.stderr

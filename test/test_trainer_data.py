@@ -1,0 +1,160 @@
+"""The trainer's bags and dataset: the recorded rollout is the controller's, the mirror symmetry,
+damaged bags skipped by name, sparsification, warm starts and presets."""
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sim_bridge import Case, CorrectedPolicy, Impulse, InvertedPendulumPolicy, Simulation
+
+from elm_footstep.bags import BagWriter
+from elm_footstep.trainer import (TrainerPreset, bag_tuples, build_dataset, load_preset, make_waves, record_rollout,
+                                  sample_campaign, sparsify, split_bags, warm_start)
+from elm_footstep.trainer.recording import write_solution
+
+SWAP = {0: 1, 1: 0, 2: 3, 3: 2}
+
+
+@pytest.fixture(scope="module")
+def sim() -> Simulation:
+    return Simulation()
+
+
+def _short_case(iy: float = 6.0, wz: float = 0.2, phase: float = 0.0, ix: float = 5.0) -> Case:
+    return Case(command=(0.3, 0.0, wz), impulse=Impulse(ix, iy, 1.0), warmup_s=1.0, duration_s=0.6,
+                initial_cycle_phase=phase)
+
+
+def _record(sim, path: Path, case: Case, policy, compression: str = "zstd"):
+    with BagWriter(path, compression=compression) as bag:
+        rec = record_rollout(sim, case, policy, bag)
+        write_solution(bag, getattr(policy, "corrections", np.zeros((0, 2))), getattr(policy, "first_event", 0),
+                       {"window_start_s": case.window_start_s}, int(rec.end_time_s * 1e9))
+    return rec
+
+
+def test_recorded_bag_is_the_controllers_rollout(sim, tmp_path):
+    case = _short_case()
+    first = sim.run(case).first_window_swing_event
+    policy = CorrectedPolicy(InvertedPendulumPolicy(), [[0.03, -0.02], [0.0, 0.04], [-0.02, 0.0], [0.01, 0.01]],
+                             first - 1)
+    rec = _record(sim, tmp_path / "bag", case, policy)
+    sim.policy = InvertedPendulumPolicy()
+    again = sim.run(case)
+    sim.policy = policy  # same ticks as Simulation.run: same end and failure
+    costed = sim.run(case, record_footholds=True)
+    assert rec.failure_reason == costed.failure_reason and abs(rec.end_time_s - costed.sim_time_s) < 1e-9
+    assert again.cost != costed.cost  # the corrections change the rollout (so the comparison means something)
+    ctrl = rec.controller_footholds
+    t = bag_tuples(tmp_path / "bag", window_only=False)
+    # every controller foothold request (a swing leg at a tick) is a bag tuple with the same features and foothold
+    from elm_footstep.features import mirror_action, mirror_features
+    index = {(int(round(s * 1e9)), int(leg)): i for i, (s, leg) in enumerate(zip(ctrl["time_s"], ctrl["leg"]))}
+    matched = 0
+    window_ns = int(round(case.window_start_s * 1e9))
+    for j, (stamp, leg) in enumerate(zip(t.stamp_ns, t.leg)):
+        i = index.get((int(stamp), int(leg)))
+        if i is None or stamp < case.window_start_s * 1e9:
+            continue  # a swing leg in early touchdown is not asked; before the window the command still ramps
+        matched += 1
+        np.testing.assert_allclose(t.X[j], mirror_features(ctrl["features"][i], int(leg)), atol=1e-9)
+        np.testing.assert_allclose(t.a[j], mirror_action(ctrl["foothold"][i], int(leg)), atol=1e-12)
+    in_window = sum(int(round(s * 1e9)) >= window_ns for s in ctrl["time_s"])
+    assert matched == in_window and matched > 100
+    # the window filter keeps only states from the impulse on
+    tw = bag_tuples(tmp_path / "bag")
+    assert tw.stamp_ns.min() >= int(case.window_start_s * 1e9) and 0 < len(tw.X) < len(t.X)
+
+
+def test_left_right_mirrored_case_gives_mirrored_pairs(sim, tmp_path):
+    # mirror: I_y -> -I_y, omega_z -> -omega_z, and the gait half a cycle on (LF+RH <-> RF+LH)
+    _record(sim, tmp_path / "a", _short_case(iy=6.0, wz=0.2, phase=0.0), InvertedPendulumPolicy())
+    _record(sim, tmp_path / "b", _short_case(iy=-6.0, wz=-0.2, phase=0.5), InvertedPendulumPolicy())
+    ta, tb = bag_tuples(tmp_path / "a"), bag_tuples(tmp_path / "b")
+    assert len(ta.X) == len(tb.X) > 100
+    where = {(int(s), int(leg)): i for i, (s, leg) in enumerate(zip(ta.stamp_ns, ta.leg))}
+    pairs = [(where[(int(s), SWAP[int(leg)])], j) for j, (s, leg) in enumerate(zip(tb.stamp_ns, tb.leg))]
+    assert len(pairs) == len(tb.X)
+    ia, ib = np.array(pairs).T
+    # the mirrored leg of the mirrored run sees the same (mirrored) state and gets the same (mirrored) foothold
+    np.testing.assert_allclose(ta.X[ia], tb.X[ib], atol=1e-8)
+    np.testing.assert_allclose(ta.a[ia], tb.a[ib], atol=1e-8)
+    assert np.abs(ta.X[:, 1]).max() > 0.05 and np.abs(ta.a[:, 1]).max() > 0.01  # lateral motion: not trivially zero
+
+
+def test_damaged_bags_are_skipped_by_name(sim, tmp_path, caplog):
+    paths = []
+    for k in range(4):
+        p = tmp_path / f"case_{k:05d}"
+        _record(sim, p, _short_case(ix=2.0 * k), InvertedPendulumPolicy())
+        paths.append(p)
+    truncated = next(paths[1].glob("*.mcap"))
+    truncated.write_bytes(truncated.read_bytes()[: truncated.stat().st_size // 2])
+    corrupt = next(paths[2].glob("*.mcap"))
+    data = bytearray(corrupt.read_bytes())
+    mid = len(data) // 3
+    data[mid:mid + 64] = bytes(64)
+    corrupt.write_bytes(bytes(data))
+    with caplog.at_level(logging.WARNING, logger="elm_footstep.trainer.dataset"):
+        ds = build_dataset(paths, threshold=0.5, test_fraction=0.5, seed=0)
+    skipped = sorted(p.name for p, _ in ds.skipped)
+    assert skipped == ["case_00001", "case_00002"]
+    for name in skipped:
+        assert any(name in r.getMessage() and "skipping" in r.getMessage() for r in caplog.records), name
+    assert sorted(p.name for p in ds.train_bags + ds.test_bags) == ["case_00000", "case_00003"]
+    assert len(ds.X_train) > 0 and len(ds.X_test) > 0 and ds.raw_train_tuples >= len(ds.X_train)
+
+
+def test_sparsify_keeps_distinct_states_only():
+    rng = np.random.default_rng(0)
+    centres = rng.normal(size=(20, 12)) * 10
+    X = np.repeat(centres, 50, axis=0) + 1e-4 * rng.normal(size=(1000, 12))
+    keep = sparsify(X, threshold=0.05)
+    assert keep.size == 20 and sorted(X[keep, 0].round(2).tolist()) == sorted(centres[:, 0].round(2).tolist())
+    Z = rng.normal(size=(3000, 12))
+    k1, k2 = sparsify(Z, 2.0), sparsify(Z, 3.0)
+    assert 0 < k2.size < k1.size < 3000
+    with pytest.raises(ValueError):
+        sparsify(Z, 0.0)
+
+
+def test_split_holds_out_whole_bags():
+    bags = [Path(f"b{i}") for i in range(10)]
+    train, test = split_bags(bags, 0.2, seed=3)
+    assert len(test) == 2 and not set(train) & set(test) and set(train) | set(test) == set(bags)
+    assert split_bags(bags, 0.2, seed=3) == (train, test)
+    with pytest.raises(ValueError):
+        split_bags(bags[:1], 0.2, 0)
+
+
+def test_waves_grow_with_the_impulse_and_warm_starts_use_neighbours():
+    preset = load_preset("small")
+    cases = sample_campaign(preset, seed=1)
+    assert len(cases) == preset.n_cases and cases == sample_campaign(preset, seed=1)
+    waves = make_waves(cases, preset.wave_size)
+    mags = [c.magnitude_nsec for w in waves for c in w]
+    assert mags == sorted(mags) and sum(len(w) for w in waves) == len(cases)
+    key = np.zeros(6)
+    solved = [(np.full(6, 5.0), np.full(4, 9.0)), (np.full(6, 0.1), np.ones(4)), (np.full(6, 0.2), 3 * np.ones(4))]
+    x0 = warm_start(key, solved, k=2)
+    assert 1.0 < x0[0] < 3.0  # a blend of the two nearest, not the far one
+    assert warm_start(key, [], 2) is None
+
+
+def test_presets_load_and_bad_ones_are_refused(tmp_path):
+    for name in ("tiny", "small", "paper"):
+        p = load_preset(name)
+        assert p.name == name and p.opt_duration_s <= p.duration_s
+    assert load_preset("paper").n_cases == 880 and load_preset("paper").n_sigmoid == 30000
+    assert load_preset("paper").n_kernels == 1000
+    with pytest.raises(ValueError, match="unknown preset"):
+        load_preset("huge")
+    bad = tmp_path / "t.yaml"
+    bad.write_text("/**:\n  ros__parameters:\n    presets:\n      x:\n        n_casez: 3\n")
+    with pytest.raises(ValueError, match="n_casez"):
+        load_preset("x", bad)
+    with pytest.raises(ValueError, match="opt_duration_s"):
+        TrainerPreset(duration_s=1.0, opt_duration_s=2.0)

@@ -46,10 +46,16 @@ def test_replayed_bag_drives_the_policy_node(tmp_path):
                                  lambda m: got.__setitem__((m.header.stamp.sec, m.header.stamp.nanosec), m), 200)
     procs = [NodeProcess("elm_footstep.nodes.policy", ["-p", "model:=ip"], env, tmp_path)]
     try:
-        ctx.spin(2.0)
+        wait_for(lambda: ctx.node.count_publishers("footholds") >= 1, 30, "the policy node's publisher", ctx.spin)
+        ctx.spin(1.0)  # discovery is one-sided: let the footholds connection match both ways
         procs.append(NodeProcess("elm_footstep.nodes.replay", ["-p", f"bag:={tmp_path / 'trot'}",
-                                                               "-p", "wait_for_subscribers_s:=20.0"], env, tmp_path))
-        wait_for(lambda: len(got) >= 0.9 * len(states), 60, "footholds for the replayed states", ctx.spin)
+                                                               "-p", "wait_for_subscribers_s:=20.0",
+                                                               "-p", "delay_s:=1.5"], env, tmp_path))
+        replay = procs[-1]
+        wait_for(lambda: replay.proc.poll() is not None, 90, "the replay to finish", ctx.spin)
+        ctx.spin(1.0)
+        # fresh-state semantics (keep-last queues) and discovery may drop a few; most must be answered
+        assert len(got) >= 0.8 * len(states), f"{len(got)} footholds for {len(states)} replayed states"
     finally:
         for p in procs:
             p.stop()

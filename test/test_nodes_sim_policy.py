@@ -20,22 +20,6 @@ def _diag_values(msg, name: str) -> dict[str, str] | None:
     return None
 
 
-@pytest.fixture
-def ros(tmp_path):
-    domain = unique_domain_id()
-    env = ros_env(domain, tmp_path)
-    ctx = RosContext(domain)
-    procs: list[NodeProcess] = []
-
-    def start(module: str, *ros_args: str) -> NodeProcess:
-        p = NodeProcess(module, list(ros_args), env, tmp_path)
-        procs.append(p)
-        return p
-
-    yield ctx, start
-    for p in procs:
-        p.stop()
-    ctx.close()
 
 
 def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(ros):
@@ -43,7 +27,7 @@ def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(
     from geometry_msgs.msg import PoseArray, Twist, Vector3Stamped
     from nav_msgs.msg import Odometry
 
-    ctx, start = ros
+    ctx, start, _ = ros
     sim = start("elm_footstep.nodes.sim", "-p", "rate_factor:=1.5", "-p", "reset_on_fall:=false")
     pol = start("elm_footstep.nodes.policy")
     node = ctx.node
@@ -97,7 +81,7 @@ def test_policy_rejects_nan_states_and_reports_them(ros):
     from nav_msgs.msg import Odometry
     from sensor_msgs.msg import JointState
 
-    ctx, start = ros
+    ctx, start, _ = ros
     start("elm_footstep.nodes.policy", "-p", "diagnostics_period_s:=0.2")
     node = ctx.node
     po = node.create_publisher(Odometry, "odom", 10)

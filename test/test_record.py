@@ -15,22 +15,6 @@ pytestmark = pytest.mark.ros
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
 
-@pytest.fixture
-def ros(tmp_path):
-    domain = unique_domain_id()
-    ctx = RosContext(domain)
-    procs: list[NodeProcess] = []
-    env = ros_env(domain, tmp_path / "log")
-
-    def start(module, *ros_args, **kw):
-        p = NodeProcess(module, list(ros_args), env, tmp_path, **kw)
-        procs.append(p)
-        return p
-
-    yield ctx, start, env
-    for p in procs:
-        p.stop()
-    ctx.close()
 
 
 def _publish_states(ctx, n, period_s=0.01):

@@ -89,22 +89,6 @@ def test_player_rejects_bad_settings():
 # --- across processes ---------------------------------------------------------------------------
 
 
-@pytest.fixture
-def ros(tmp_path):
-    domain = unique_domain_id()
-    ctx = RosContext(domain)
-    procs: list[NodeProcess] = []
-    env = ros_env(domain, tmp_path / "log")
-
-    def start(module, *ros_args):
-        p = NodeProcess(module, list(ros_args), env, tmp_path)
-        procs.append(p)
-        return p
-
-    yield ctx, start
-    for p in procs:
-        p.stop()
-    ctx.close()
 
 
 @pytest.mark.ros
@@ -112,7 +96,7 @@ def test_record_then_replay_same_messages(ros, tmp_path):
     from geometry_msgs.msg import PoseArray, Pose, Twist
     from rosgraph_msgs.msg import Clock
 
-    ctx, start = ros
+    ctx, start, _ = ros
     bag = tmp_path / "rt"
     rec = start("elm_footstep.nodes.record", "-p", f"output:={bag}",
                 "-p", "topics:=['/cmd_vel:geometry_msgs/msg/Twist', '/footholds:geometry_msgs/msg/PoseArray']")
@@ -177,7 +161,7 @@ def _bag_with_offsets(path):
 def test_replay_offset_duration_and_topic_selection(ros, tmp_path):
     from std_msgs.msg import Int32
 
-    ctx, start = ros
+    ctx, start, _ = ros
     bag = _bag_with_offsets(tmp_path / "ab")
     got_a, got_b = [], []
     ctx.node.create_subscription(Int32, "/a", lambda m: got_a.append(m.data), 100)
@@ -195,7 +179,7 @@ def test_replay_offset_duration_and_topic_selection(ros, tmp_path):
 
 @pytest.mark.ros
 def test_replay_startup_errors(ros, tmp_path):
-    _, start = ros
+    _, start, _ = ros
     unknown = tmp_path / "unknown"
     with BagWriter(unknown) as w:
         w.add_topic("/foo", "foo_msgs/msg/Bar", definition="int32 x\n")
@@ -220,7 +204,7 @@ def test_replayed_clock_drives_a_sim_time_recorder(ros, tmp_path):
     """use_sim_time honoured: a recorder on /clock from the replay stamps messages with the bag's time."""
     from std_msgs.msg import Int32
 
-    ctx, start = ros
+    ctx, start, _ = ros
     src = tmp_path / "src"
     t_first = 1_000 * 10**9  # bag time 1000 s, far from the wall clock
     with BagWriter(src) as w:

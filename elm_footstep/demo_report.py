@@ -90,6 +90,10 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
         fip.append([ip.foothold(st, leg) for leg in range(4)])
         fswing.append(list(gait[key].position))
     d = np.diff(pos[:, :2], axis=0)
+    step = np.hypot(d[:, 0], d[:, 1])
+    # a fall resets the robot to the standing pose at the origin: that jump is not walked distance
+    # (0.05 m between two 400 Hz states would be 20 m/s)
+    walked = step[step < 0.05]
     t0 = sent.get("t0") or float(t[0])
     return {
         "t": t - t0, "pos": pos, "quat": quat, "vb": vb, "roll": roll,
@@ -99,7 +103,7 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
         "joints_t": np.array([j[0] for j in joints]) - t0, "joints": np.array([j[1] for j in joints]),
         "ball_t": np.array([b[0] for b in ball]) - t0, "ball": np.array([b[1] for b in ball]),
         "events": [(e[0] - t0, e[1], e[2]) for e in sent.get("events", [])],
-        "distance_m": float(np.hypot(d[:, 0], d[:, 1]).sum()),
+        "distance_m": float(walked.sum()),
         "duration_s": float(t[-1] - t[0]),
         "policy_latency_us_p50": latency,
         "messages": count,

@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id, wait_for
+from ros_testing import ros_env, unique_domain_id, wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -29,7 +29,7 @@ def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(
 
     ctx, start, _ = ros
     sim = start("elm_footstep.nodes.sim", "-p", "rate_factor:=1.5", "-p", "reset_on_fall:=false")
-    pol = start("elm_footstep.nodes.policy")
+    start("elm_footstep.nodes.policy")
     node = ctx.node
     cmd = node.create_publisher(Twist, "cmd_vel", 10)
     imp = node.create_publisher(Vector3Stamped, "impulse", 10)

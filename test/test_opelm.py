@@ -144,7 +144,6 @@ def test_press_picks_a_smaller_model_on_noise():
     assert est.n_kernels_ < 60
     assert est.n_kernels_ == int(np.argmin(est.press_)) + 1
     # PRESS equals brute-force leave-one-out for the chosen size
-    from elm_footstep.opelm.pool import sample_pool  # noqa: F401  (pool reused through the model)
     H = est.model_.kernels.columns(((X - est.model_.input_mean) / est.model_.input_scale))
     Hc = np.c_[np.ones(len(X)), H]
     T = (Y - Y.mean(0)) / Y.std(0)

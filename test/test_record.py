@@ -9,7 +9,7 @@ import time
 import pytest
 
 from elm_footstep.bags import BagReader, BagTruncatedError, partial_path
-from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id, wait_for
+from ros_testing import wait_for
 
 pytestmark = pytest.mark.ros
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")

@@ -9,7 +9,7 @@ import pytest
 
 from elm_footstep.bags import BagReader, BagWriter
 from elm_footstep.nodes.replay import Player
-from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id, wait_for
+from ros_testing import wait_for
 
 
 class FakeClock:

@@ -20,7 +20,7 @@ import numpy as np
 from scipy.linalg import solve_triangular
 
 from .mrsr import MRSRResult, mrsr
-from .pool import KIND_GAUSSIAN, KIND_LINEAR, KIND_SIGMOID, KernelSet, sample_pool
+from .pool import KIND_GAUSSIAN, KIND_LINEAR, KIND_SIGMOID, sample_pool
 from .slfn import SLFN
 
 log = logging.getLogger(__name__)

@@ -38,7 +38,6 @@ import numpy as np
 from sim_bridge.disturbances import ImpulseApplier
 from sim_bridge.footholds import FootholdPolicy, FootholdRecorder, InvertedPendulumPolicy
 from sim_bridge.live import TickState, tick_state
-from sim_bridge.robot import JOINT_NAMES
 from sim_bridge.simulation import Case, Simulation
 
 logger = logging.getLogger(__name__)

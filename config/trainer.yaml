@@ -35,9 +35,15 @@
         n_sigmoid: 300
         n_kernels: 40
         eval_cases: 4
-      # one hour on 2 cores: ~48 cases x ~60 rollouts of 2.5 s + 48 bags, then a 5,000-kernel pool
+      # under an hour on 2 cores: 96 cases x <= 64 rollouts of 4.5 s + 96 bags, then a 5,000-kernel pool.
+      # impulse_scale 3: the calibrated protocol the policy is evaluated on (elm_footstep/evaluation.py);
+      # sigma_cold_m 0.04: on 6 IP failures of this distribution, 0.02 / 0.05 rescued 5 of 6 alike,
+      # 0.05 reached lower costs on 2 of them
       small:
-        n_cases: 48
+        n_cases: 96
+        impulse_scale: 3.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
         duration_s: 5.0
         n_events: 6
         events_before_impact: 2
@@ -55,6 +61,9 @@
       # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000
       paper:
         n_cases: 880
+        impulse_scale: 3.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
         duration_s: 5.0
         n_events: 8
         events_before_impact: 2

@@ -222,6 +222,65 @@ def evaluate(policy_spec: str = "ip", n: int = 1000, seed: int = 0, protocol: Pr
                             physics=config.physics.name, figures=summarise(rows))
 
 
+def compare(rows: Sequence[dict[str, Any]], baseline_rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """A policy against a baseline on the same cases (same seed and protocol; row i = case i in both).
+
+    Figures: the failure-rate and cost ratios (policy / baseline), the two-proportion z-test of the
+    failure rates (pooled, two-sided; what the issue's target names) and, because the cases are
+    paired, McNemar's exact test on the discordant cases (``b``: only the baseline failed, ``c``: only
+    the policy failed). A ratio or p-value that cannot be formed is NaN.
+    """
+    from scipy import stats
+
+    rows, baseline_rows = list(rows), list(baseline_rows)
+    if len(rows) != len(baseline_rows) or any(a["index"] != b["index"] or a["ix"] != b["ix"] or a["iy"] != b["iy"]
+                                              for a, b in zip(rows, baseline_rows)):
+        raise ValueError("compare() needs the same cases for both policies (same seed, protocol and count)")
+    n = len(rows)
+    f1 = np.array([bool(r["failed"]) for r in rows])
+    f0 = np.array([bool(r["failed"]) for r in baseline_rows])
+    k1, k0 = int(f1.sum()), int(f0.sum())
+    out: dict[str, Any] = {"paired_cases": n}
+    p1, p0 = (k1 / n, k0 / n) if n else (float("nan"), float("nan"))
+    pooled = (k1 + k0) / (2 * n) if n else float("nan")
+    se = math.sqrt(pooled * (1 - pooled) * 2 / n) if n and 0 < pooled < 1 else float("nan")
+    z = (p1 - p0) / se if se == se and se > 0 else float("nan")
+    out["failure_rate_ratio"] = p1 / p0 if p0 > 0 else float("nan")
+    out["two_proportion_z"] = z
+    out["two_proportion_p"] = float(math.erfc(abs(z) / math.sqrt(2))) if z == z else float("nan")
+    b = int((f0 & ~f1).sum())
+    c = int((f1 & ~f0).sum())
+    out["mcnemar_only_baseline_failed"] = b
+    out["mcnemar_only_policy_failed"] = c
+    out["mcnemar_p"] = float(stats.binomtest(b, b + c, 0.5).pvalue) if b + c else 1.0
+    both_ok = ~f0 & ~f1
+    c1 = [r["cost"] for r, ok in zip(rows, both_ok) if ok]
+    c0 = [r["cost"] for r, ok in zip(baseline_rows, both_ok) if ok]
+    m1 = float(np.mean([r["cost"] for r in rows if not r["failed"]])) if (~f1).any() else float("nan")
+    m0 = float(np.mean([r["cost"] for r in baseline_rows if not r["failed"]])) if (~f0).any() else float("nan")
+    out["cost_ratio"] = m1 / m0 if m0 == m0 and m0 > 0 else float("nan")
+    out["cost_ratio_both_survived"] = float(np.mean(c1) / np.mean(c0)) if c0 else float("nan")
+    return out
+
+
+def plot_fig5_pair(rows: Sequence[dict[str, Any]], baseline_rows: Sequence[dict[str, Any]],
+                   path: str | os.PathLike[str], titles: tuple[str, str]) -> None:
+    """Fig. 5 side by side: the baseline (left) and the policy (right) on the same cases."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), dpi=120, sharey=True)
+    for ax, rs, title in zip(axes, (baseline_rows, rows), titles):
+        _fig5_axes(ax, rs, title)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def write_cases_csv(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str]) -> None:
     """One line per case (the case-by-case record two policies are compared on)."""
     import csv
@@ -237,17 +296,10 @@ def write_cases_csv(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str]
         writer.writerows(rows)
 
 
-def plot_fig5(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], title: str = "") -> None:
-    """The paper's Fig. 5: impulse I_x vs I_y, failed (red x) vs survived (blue o)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+def _fig5_axes(ax: Any, rows: Sequence[dict[str, Any]], title: str) -> None:
     ix = np.array([r["ix"] for r in rows])
     iy = np.array([r["iy"] for r in rows])
     failed = np.array([bool(r["failed"]) for r in rows], dtype=bool)
-    fig, ax = plt.subplots(figsize=(6.0, 4.6), dpi=120)
     ax.scatter(ix[~failed], iy[~failed], s=10, c="tab:blue", marker="o", label=f"survived ({(~failed).sum()})")
     ax.scatter(ix[failed], iy[failed], s=16, c="tab:red", marker="x", label=f"failed ({failed.sum()})")
     ax.set_xlabel("$I_x$ (heading) [kg m/s]")
@@ -260,6 +312,17 @@ def plot_fig5(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], titl
     ax.set_ylim(-0.03 * ymax, ymax)
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=8, ncol=2, frameon=False)
     ax.grid(alpha=0.3)
+
+
+def plot_fig5(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], title: str = "") -> None:
+    """The paper's Fig. 5: impulse I_x vs I_y, failed (red x) vs survived (blue o)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.0, 4.6), dpi=120)
+    _fig5_axes(ax, rows, title)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -20,12 +20,17 @@ from .opelm import SLFN, load_model
 class SLFNFootholdPolicy(FootholdPolicy):
     """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading-frame x, y, m)."""
 
-    def __init__(self, model: SLFN, clamp_m: float = 0.25) -> None:
+    #: The largest foothold component the training data can hold: the IP rule's clamp (0.25 m) plus the
+    #: trainer's correction bound (``correction_bound_m``, 0.15 m). A tighter clamp would cut off the
+    #: optimised footholds of the hardest pushes, which are what the policy is trained to reproduce.
+    DEFAULT_CLAMP_M = 0.40
+
+    def __init__(self, model: SLFN, clamp_m: float = DEFAULT_CLAMP_M) -> None:
         if model.n_inputs != N_FEATURES or model.n_outputs != 2:
             raise ValueError(f"a foothold model maps {N_FEATURES} features to 2 outputs; this one maps "
                              f"{model.n_inputs} to {model.n_outputs}")
         self.model = model
-        self.clamp_m = float(clamp_m)  # the IP rule's clamp: a learned foothold stays within the leg's reach
+        self.clamp_m = float(clamp_m)  # a learned foothold stays within what the training data can hold
         self._x = np.empty(N_FEATURES)
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:

@@ -1,7 +1,9 @@
 """Run the paper's impulse protocol on a foothold policy: failure rate (95 % Wilson CI), mean cost of
 the successful runs, the case-by-case CSV and the paper's Fig. 5 (I_x vs I_y, failed vs survived).
 
-Same ``--seed`` -> the same cases, so two policies can be compared case by case.
+Same ``--seed`` -> the same cases, so two policies can be compared case by case; ``--baseline ip``
+does that in one run (:func:`elm_footstep.evaluation.compare`: ratios, two-proportion z-test,
+McNemar's exact test on the paired cases, Fig. 5 side by side in ``fig5_compare.png``).
 """
 from __future__ import annotations
 
@@ -9,7 +11,11 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy", default="ip", help="foothold policy: 'ip' (the inverted-pendulum rule)")
+    parser.add_argument("--policy", default="ip",
+                        help="foothold policy: 'ip' (the inverted-pendulum rule) or a model file (.xml / .slfn)")
+    parser.add_argument("--baseline", default=None,
+                        help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "
+                             "cost ratios, two-proportion and McNemar tests, Fig. 5 side by side")
     parser.add_argument("--impulses", type=int, default=1000, help="number of impulse cases (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the case sampler (default 0)")
     parser.add_argument("--json", help="write the summary figures to this JSON file")
@@ -38,8 +44,8 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from elm_footstep.evaluation import (ProtocolParameters, evaluate, plot_fig5, protocol_figures,
-                                         write_cases_csv)
+    from elm_footstep.evaluation import (ProtocolParameters, compare, evaluate, plot_fig5, plot_fig5_pair,
+                                         protocol_figures, write_cases_csv)
     from elm_footstep.report import format_table, write_json
     from sim_bridge import IMPULSE_METHOD
 
@@ -49,17 +55,34 @@ def run(args: argparse.Namespace) -> int:
                                   duration_s=args.duration)
     t0 = time.perf_counter()
     result = evaluate(args.policy, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
-    wall = time.perf_counter() - t0
     out = Path(args.out)
     write_cases_csv(result.rows, out / "cases.csv")
     f = result.figures
+    label = f"{Path(args.policy).name} ({args.physics}, impulses x{args.impulse_scale:g})"
     plot_fig5(result.rows, out / "fig5.png",
-              title=f"{args.policy} ({args.physics}, impulses x{args.impulse_scale:g}): failure rate {100 * f['failure_rate']:.1f} % "
-                    f"of {f['n']} impulses")
-    rows = [(k, f"{v:.4g}" if isinstance(v, float) else str(v)) for k, v in f.items()]
-    print(format_table(rows, ("figure", "value")))
-    print(f"wrote {out / 'fig5.png'} and {out / 'cases.csv'} ({wall:.0f} s)")
+              title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} impulses")
     figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f,
-               "impulse_method": IMPULSE_METHOD, **protocol_figures(protocol), "wall_s": wall}
+               "impulse_method": IMPULSE_METHOD, **protocol_figures(protocol)}
+    written = [out / "fig5.png", out / "cases.csv"]
+    if args.baseline:
+        base = evaluate(args.baseline, args.impulses, args.seed, protocol, physics=args.physics,
+                        workers=args.workers)
+        write_cases_csv(base.rows, out / "baseline_cases.csv")
+        b = base.figures
+        blabel = f"{Path(args.baseline).name} ({args.physics}, impulses x{args.impulse_scale:g})"
+        plot_fig5_pair(result.rows, base.rows, out / "fig5_compare.png",
+                       (f"{blabel}: {100 * b['failure_rate']:.1f} % failed",
+                        f"{label}: {100 * f['failure_rate']:.1f} % failed"))
+        figures["baseline"] = args.baseline
+        figures.update({f"baseline_{k}": v for k, v in b.items()})
+        figures.update(compare(result.rows, base.rows))
+        written += [out / "fig5_compare.png", out / "baseline_cases.csv"]
+    wall = time.perf_counter() - t0
+    figures["wall_s"] = wall
+    protocol_keys = set(protocol_figures(protocol))
+    rows = [(k, f"{v:.4g}" if isinstance(v, float) else str(v)) for k, v in figures.items()
+            if k not in protocol_keys]
+    print(format_table(rows, ("figure", "value")))
+    print(f"wrote {', '.join(map(str, written))} ({wall:.0f} s)")
     write_json(args.json, figures)
     return 0

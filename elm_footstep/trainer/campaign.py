@@ -70,8 +70,8 @@ class CampaignCase:
     def key(self, preset: TrainerPreset) -> np.ndarray:
         """Normalised neighbour-search coordinates: impulse, phase on the unit circle, command."""
         imp = self.case.impulse
-        ix_w = max(abs(v) for v in preset.ix_range_nsec) or 1.0
-        iy_w = max(abs(v) for v in preset.iy_range_nsec) or 1.0
+        ix_w = preset.impulse_scale * max(abs(v) for v in preset.ix_range_nsec) or 1.0
+        iy_w = preset.impulse_scale * max(abs(v) for v in preset.iy_range_nsec) or 1.0
         vx_w = (preset.vx_range_mps[1] - preset.vx_range_mps[0]) or 1.0
         wz_w = (preset.wz_range_radps[1] - preset.wz_range_radps[0]) or 1.0
         ph = 2 * math.pi * self.phase_proxy()
@@ -85,7 +85,7 @@ def sample_campaign(preset: TrainerPreset, seed: int) -> list[CampaignCase]:
 
     protocol = ProtocolParameters(vx_range_mps=preset.vx_range_mps, wz_range_radps=preset.wz_range_radps,
                                   ix_range_nsec=preset.ix_range_nsec, iy_range_nsec=preset.iy_range_nsec,
-                                  warmup_s=preset.warmup_s, duration_s=preset.duration_s)
+                                  impulse_scale=preset.impulse_scale, warmup_s=preset.warmup_s, duration_s=preset.duration_s)
     return [CampaignCase(i, c) for i, c in enumerate(sample_cases(preset.n_cases, seed, protocol))]
 
 

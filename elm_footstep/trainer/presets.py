@@ -29,6 +29,9 @@ class TrainerPreset:
     iy_range_nsec: tuple[float, float] = (0.0, 15.0)
     vx_range_mps: tuple[float, float] = (0.0, 0.6)
     wz_range_radps: tuple[float, float] = (-0.3, 0.3)
+    #: multiplies both impulse ranges, as the evaluation protocol's ``impulse_scale`` does: train on the
+    #: distribution the policy is evaluated on (3 = this model's calibration, elm_footstep/evaluation.py)
+    impulse_scale: float = 1.0
     warmup_s: float = 2.0
     duration_s: float = 5.0  # the recorded (and finally costed) window after the impulse
     # ---- what is optimised
@@ -73,7 +76,7 @@ class TrainerPreset:
             positive_int(name)
         if not (0 <= self.events_before_impact <= self.n_events):
             raise ValueError(f"preset {self.name!r}: events_before_impact must lie in 0..n_events")
-        for name in ("warmup_s", "duration_s", "opt_duration_s", "correction_bound_m", "sigma_cold_m",
+        for name in ("impulse_scale", "warmup_s", "duration_s", "opt_duration_s", "correction_bound_m", "sigma_cold_m",
                      "sigma_warm_m", "cmd_vel_rate_hz", "sparsify_threshold", "sigmoid_gain"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):

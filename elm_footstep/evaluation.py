@@ -274,11 +274,7 @@ def plot_fig5_pair(rows: Sequence[dict[str, Any]], baseline_rows: Sequence[dict[
     fig, axes = plt.subplots(1, 2, figsize=(11.0, 4.6), dpi=120, sharey=True)
     for ax, rs, title in zip(axes, (baseline_rows, rows), titles):
         _fig5_axes(ax, rs, title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
+    _save_figure(fig, path)
 
 
 def write_cases_csv(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str]) -> None:
@@ -294,6 +290,16 @@ def write_cases_csv(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str]
         writer = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
         writer.writeheader()
         writer.writerows(rows)
+
+
+def _save_figure(fig: Any, path: str | os.PathLike[str]) -> None:
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path)
+    plt.close(fig)
 
 
 def _fig5_axes(ax: Any, rows: Sequence[dict[str, Any]], title: str) -> None:
@@ -323,11 +329,7 @@ def plot_fig5(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str], titl
 
     fig, ax = plt.subplots(figsize=(6.0, 4.6), dpi=120)
     _fig5_axes(ax, rows, title)
-    fig.tight_layout()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
-    plt.close(fig)
+    _save_figure(fig, path)
 
 
 def protocol_figures(protocol: ProtocolParameters) -> dict[str, Any]:

@@ -4,6 +4,11 @@ Starts the sim bridge and the policy node as separate processes on a private ROS
 robot trot at 0.4 m/s for ``--seconds`` of real time, and reads the sim bridge's own measurement:
 for every state it publishes, the wall time until the foothold message stamped with that state
 comes back. ``lost`` counts states never answered once footholds flow.
+
+The peer, measured first in the same run (``--peer-seconds``): two bare rclpy processes exchanging the
+same message types at 400 Hz with the same QoS and threading (:mod:`elm_footstep.bench.echo_peer`),
+i.e. the round trip with no simulation, feature map or model in it: the floor of rclpy + DDS on this
+machine, against which the product's figure is read.
 """
 from __future__ import annotations
 
@@ -18,6 +23,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="PATH", help="write the figures as one flat JSON object")
     parser.add_argument("--seconds", type=float, default=60.0, help="measured duration, s (after warm-up)")
     parser.add_argument("--model", default="", help="policy node's model parameter (default: its default)")
+    parser.add_argument("--peer-seconds", type=float, default=20.0,
+                        help="duration of the bare rclpy echo peer, s (0 = skip it)")
+
+
+def _peer(env: dict[str, str], tmp_path: Path, seconds: float) -> dict[str, float]:
+    """Round trip of the bare rclpy echo (see the module docstring)."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "peer.json"
+    peer = [sys.executable, "-m", "elm_footstep.bench.echo_peer"]
+    pong = subprocess.Popen(peer + ["pong"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        subprocess.run(peer + ["ping", str(seconds), str(out)], env=env, timeout=seconds + 90, check=True,
+                       stdout=subprocess.DEVNULL)
+    finally:
+        pong.terminate()
+        pong.wait(10)
+    return json.loads(out.read_text())
 
 
 def run(args: argparse.Namespace) -> int:
@@ -29,6 +53,10 @@ def run(args: argparse.Namespace) -> int:
         tmp_path = Path(tmp)
         stats = tmp_path / "sim_stats.json"
         env = ros_environment(private_domain_id(), tmp_path / "ros_log")
+        peer = None
+        if args.peer_seconds > 0:
+            print(f"[bench latency] peer: bare rclpy echo for {args.peer_seconds:.0f} s ...", flush=True)
+            peer = _peer(env, tmp_path, args.peer_seconds)
         policy = NodeProcess("policy", ["-p", f"model:={args.model}"] if args.model else [], env, tmp_path)
         time.sleep(1.0)
         sim = NodeProcess("sim_bridge", ["-p", f"duration_s:={warmup_s + args.seconds}", "-p", "rate_factor:=1.0",
@@ -46,11 +74,18 @@ def run(args: argparse.Namespace) -> int:
         fig = json.loads(stats.read_text())
     figures = {"p50_ms": fig["p50_ms"], "p99_ms": fig["p99_ms"], "lost": fig["lost"],
                "answered": fig["answered"], "falls": fig["falls"], "seconds": warmup_s + args.seconds}
+    if peer is not None:
+        figures.update({f"peer_{k}": v for k, v in peer.items()})
+        figures["peer_seconds"] = args.peer_seconds
+
+    def peer_cell(key: str, fmt: str = "{:.3f}") -> str:
+        return fmt.format(peer[key]) if peer is not None else "-"
     print(format_table([
-        ("p50 round trip (ms)", f"{fig['p50_ms']:.3f}", "<= 1"),
-        ("p99 round trip (ms)", f"{fig['p99_ms']:.3f}", "<= 5"),
-        ("lost", str(fig["lost"]), "0"),
-        ("states answered", str(fig["answered"]), f"~{400 * (warmup_s + args.seconds):.0f} at 400 Hz"),
-    ], ("figure", "value", "target")))
+        ("p50 round trip (ms)", f"{fig['p50_ms']:.3f}", peer_cell("p50_ms"), "<= 1"),
+        ("p99 round trip (ms)", f"{fig['p99_ms']:.3f}", peer_cell("p99_ms"), "<= 5"),
+        ("lost", str(fig["lost"]), peer_cell("lost", "{}"), "0"),
+        ("states answered", str(fig["answered"]), peer_cell("answered", "{}"),
+         f"~{400 * (warmup_s + args.seconds):.0f} at 400 Hz"),
+    ], ("figure", "sim bridge <-> policy node", "peer: bare rclpy echo", "target")))
     write_json(args.json, figures)
     return 0

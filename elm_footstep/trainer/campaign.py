@@ -284,12 +284,14 @@ def solve_case(task: CaseTask) -> CaseResult:
         evaluations=len(history), evals_to_95=evals_to_fraction(history), rollouts=rollouts,
         wall_s=0.0, rollout_s=rollout_s, history=[float(h) for h in history])
     if task.record_bag:
-        result.ticks_recorded = _write_case(task, result, sim, policy)
-    result.wall_s = time.perf_counter() - t0
+        result.ticks_recorded = _write_case(task, result, sim, policy, t0)
+    else:
+        result.wall_s = time.perf_counter() - t0
     return result
 
 
-def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: CorrectedPolicy) -> int:
+def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: CorrectedPolicy,
+                t_start: float) -> int:
     """The bag (written under .work/, renamed into bags/: the commit) and results/case.json."""
     from elm_footstep.bags import BagWriter
 
@@ -317,6 +319,7 @@ def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: Cor
     # the result is staged next to its final name, the bag renamed into place (the commit point), then the
     # result moved in: a kill in between leaves a bag without a result, which a restart re-runs
     staged = root / RESULTS_DIR / f".{name}.{os.getpid()}.json"
+    result.wall_s = time.perf_counter() - t_start  # the whole task: optimisation and bag
     atomic_write_json(staged, result.__dict__)
     final.parent.mkdir(parents=True, exist_ok=True)
     try:

@@ -218,6 +218,8 @@ def evaluate(policy_spec: str = "ip", n: int = 1000, seed: int = 0, protocol: Pr
     make_policy(policy_spec)  # fail early on a bad spec, before starting workers
     cases = sample_cases(n, seed, protocol, GaitPattern(config.controller.gait))
     rows = run_cases(cases, policy_spec, config, workers)
+    for r in rows:
+        r["policy"] = policy_spec  # kept in cases.csv, so a reused baseline names itself
     return EvaluationResult(rows=rows, policy=policy_spec, seed=seed, protocol=protocol,
                             physics=config.physics.name, figures=summarise(rows))
 
@@ -290,6 +292,31 @@ def write_cases_csv(rows: Sequence[dict[str, Any]], path: str | os.PathLike[str]
         writer = csv.DictWriter(fh, fieldnames=list(rows[0].keys()))
         writer.writeheader()
         writer.writerows(rows)
+
+
+def read_cases_csv(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
+    """Rows written by :func:`write_cases_csv` (numbers as floats, ``index`` as int, ``failed`` as bool)."""
+    import csv
+
+    rows = []
+    with Path(path).open(newline="") as fh:
+        for rec in csv.DictReader(fh):
+            row: dict[str, Any] = {}
+            for k, v in rec.items():
+                if k == "failed":
+                    if v not in ("True", "False"):
+                        raise ValueError(f"{path}: 'failed' must be True or False, got {v!r}")
+                    row[k] = v == "True"
+                elif k == "index":
+                    row[k] = int(v)
+                elif k in ("failure_reason", "policy"):
+                    row[k] = v
+                else:
+                    row[k] = float(v)
+            rows.append(row)
+    if not rows or "index" not in rows[0]:
+        raise ValueError(f"{path}: no case rows (expected the cases.csv of an evaluate run)")
+    return rows
 
 
 def _save_figure(fig: Any, path: str | os.PathLike[str]) -> None:

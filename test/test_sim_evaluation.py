@@ -54,3 +54,47 @@ def test_make_policy_loads_a_model_file_and_names_a_bad_one(tmp_path):
     assert isinstance(make_policy(str(path)), SLFNFootholdPolicy)
     with pytest.raises(ModelFileError, match="no such model file"):
         make_policy(str(tmp_path / "missing.xml"))
+
+
+def _rows(failed, costs, policy="p"):
+    return [{"index": i, "ix": float(i), "iy": 2.0 * i, "failed": f, "cost": c, "failure_reason": "low_height" if f else "",
+             "policy": policy} for i, (f, c) in enumerate(zip(failed, costs))]
+
+
+def test_compare_counts_paired_cases_and_tests_the_difference():
+    from elm_footstep.evaluation import compare
+
+    n = 200
+    base = _rows([i < 60 for i in range(n)], [1000.0] * n, "ip")  # 30 %
+    pol = _rows([i < 20 or 100 <= i < 110 for i in range(n)], [800.0] * n)  # 15 %
+    c = compare(pol, base)
+    assert c["paired_cases"] == n
+    assert c["failure_rate_ratio"] == pytest.approx(0.5)
+    assert c["mcnemar_only_baseline_failed"] == 40 and c["mcnemar_only_policy_failed"] == 10
+    # pooled two-proportion z for 30/200 vs 60/200, by hand
+    p = 90 / 400
+    z = (0.15 - 0.30) / (p * (1 - p) * 2 / n) ** 0.5
+    assert c["two_proportion_z"] == pytest.approx(z)
+    assert c["two_proportion_p"] < 1e-3 and c["mcnemar_p"] < 1e-4
+    assert c["cost_ratio"] == pytest.approx(0.8) and c["cost_ratio_both_survived"] == pytest.approx(0.8)
+    same = compare(base, base)
+    assert same["two_proportion_p"] == pytest.approx(1.0) and same["mcnemar_p"] == 1.0
+    with pytest.raises(ValueError, match="same cases"):
+        compare(pol[:-1], base)
+    shifted = [dict(r, ix=r["ix"] + 1.0) for r in base]
+    with pytest.raises(ValueError, match="same cases"):
+        compare(pol, shifted)
+
+
+def test_cases_csv_round_trip_and_bad_files(tmp_path):
+    from elm_footstep.evaluation import read_cases_csv, write_cases_csv
+
+    rows = _rows([True, False, False], [12000.5, 431.25, 1e-3], "ip")
+    write_cases_csv(rows, tmp_path / "cases.csv")
+    assert read_cases_csv(tmp_path / "cases.csv") == rows
+    (tmp_path / "bad.csv").write_text("index,failed\n0,maybe\n")
+    with pytest.raises(ValueError, match="'failed'"):
+        read_cases_csv(tmp_path / "bad.csv")
+    (tmp_path / "empty.csv").write_text("")
+    with pytest.raises(ValueError, match="no case rows"):
+        read_cases_csv(tmp_path / "empty.csv")

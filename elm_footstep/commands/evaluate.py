@@ -15,7 +15,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="foothold policy: 'ip' (the inverted-pendulum rule) or a model file (.xml / .slfn)")
     parser.add_argument("--baseline", default=None,
                         help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "
-                             "cost ratios, two-proportion and McNemar tests, Fig. 5 side by side")
+                             "cost ratios, two-proportion and McNemar tests, Fig. 5 side by side; a cases.csv of an "
+                             "earlier run with the same seed and protocol is reused instead of re-running")
     parser.add_argument("--impulses", type=int, default=1000, help="number of impulse cases (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the case sampler (default 0)")
     parser.add_argument("--json", help="write the summary figures to this JSON file")
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from elm_footstep.evaluation import (ProtocolParameters, compare, evaluate, plot_fig5, plot_fig5_pair,
-                                         protocol_figures, write_cases_csv)
+                                         protocol_figures, read_cases_csv, summarise, write_cases_csv)
     from elm_footstep.report import format_table, write_json
     from sim_bridge import IMPULSE_METHOD
 
@@ -53,6 +54,15 @@ def run(args: argparse.Namespace) -> int:
                                   ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
                                   impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
                                   duration_s=args.duration)
+    reused = None
+    if args.baseline and args.baseline.endswith(".csv"):  # checked before the long run
+        try:
+            reused = read_cases_csv(args.baseline)
+        except (OSError, ValueError, KeyError) as exc:
+            raise SystemExit(f"evaluate: --baseline {args.baseline}: {exc}") from None
+        if len(reused) != args.impulses:
+            raise SystemExit(f"evaluate: --baseline {args.baseline} holds {len(reused)} cases, this run has "
+                             f"{args.impulses}: compare runs of the same seed, protocol and count")
     t0 = time.perf_counter()
     result = evaluate(args.policy, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
     out = Path(args.out)
@@ -65,17 +75,24 @@ def run(args: argparse.Namespace) -> int:
                "impulse_method": IMPULSE_METHOD, **protocol_figures(protocol)}
     written = [out / "fig5.png", out / "cases.csv"]
     if args.baseline:
-        base = evaluate(args.baseline, args.impulses, args.seed, protocol, physics=args.physics,
-                        workers=args.workers)
-        write_cases_csv(base.rows, out / "baseline_cases.csv")
-        b = base.figures
-        blabel = f"{Path(args.baseline).name} ({args.physics}, impulses x{args.impulse_scale:g})"
-        plot_fig5_pair(result.rows, base.rows, out / "fig5_compare.png",
+        if reused is not None:
+            base_rows, b = reused, summarise(reused)
+        else:
+            base = evaluate(args.baseline, args.impulses, args.seed, protocol, physics=args.physics,
+                            workers=args.workers)
+            base_rows, b = base.rows, base.figures
+        write_cases_csv(base_rows, out / "baseline_cases.csv")
+        bname = base_rows[0].get("policy", args.baseline)
+        blabel = f"{Path(bname).name} ({args.physics}, impulses x{args.impulse_scale:g})"
+        plot_fig5_pair(result.rows, base_rows, out / "fig5_compare.png",
                        (f"{blabel}: {100 * b['failure_rate']:.1f} % failed",
                         f"{label}: {100 * f['failure_rate']:.1f} % failed"))
         figures["baseline"] = args.baseline
         figures.update({f"baseline_{k}": v for k, v in b.items()})
-        figures.update(compare(result.rows, base.rows))
+        try:
+            figures.update(compare(result.rows, base_rows))
+        except ValueError as exc:
+            raise SystemExit(f"evaluate: --baseline {args.baseline}: {exc}") from None
         written += [out / "fig5_compare.png", out / "baseline_cases.csv"]
     wall = time.perf_counter() - t0
     figures["wall_s"] = wall

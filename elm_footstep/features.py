@@ -131,6 +131,8 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
     flat += stance
     flat += hips
     flat += hip_vel
+    if not all(map(math.isfinite, flat)):  # finite but huge inputs can overflow in the rotations
+        raise StateError("odom values overflow (inf) in the world-frame state")
     flat += st.foot_position_world.ravel().tolist()  # not in the messages: kept as it was
     st.fill_arrays(flat)
     st.base_height_m = pz - terrain_height_m

@@ -1,16 +1,20 @@
 """The velocity command (v_x, v_y, omega_z) of the trot controller: validation, limits, smoothing.
 
 Targets are validated when set (NaN/inf raise ``ValueError``; out-of-range values are clamped with a
-logged warning); the controller follows a rate-limited version of the target, so a step command does
-not kick the torso.
+logged warning, at most one per ``WARN_PERIOD_S`` so a flooding publisher cannot flood the log); the
+controller follows a rate-limited version of the target, so a step command does not kick the torso,
+and commands that flap between publishers at any rate still give a smooth one.
 """
 from __future__ import annotations
 
 import logging
 import math
+import time
 from dataclasses import dataclass
 
 logger = logging.getLogger(__name__)
+
+WARN_PERIOD_S = 2.0  # at most one clamping warning per this many (wall) seconds
 
 
 @dataclass
@@ -32,6 +36,8 @@ class VelocityCommand:
         self.limits = limits or CommandLimits()
         self.target = [0.0, 0.0, 0.0]
         self.current = [0.0, 0.0, 0.0]
+        self.clamped = 0  # components clamped to the limits so far
+        self._warned_at = -math.inf
 
     def set(self, vx_mps: float, vy_mps: float = 0.0, wz_radps: float = 0.0, immediate: bool = False) -> None:
         """Set the target; ``immediate`` also jumps the smoothed command to it."""
@@ -39,14 +45,19 @@ class VelocityCommand:
         bounds = (lim.max_heading_mps, lim.max_lateral_mps, lim.max_turning_radps)
         names = ("v_x", "v_y", "omega_z")
         values = []
+        now = time.monotonic()
+        warn = now - self._warned_at >= WARN_PERIOD_S  # a flood of bad commands logs once a period
         for name, value, bound in zip(names, (vx_mps, vy_mps, wz_radps), bounds):
             value = float(value)
             if not math.isfinite(value):
                 raise ValueError(f"velocity command {name} = {value} is not finite")
             if abs(value) > bound:
                 clamped = math.copysign(bound, value)
-                logger.warning("velocity command %s = %.3f outside +-%.3f: clamped to %.3f", name, value, bound,
-                               clamped)
+                self.clamped += 1
+                if warn:
+                    self._warned_at = now
+                    logger.warning("velocity command %s = %.3f outside +-%.3f: clamped to %.3f (%d clamped so far)",
+                                   name, value, bound, clamped, self.clamped)
                 value = clamped
             values.append(value)
         self.target = values

@@ -194,6 +194,11 @@ class ExternalPolicy(FootholdPolicy):
         self._xy[leg] = xy
         self._stamp[leg] = float(stamp_s)
 
+    @property
+    def newest_stamp_s(self) -> float:
+        """Stamp of the newest foothold set (-inf before the first)."""
+        return float(self._stamp.max())
+
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         if state.time_s - self._stamp[leg] <= self.max_age_s:
             return self._xy[leg].copy()

@@ -62,6 +62,11 @@ class LiveCounters:
     balls: int = 0
     footholds_received: int = 0
     rejected_footholds: int = 0
+    #: switches from external footholds to the fallback rule (the foothold source died or lagged)
+    fallbacks: int = 0
+    #: at the last switch: simulated time from the newest external foothold's stamp to the first
+    #: fallback answer (the stale timeout plus the wait for a swing leg to ask), s
+    last_fallback_delay_s: float = float("nan")
 
 
 class LiveSimulation:
@@ -92,6 +97,9 @@ class LiveSimulation:
         self._last_command_s = 0.0
         self._timed_out = False
         self._sources = ["fallback"] * 4
+        #: who answers the foothold queries now: "fallback" (the IP rule) until external footholds
+        #: arrive, "external" while they are fresh
+        self.foothold_source = "fallback"
         self.sim.reset()
 
     # ---------------------------------------------------------------- inputs
@@ -181,7 +189,17 @@ class LiveSimulation:
             logger.warning("simulation diverged at t = %.3f s: %s", now, exc)
             failure = "diverged"
         self.counters.ticks += 1
-        self._sources = ["fallback" if self.external.stale_count > stale_before else "external"] * 4
+        fell_back = self.external.stale_count > stale_before
+        if fell_back and self.foothold_source == "external":
+            self.counters.fallbacks += 1
+            self.counters.last_fallback_delay_s = now - self.external.newest_stamp_s
+            logger.debug("external footholds stale (newest %.3f s old): the fallback rule steps",
+                         self.counters.last_fallback_delay_s)
+        if fell_back:
+            self.foothold_source = "fallback"
+        elif self.external.stale_count == stale_before and now - self.external.newest_stamp_s <= self.external.max_age_s:
+            self.foothold_source = "external"
+        self._sources = ["fallback" if fell_back else "external"] * 4
         if failure is not None:
             self.counters.falls += 1
             self.counters.fall_reasons.append(failure)

@@ -9,7 +9,9 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Sequence
+
+from elm_footstep.nodes.launcher import RosContext, wait_for  # noqa: F401 - one definition, re-exported
 
 REPO = Path(__file__).resolve().parents[1]
 _counter = itertools.count()
@@ -74,44 +76,3 @@ class NodeProcess:
                 self.proc.kill()
                 self.proc.wait(5)
         self._out.close()
-
-
-def wait_for(predicate: Callable[[], bool], timeout: float, what: str, spin: Callable[[], None] | None = None) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if spin is not None:
-            spin()
-        else:
-            time.sleep(0.02)
-        if predicate():
-            return
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
-class RosContext:
-    """An rclpy context on its own domain, with one node, for the test process itself."""
-
-    def __init__(self, domain_id: int) -> None:
-        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-        import rclpy
-        from rclpy.context import Context
-        from rclpy.executors import SingleThreadedExecutor
-
-        self.context = Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
-        self.node = rclpy.create_node(f"test_{os.getpid()}", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin(self, seconds: float = 0.02) -> None:
-        deadline = time.monotonic() + seconds
-        while True:
-            left = deadline - time.monotonic()
-            self.executor.spin_once(timeout_sec=max(left, 0.0))
-            if left <= 0:
-                break
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        self.context.try_shutdown()

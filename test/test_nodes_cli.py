@@ -10,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from elm_footstep.bench.fuzz_targets import DEADLINE, check_params_document, node_specs, params_documents
 from elm_footstep.nodes import record, replay, teleop
 from elm_footstep.nodes.common import StartupError, check_params_files
 from ros_testing import REPO
@@ -88,31 +89,14 @@ def test_malformed_params_file_fails_the_process(tmp_path):
     assert f"params file {path}: parameter 'speed' must be a double" in result.stderr
 
 
-yaml_values = st.recursive(
-    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=True) | st.text(max_size=8),
-    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=8), inner, max_size=3),
-    max_leaves=12,
-)
-param_docs = st.dictionaries(
-    st.sampled_from(["/**", "replay", "record", "/ns/replay", "x"]) | st.text(max_size=5),
-    st.fixed_dictionaries({"ros__parameters": st.dictionaries(
-        st.sampled_from([p.name for p in replay.SPEC.params] + ["use_sim_time", "nope"]), yaml_values, max_size=4)})
-    | yaml_values,
-    max_size=3,
-)
+@pytest.mark.parametrize("node", sorted(node_specs()))
+def test_fuzzed_params_files_fail_only_with_startup_errors(tmp_path, node):
+    """Every node's params-file check, fuzzed: only a StartupError naming the file (fuzz_targets)."""
+    spec = node_specs()[node]
 
+    @settings(max_examples=60, deadline=DEADLINE, database=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(doc=params_documents(spec), raw=st.binary(max_size=40), use_raw=st.booleans())
+    def check(doc, raw, use_raw):
+        check_params_document(spec, tmp_path / "fuzz.yaml", doc, raw, use_raw)
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(doc=param_docs, raw=st.binary(max_size=40), use_raw=st.booleans())
-def test_fuzzed_params_files_fail_only_with_startup_errors(tmp_path, doc, raw, use_raw):
-    import yaml as _yaml
-
-    path = tmp_path / "fuzz.yaml"
-    if use_raw:
-        path.write_bytes(raw)
-    else:
-        path.write_text(_yaml.safe_dump(doc))
-    try:
-        check_params_files(replay.SPEC, ["--ros-args", "--params-file", str(path)])
-    except StartupError as exc:
-        assert str(path) in str(exc)
+    check()

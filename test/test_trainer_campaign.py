@@ -14,18 +14,11 @@ from pathlib import Path
 
 import pytest
 
+from elm_footstep.bench.fault_scenarios import finished_cases as _finished
+
 REPO = Path(__file__).resolve().parents[1]
 
 pytestmark = pytest.mark.slow
-
-
-def _finished(out: Path) -> dict[str, tuple[int, int]]:
-    bags = out / "bags"
-    if not bags.is_dir():
-        return {}
-    return {p.name: (p.stat().st_ino, (p / "metadata.yaml").stat().st_mtime_ns)
-            for p in bags.iterdir() if p.name.startswith("case_") and (p / "metadata.yaml").is_file()
-            and (out / "results" / f"{p.name}.json").is_file()}
 
 
 def test_tiny_preset_killed_resumed_end_to_end(tmp_path):

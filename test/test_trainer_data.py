@@ -85,12 +85,15 @@ def test_left_right_mirrored_case_gives_mirrored_pairs(sim, tmp_path):
     assert np.abs(ta.X[:, 1]).max() > 0.05 and np.abs(ta.a[:, 1]).max() > 0.01  # lateral motion: not trivially zero
 
 
-def test_damaged_bags_are_skipped_by_name(sim, tmp_path, caplog):
+def test_damaged_parts_of_bags_are_skipped_by_name(sim, tmp_path, caplog):
+    from elm_footstep.trainer import bag_tuples
+
     paths = []
     for k in range(4):
         p = tmp_path / f"case_{k:05d}"
         _record(sim, p, _short_case(ix=2.0 * k), InvertedPendulumPolicy())
         paths.append(p)
+    whole = {p.name: bag_tuples(p, window_only=False) for p in paths}
     truncated = next(paths[1].glob("*.mcap"))
     truncated.write_bytes(truncated.read_bytes()[: truncated.stat().st_size // 2])
     corrupt = next(paths[2].glob("*.mcap"))
@@ -98,13 +101,21 @@ def test_damaged_bags_are_skipped_by_name(sim, tmp_path, caplog):
     mid = len(data) // 3
     data[mid:mid + 64] = bytes(64)
     corrupt.write_bytes(bytes(data))
+    (tmp_path / "case_00004").mkdir()  # no bag at all
     with caplog.at_level(logging.WARNING, logger="elm_footstep.trainer.dataset"):
-        ds = build_dataset(paths, threshold=0.5, test_fraction=0.5, seed=0)
-    skipped = sorted(p.name for p, _ in ds.skipped)
-    assert skipped == ["case_00001", "case_00002"]
-    for name in skipped:
-        assert any(name in r.getMessage() and "skipping" in r.getMessage() for r in caplog.records), name
-    assert sorted(p.name for p in ds.train_bags + ds.test_bags) == ["case_00000", "case_00003"]
+        ds = build_dataset(paths + [tmp_path / "case_00004"], threshold=0.5, test_fraction=0.5, seed=0)
+    assert sorted(p.name for p, _ in ds.damaged) == ["case_00001", "case_00002"]
+    assert [p.name for p, _ in ds.skipped] == ["case_00004"]
+    for (p, why), mcap in zip(sorted(ds.damaged), (truncated, corrupt)):
+        assert str(mcap) in why and "at byte" in why  # names the file and where the damage starts
+        assert any(p.name in r.getMessage() and "damaged" in r.getMessage() for r in caplog.records), p
+    # the damaged bags give their tuples before the damage: a prefix of the intact bag's (window unknown)
+    for p in paths[1:3]:
+        part = bag_tuples(p, window_only=False, strict=False)
+        assert 0 < len(part.X) < len(whole[p.name].X) and part.damage is not None
+        np.testing.assert_array_equal(part.X, whole[p.name].X[:len(part.X)])
+        np.testing.assert_array_equal(part.a, whole[p.name].a[:len(part.a)])
+    assert sorted(p.name for p in ds.train_bags + ds.test_bags) == [p.name for p in paths]
     assert len(ds.X_train) > 0 and len(ds.X_test) > 0 and ds.raw_train_tuples >= len(ds.X_train)
 
 

@@ -58,9 +58,19 @@ def _specs(type_name: str, definition: str) -> dict[str, Any]:
         specs[full_name] = spec
         specs[short_name] = spec
 
-    _for_each_msgdef(type_name, definition, collect)
+    try:
+        _for_each_msgdef(type_name, definition, collect)
+    except Exception as exc:  # noqa: BLE001 - the parser raises NameError, ValueError, InvalidResourceName...
+        raise CodecError(f"the definition of {type_name} does not parse: {exc}") from None
     if type_name not in specs:
         raise CodecError(f"the definition of {type_name} does not parse")
+    # The codec is generated Python source: every name from the (outside) schema that goes into it
+    # must be a plain identifier, so a hostile definition can never inject code.
+    for spec in specs.values():
+        names = [spec.base_type.pkg_name, spec.base_type.type, *(f.name for f in spec.fields)]
+        bad = [n for n in names if not (isinstance(n, str) and n.isidentifier() and n.isascii())]
+        if bad:
+            raise CodecError(f"the definition of {type_name} has names that are not identifiers: {bad}")
     return specs
 
 

@@ -182,15 +182,22 @@ def _crc(buf: Any, start: int, stop: int) -> int:
 
 def _resolve_files(path: Path) -> tuple[list[Path], BagInfo | None, bool]:
     """(storage files, metadata or None, finished?) of a bag directory, .partial directory or .mcap."""
+    try:
+        return _resolve(path)
+    except OSError as exc:  # a name too long, a loop of links, no permission...
+        raise BagFormatError(f"cannot open bag {path}: {exc.strerror or exc}") from None
+
+
+def _resolve(path: Path) -> tuple[list[Path], BagInfo | None, bool]:
     if path.is_file():
         if path.name == METADATA_FILE:
-            return _resolve_files(path.parent)
+            return _resolve(path.parent)
         return [path], None, True
     if not path.exists():
         partial = path.with_name(path.name + PARTIAL_SUFFIX)
         if partial.is_dir():
             _log.warning("bag %s was never finished; reading its partial copy %s", path, partial)
-            return _resolve_files(partial)
+            return _resolve(partial)
         raise BagFormatError(f"no bag at {path}")
     if not path.is_dir():
         raise BagFormatError(f"{path} is neither a bag directory nor an .mcap file")

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         f"dataset   {s['dataset_train_tuples']:.0f} training tuples (of {s['dataset_raw_train_tuples']:.0f}, "
         f"threshold {s['dataset_sparsify_threshold']:.3g}) from {s['dataset_train_bags']:.0f} bags, "
         f"{s['dataset_test_tuples']:.0f} test tuples from {s['dataset_test_bags']:.0f} held-out bags, "
-        f"{s['dataset_skipped_bags']:.0f} bags skipped",
+        f"{s['dataset_skipped_bags']:.0f} bags skipped, {s['dataset_damaged_bags']:.0f} damaged (used up to the damage)",
         f"model     {s['model_kernels']} kernels, test error {s['test_rmse_mm']:.2f} mm RMS "
         f"({s['test_mean_error_mm']:.2f} mm mean), fit {s['fit_s']:.1f} s -> {s['model_xml']} (+ .slfn)",
     ]

@@ -15,6 +15,7 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any, Callable, Sequence
 
+import numpy as np
 import yaml
 
 _log = logging.getLogger(__name__)
@@ -237,6 +238,83 @@ def wall_timer(node: Any, period_s: float, callback: Callable[[], Any]) -> Any:
     return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
+MAX_PARAM_FILE_BYTES = 16 * 1024 * 1024  # no parameter file a node reads is larger
+
+
+def input_file(param: str, value: str, max_bytes: int = MAX_PARAM_FILE_BYTES) -> Path:
+    """``value`` of path parameter ``param`` as a file to read: it must be a regular file of at most
+    ``max_bytes`` (a FIFO, a device such as /dev/zero or a directory would hang or fail the read)."""
+    import stat
+
+    path = _path(param, value)
+    try:
+        st = path.stat()
+    except OSError as exc:
+        raise StartupError(f"parameter {param!r}: cannot read {value!r}: {exc.strerror or exc}") from None
+    if not stat.S_ISREG(st.st_mode):
+        raise StartupError(f"parameter {param!r}: {value!r} is not a regular file")
+    if st.st_size > max_bytes:
+        raise StartupError(f"parameter {param!r}: {value!r} is {st.st_size} bytes (limit {max_bytes})")
+    return path
+
+
+def output_file(param: str, value: str) -> Path:
+    """``value`` of path parameter ``param`` as a file to write at exit: checked now, at start-up
+    (its directory exists and is writable, and it is not a directory or a special file)."""
+    import os
+    import stat
+
+    path = _path(param, value)
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise StartupError(f"parameter {param!r}: directory {str(parent)!r} of {value!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise StartupError(f"parameter {param!r}: directory {str(parent)!r} is not writable")
+    try:
+        st = path.stat()
+    except OSError:
+        return path
+    if not stat.S_ISREG(st.st_mode):
+        raise StartupError(f"parameter {param!r}: {value!r} exists and is not a regular file")
+    return path
+
+
+def _path(param: str, value: str) -> Path:
+    if not value.strip() or "\x00" in value or len(value) > 4096:
+        raise StartupError(f"parameter {param!r}: {value!r} is not a usable path")
+    return Path(value)  # as given: ROS does not expand '~' either
+
+
+class Window:
+    """The last ``capacity`` samples of a figure (latencies), in one preallocated array.
+
+    A node keeps it for its whole run: its memory is fixed at construction (a deque of Python
+    floats grows by 32 bytes a sample until full), so resident memory stays flat under load.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"window capacity must be >= 1, got {capacity}")
+        self._values = np.zeros(int(capacity))
+        self._count = 0
+
+    def append(self, value: float) -> None:
+        self._values[self._count % self._values.size] = value
+        self._count += 1
+
+    def __len__(self) -> int:
+        return min(self._count, self._values.size)
+
+    def values(self) -> np.ndarray:
+        """A copy of the samples held (in no particular order)."""
+        return self._values[:len(self)].copy()
+
+    def percentiles(self, *qs: float) -> list[float]:
+        """The given percentiles of the samples held (NaN when empty)."""
+        v = self._values[:len(self)]
+        return [float(np.percentile(v, q)) if v.size else float("nan") for q in qs]
+
+
 def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     """The ``main()`` of a node: --help, params-file checks, rclpy.init, spin, clean shutdown.
 
@@ -267,6 +345,12 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.signals import SignalHandlerOptions
 
+    # A graceful node takes SIGINT/SIGTERM from here on, also while it is being built: a signal that
+    # arrives then (the recorder has just created its bag) stops it as soon as it exists.
+    early_signals: list[int] = []
+    if spec.graceful_stop:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda signum, frame: early_signals.append(signum))
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO if spec.graceful_stop else None)
     except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
@@ -298,6 +382,8 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
                             finished.set_result(signum)
                     signal.signal(signal.SIGINT, stop)
                     signal.signal(signal.SIGTERM, stop)
+                    if early_signals:
+                        stop(early_signals[0], None)
                 # A timeout, so that a Python signal handler runs even when the graph is quiet.
                 while rclpy.ok() and not finished.done():
                     executor.spin_once(timeout_sec=0.1)

@@ -1,6 +1,6 @@
 """Start nodes of this package as separate processes (what ``ros2 launch`` does on a full install).
 
-Used by the demo and the benchmarks on pip-only installs, where launch/ros2cli are not available:
+Used by the demo, the benchmarks and the tests on pip-only installs, where launch/ros2cli are not available:
 each node runs as ``python -m elm_footstep.nodes.<name> --ros-args ...`` with the environment it
 needs (the venv prefix on ``AMENT_PREFIX_PATH``, the ROS domain, localhost discovery), its output in
 a log file, and is stopped with SIGINT (so it closes cleanly), then SIGKILL if it hangs.
@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 NODE_MODULES = {
     "sim_bridge": "elm_footstep.nodes.sim",
@@ -67,6 +67,20 @@ class NodeProcess:
     def alive(self) -> bool:
         return self.proc.poll() is None
 
+    @property
+    def pid(self) -> int:
+        return self.proc.pid
+
+    def kill(self) -> None:
+        """SIGKILL: the node dies at once, as in a crash (no close(), nothing flushed)."""
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+
+    def signal(self, sig: int) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(sig)
+
     def output(self) -> str:
         if not self._log.closed:
             self._log.flush()
@@ -88,3 +102,58 @@ class NodeProcess:
                 self.proc.wait(5)
         self._log.close()
         return int(self.proc.returncode)
+
+
+def wait_for(predicate: Callable[[], bool], timeout: float, what: str, spin: Callable[[], None] | None = None) -> None:
+    """Spin (or sleep) until ``predicate()``; AssertionError naming ``what`` after ``timeout`` wall seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if spin is not None:
+            spin()
+        else:
+            time.sleep(0.02)
+        if predicate():
+            return
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+class RosContext:
+    """An rclpy context on its own domain, with one node, for the calling process itself (a test or
+    a benchmark publishing and subscribing beside the node processes)."""
+
+    def __init__(self, domain_id: int) -> None:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        import rclpy
+        from rclpy.context import Context
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(f"probe_{os.getpid()}_{domain_id}", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin(self, seconds: float = 0.02) -> None:
+        deadline = time.monotonic() + seconds
+        while True:
+            left = deadline - time.monotonic()
+            self.executor.spin_once(timeout_sec=max(left, 0.0))
+            if left <= 0:
+                break
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.context.try_shutdown()
+
+
+def rss_mb(pid: int) -> float:
+    """Resident memory of process ``pid`` (Linux /proc), MB; NaN when it cannot be read."""
+    try:
+        with open(f"/proc/{pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1]) / 1024.0
+    except OSError:
+        pass
+    return float("nan")

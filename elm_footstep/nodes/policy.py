@@ -7,9 +7,14 @@ bridge (``odom`` + ``gait_state`` with the same stamp, and the latest ``cmd_vel`
 each hip in the heading frame, see ``elm_footstep.messages``) and ``footholds/markers``. The state
 goes through the same message → feature map as the trainer's dataset builder
 (``elm_footstep.features``). A state with NaN/inf or wrong sizes gives no foothold: it is counted
-and warned about (throttled). When the state stops (``state_timeout_s``) the node reports it stale
-and publishes nothing; it resumes by itself when states return. The evaluation latency is logged
-and published on ``/diagnostics``.
+and warned about (throttled). The command is the one the sim bridge's controller follows: ``cmd_vel``
+targets bounded and rate-limited by the controller's own ``VelocityCommand`` (advanced with the
+states' stamps), so floods, flapping publishers or garbage give a bounded, smooth command feature.
+When the state stops (``state_timeout_s`` of wall time: the sim bridge died or hangs) the node
+reports it stale (log and ``/diagnostics``, on the wall clock, so also with ``use_sim_time`` when
+``/clock`` stops) and publishes nothing; it resumes by itself when states return, also from a
+restarted sim bridge whose time starts again at zero. The evaluation latency is logged and published
+on ``/diagnostics``.
 """
 from __future__ import annotations
 
@@ -21,7 +26,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node
+from elm_footstep.nodes.common import NodeSpec, Param, StartupError, Window, declare_parameters, run_node, wall_timer
 
 PARAMS = (
     Param("model", "", "SLFN model file (.xml or .slfn); empty = the shipped model if any, else the IP rule; "
@@ -78,6 +83,7 @@ def _make_node() -> Any:
     from elm_footstep import messages as M
     from elm_footstep.features import StateError, state_from_messages
     from elm_footstep.opelm.slfn import single_thread_blas
+    from sim_bridge.command import VelocityCommand
     from sim_bridge.footholds import FootholdState
 
     class PolicyNode(Node):
@@ -100,30 +106,45 @@ def _make_node() -> Any:
             self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
             self._odom: collections.deque = collections.deque(maxlen=8)
             self._gait: collections.deque = collections.deque(maxlen=8)
-            self._cmd = (0.0, 0.0, 0.0)
+            self._command = VelocityCommand()  # the controller's limits and rate limits
+            self._command_t: float | None = None  # state stamp the command was last advanced to
             self._cmd_wall = -1e9
+            self.commands_rejected = 0
+            self.stale_events = 0
             self._state = FootholdState()
             self._msg = None
             self._xy = np.zeros((4, 2))
-            self._latency_us: collections.deque[float] = collections.deque(maxlen=10_000)
+            self._latency_us = Window(10_000)
             self.published = 0
             self.rejected = 0
             self._last_state_wall: float | None = None
             self._stale = False
             self._last_marker = 0.0
             self._M, self._StateError, self._state_from = M, StateError, state_from_messages
-            self.create_timer(p.diagnostics_period_s, self._report)
-            self.create_timer(0.1, self._watch)
+            # wall-clock timers: with use_sim_time a dead sim bridge stops /clock, and ROS-time timers with it
+            wall_timer(self, p.diagnostics_period_s, self._report)
+            wall_timer(self, 0.1, self._watch)
             self.get_logger().info(f"foothold policy: {what}")
 
         def _on_cmd(self, msg: Any) -> None:
             tw = msg.twist if hasattr(msg, "twist") else msg
-            v = (tw.linear.x, tw.linear.y, tw.angular.z)
-            if not all(np.isfinite(v)):
-                self.rejected += 1
-                self.get_logger().warning("cmd_vel with NaN/inf ignored", throttle_duration_sec=2.0)
+            try:
+                self._command.set(tw.linear.x, tw.linear.y, tw.angular.z)  # clamped to the limits
+            except ValueError as exc:
+                self.commands_rejected += 1
+                self.get_logger().warning(f"cmd_vel ignored: {exc}", throttle_duration_sec=2.0)
                 return
-            self._cmd, self._cmd_wall = v, time.monotonic()
+            self._cmd_wall = time.monotonic()
+
+        def _command_at(self, t_s: float, now: float) -> tuple[float, float, float]:
+            """The smoothed command at state time ``t_s`` (zero target once cmd_vel is silent)."""
+            c = self._command
+            if now - self._cmd_wall > self.p.cmd_vel_timeout_s and any(c.target):
+                c.set(0.0, 0.0, 0.0)
+            if self._command_t is not None:
+                c.advance(min(max(t_s - self._command_t, 0.0), 1.0))  # time may restart with the sim bridge
+            self._command_t = t_s
+            return c.current[0], c.current[1], c.current[2]
 
         def _on_odom(self, msg: Any) -> None:
             self._odom.append(msg)
@@ -151,7 +172,7 @@ def _make_node() -> Any:
         def _answer(self, odom: Any, gait: Any) -> None:
             t0 = time.perf_counter()
             now = time.monotonic()
-            cmd = self._cmd if now - self._cmd_wall <= self.p.cmd_vel_timeout_s else (0.0, 0.0, 0.0)
+            cmd = self._command_at(self._M.stamp_s(odom.header.stamp), now)
             try:
                 st = self._state_from(odom, gait, cmd, self._state)
                 for leg in range(4):
@@ -186,20 +207,21 @@ def _make_node() -> Any:
                 return
             if time.monotonic() - self._last_state_wall > self.p.state_timeout_s:
                 self._stale = True
+                self.stale_events += 1
                 self.get_logger().warning(f"state stale (none for {self.p.state_timeout_s:.2f} s): "
                                           "no footholds until it returns")
 
         def latency_figures(self) -> dict[str, float]:
-            lat = np.array(self._latency_us)
-            if lat.size == 0:
-                return {"latency_us_p50": float("nan"), "latency_us_p99": float("nan")}
-            return {"latency_us_p50": float(np.percentile(lat, 50)), "latency_us_p99": float(np.percentile(lat, 99))}
+            p50, p99 = self._latency_us.percentiles(50, 99)
+            return {"latency_us_p50": p50, "latency_us_p99": p99}
 
         def _report(self) -> None:
             DiagnosticArray, DiagnosticStatus, KeyValue = self._diag_types
             fig = self.latency_figures()
             values = {"footholds_published": self.published, "states_rejected": self.rejected,
-                      "stale": self._stale, **fig}
+                      "commands_rejected": self.commands_rejected, "stale": self._stale,
+                      "stale_events": self.stale_events, "command_vx": self._command.current[0],
+                      "command_wz": self._command.current[2], **fig}
             arr = DiagnosticArray()
             arr.header.stamp = self.get_clock().now().to_msg()
             status = DiagnosticStatus(name="policy", hardware_id="foothold_policy")

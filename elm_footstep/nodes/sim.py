@@ -6,8 +6,12 @@ and publishes, every ``publish_every_ticks`` control ticks (400 Hz at 1): ``/clo
 ``marker_rate_hz``. Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_vel_stamped``),
 ``footholds`` (PoseArray from the policy node), ``impulse`` and ``throw_ball`` (Vector3Stamped).
 Watchdogs: a ``cmd_vel`` silent for ``cmd_vel_timeout_s`` decays the command to zero; footholds
-older than ``foothold_timeout_s`` fall back to the built-in IP rule (throttled warning). Reports the
-state → foothold round trip (p50/p99, lost) on ``/diagnostics``. Message conventions:
+older than ``foothold_timeout_s`` fall back to the built-in IP rule (throttled warning; the policy
+node may die or lag, the robot keeps trotting and takes its footholds again when they return).
+Whatever ``cmd_vel`` brings (floods, publishers that come and go, NaN, out of range), the controller
+follows a bounded, rate-limited command, published as ``cmd_vel/applied`` (TwistStamped, heading
+frame) at ``command_rate_hz``. Reports the state → foothold round trip (p50/p99, lost), the
+foothold source (external/fallback) and the fallback switches on ``/diagnostics``. Message conventions:
 ``elm_footstep.messages``. The node is a thin adapter over ``sim_bridge.live.LiveSimulation``.
 """
 from __future__ import annotations
@@ -18,14 +22,15 @@ import threading
 import time
 from typing import Any, Sequence
 
-import numpy as np
-
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node
+from elm_footstep.nodes.common import (NodeSpec, Param, StartupError, Window, declare_parameters, input_file,
+                                       output_file, run_node)
 
 PARAMS = (
     Param("rate_factor", 1.0, "simulated seconds per wall-clock second (0 = as fast as possible)"),
     Param("publish_every_ticks", 1, "publish the state every N control ticks (1 = 400 Hz)"),
     Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz of simulated time (0 = off)"),
+    Param("command_rate_hz", 20.0, "rate of cmd_vel/applied (the bounded, rate-limited command the controller "
+                                   "follows), Hz of simulated time (0 = off)"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
     Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (simulated s) decays the command to zero (0 = never)"),
     Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) fall back to the IP rule"),
@@ -68,8 +73,12 @@ def _make_node() -> Any:
                 raise StartupError("parameter 'publish_every_ticks' must be >= 1")
             if p.physics not in PHYSICS_VARIANTS:
                 raise StartupError(f"parameter 'physics' must be one of {PHYSICS_VARIANTS}, got {p.physics!r}")
+            sim_yaml = input_file("sim_config", p.sim_config) if p.sim_config else None
+            cost_yaml = input_file("cost_config", p.cost_config) if p.cost_config else None
+            if p.stats_file:
+                output_file("stats_file", p.stats_file)
             try:
-                config = load_sim_config(p.sim_config or None, p.cost_config or None)
+                config = load_sim_config(sim_yaml, cost_yaml)
             except (OSError, ValueError, TypeError, KeyError) as exc:
                 raise StartupError(f"cannot load the simulation parameters: {exc}") from None
             config.physics = PhysicsVariant.named(p.physics)
@@ -89,6 +98,9 @@ def _make_node() -> Any:
             self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers", 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
             self.pub_ball = self.create_publisher(PoseStamped, "ball/pose", 10)
+            self.pub_command = self.create_publisher(TwistStamped, "cmd_vel/applied", 10)
+            self._applied = TwistStamped()
+            self._applied.header.frame_id = "heading"
             cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
             self.create_subscription(cmd_type, "cmd_vel", self._on_cmd_vel, 10)
             self.create_subscription(PoseArray, "footholds", self._on_footholds, qos)
@@ -98,7 +110,8 @@ def _make_node() -> Any:
             self._reuse: dict[str, Any] = {}
             self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
             self._sent: collections.OrderedDict[int, float] = collections.OrderedDict()
-            self._round_trips: collections.deque[float] = collections.deque(maxlen=ROUND_TRIP_WINDOW)
+            self._round_trips = Window(ROUND_TRIP_WINDOW)
+            self._fallbacks_warned = 0
             self.lost = 0
             self.answered = 0
             self._first_answer = False
@@ -165,6 +178,7 @@ def _make_node() -> Any:
             p, live, M = self.p, self.live, self._M
             dt = live.dt_s
             marker_every = int(round(1.0 / (p.marker_rate_hz * dt))) if p.marker_rate_hz > 0 else 0
+            command_every = max(1, int(round(1.0 / (p.command_rate_hz * dt)))) if p.command_rate_hz > 0 else 0
             wall0, sim0 = time.perf_counter(), live.time_s
             tick = 0
             try:
@@ -183,17 +197,23 @@ def _make_node() -> Any:
                         live.step()
                         tick += 1
                         snap = live.snapshot() if tick % p.publish_every_ticks == 0 else None
-                        stale = live.external.stale_count
+                        fallbacks = live.counters.fallbacks
+                        delay = live.counters.last_fallback_delay_s
+                        applied = tuple(live.sim.controller.command.current) if command_every and \
+                            tick % command_every == 0 else None
+                    if applied is not None:
+                        self._publish_command(applied, live.time_s)
                     if snap is not None:
                         self._publish_state(snap)
                     if marker_every and tick % marker_every == 0:
                         self.pub_markers.publish(M.foothold_markers(
                             snap.foot_target_world if snap is not None else live.snapshot().foot_target_world,
                             live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9)))
-                    if stale and self._first_answer and tick % 400 == 0 and snap is not None \
-                            and "fallback" in snap.foothold_source:
-                        self.get_logger().warning("footholds are stale: the IP rule is stepping",
-                                                  throttle_duration_sec=2.0)
+                    if fallbacks != self._fallbacks_warned:
+                        self._fallbacks_warned = fallbacks
+                        self.get_logger().warning(
+                            f"footholds are stale (newest {delay:.3f} s old, timeout {p.foothold_timeout_s} s): "
+                            f"the IP rule is stepping ({fallbacks} fallbacks so far)", throttle_duration_sec=2.0)
                     if p.duration_s > 0 and live.time_s >= p.duration_s:
                         break
             except Exception as exc:  # noqa: BLE001 - reported; the node exits non-zero
@@ -226,13 +246,16 @@ def _make_node() -> Any:
             if snap.ball_position_world is not None and snap.ball_position_world[2] < 20.0:
                 self.pub_ball.publish(M.ball_pose(snap.ball_position_world, snap.time_s, self.p.odom_frame))
 
+        def _publish_command(self, command: tuple[float, float, float], t_s: float) -> None:
+            msg = self._applied
+            msg.header.stamp = self._M.time_msg(t_s)
+            msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = (float(v) for v in command)
+            self.pub_command.publish(msg)
+
         def round_trip_figures(self) -> dict[str, float]:
             with self.lock:
-                rt = np.array(self._round_trips) * 1e3
-            if rt.size == 0:
-                return {"p50_ms": float("nan"), "p99_ms": float("nan"), "answered": 0, "lost": self.lost}
-            return {"p50_ms": float(np.percentile(rt, 50)), "p99_ms": float(np.percentile(rt, 99)),
-                    "answered": self.answered, "lost": self.lost}
+                p50, p99 = self._round_trips.percentiles(50, 99)
+            return {"p50_ms": p50 * 1e3, "p99_ms": p99 * 1e3, "answered": self.answered, "lost": self.lost}
 
         def _publish_diagnostics(self) -> None:
             DiagnosticArray, DiagnosticStatus, KeyValue = self._diag_types
@@ -245,7 +268,10 @@ def _make_node() -> Any:
             status.message = f"{c.falls} falls" if c.falls else "trotting"
             values = {"sim_time_s": self.live.time_s, "falls": c.falls, "impulses": c.impulses, "balls": c.balls,
                       "footholds_received": c.footholds_received, "ip_fallback_queries": self.live.external.stale_count,
-                      "command_timeouts": c.command_timeouts, **{f"round_trip_{k}": v for k, v in fig.items()}}
+                      "command_timeouts": c.command_timeouts, "rejected_commands": c.rejected_commands,
+                      "foothold_source": self.live.foothold_source, "fallbacks": c.fallbacks,
+                      "last_fallback_delay_s": c.last_fallback_delay_s,
+                      **{f"round_trip_{k}": v for k, v in fig.items()}}
             status.values = [KeyValue(key=k, value=f"{v:.4g}" if isinstance(v, float) else str(v))
                              for k, v in values.items()]
             arr.status.append(status)
@@ -266,7 +292,8 @@ def _make_node() -> Any:
 
                 figures = {"sim_time_s": self.live.time_s, "falls": c.falls, "fall_reasons": c.fall_reasons,
                            "impulses": c.impulses, "balls": c.balls, "footholds_received": c.footholds_received,
-                           "ip_fallback_queries": self.live.external.stale_count, **self.round_trip_figures()}
+                           "ip_fallback_queries": self.live.external.stale_count, "fallbacks": c.fallbacks,
+                           "last_fallback_delay_s": c.last_fallback_delay_s, **self.round_trip_figures()}
                 Path(self.p.stats_file).write_text(json.dumps(figures, indent=2))
             import sys
             sys.stderr.write(  # plain stderr: after SIGINT the context (and /rosout) may already be gone

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import struct
 import zlib
 from pathlib import Path
@@ -101,13 +102,27 @@ def _build(path, dtype: np.dtype, arrays: dict[str, np.ndarray], meta: dict) -> 
         raise ModelFileError(path, f"inconsistent model: {exc}") from exc
 
 
+def _dtype(text: object) -> np.dtype:
+    """The numpy dtype named by a file; ValueError for anything else (numpy raises TypeError,
+    ValueError or even SyntaxError on odd strings, e.g. '1 2 3')."""
+    if not isinstance(text, str) or len(text) > 16:
+        raise ValueError(f"bad dtype {text!r}")
+    try:
+        return np.dtype(text)
+    except (TypeError, ValueError, SyntaxError):
+        raise ValueError(f"bad dtype {text!r}") from None
+
+
 def _check_size(path: Path) -> int:
     try:
-        size = path.stat().st_size
+        st = path.stat()
     except FileNotFoundError:
         raise ModelFileError(path, "no such model file") from None
-    except OSError as exc:
-        raise ModelFileError(path, f"cannot read: {exc.strerror}") from exc
+    except (OSError, ValueError) as exc:  # ValueError: a NUL byte in the path
+        raise ModelFileError(path, f"cannot read: {getattr(exc, 'strerror', None) or exc}") from exc
+    if not stat.S_ISREG(st.st_mode):  # a directory, FIFO or device (/dev/zero) would fail or hang
+        raise ModelFileError(path, "not a regular file")
+    size = st.st_size
     if size > MAX_FILE_BYTES:
         raise ModelFileError(path, f"file is {size} bytes, larger than the {MAX_FILE_BYTES}-byte limit for a model")
     if size == 0:
@@ -165,13 +180,13 @@ def load_binary(path: str | os.PathLike[str]) -> SLFN:
         header = json.loads(data[16:16 + hlen].decode())
         if header.get("format") != FORMAT_NAME:
             raise ValueError(f"format {header.get('format')!r}")
-        dtype = np.dtype(header["dtype"])
+        dtype = _dtype(header["dtype"])
         if dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype {dtype}")
         d, p = int(header["inputs"]), int(header["outputs"])
         counts = {k: int(v) for k, v in header["counts"].items()}
         table = header["arrays"]
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError, AttributeError) as exc:
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, AttributeError, ArithmeticError) as exc:
         raise ModelFileError(path, f"malformed header: {exc}") from exc
     _check_dims(path, d, p, counts)
     offset = 16 + hlen
@@ -180,7 +195,7 @@ def load_binary(path: str | os.PathLike[str]) -> SLFN:
         for entry in table:
             name = str(entry["name"])
             shape = tuple(int(s) for s in entry["shape"])
-            adt = np.dtype(entry["dtype"])
+            adt = _dtype(entry["dtype"])
             if adt.kind not in "fi" or any(s < 0 for s in shape):
                 raise ValueError(f"array {name}: dtype {adt} shape {shape}")
             nbytes = int(np.prod(shape, dtype=np.int64)) * adt.itemsize
@@ -188,7 +203,7 @@ def load_binary(path: str | os.PathLike[str]) -> SLFN:
                 raise ModelFileError(path, f"truncated: array {name} needs {nbytes} bytes at offset {offset}")
             arrays[name] = np.frombuffer(data, dtype=adt, count=nbytes // adt.itemsize, offset=offset).reshape(shape).copy()
             offset += nbytes
-    except (ValueError, KeyError, TypeError) as exc:
+    except (ValueError, KeyError, TypeError, ArithmeticError) as exc:
         if isinstance(exc, ModelFileError):
             raise
         raise ModelFileError(path, f"malformed array table: {exc}") from exc
@@ -275,7 +290,7 @@ def load_xml(path: str | os.PathLike[str]) -> SLFN:
     if version != FORMAT_VERSION:
         raise ModelFileError(path, f"unsupported XML model version {version} (this build reads {FORMAT_VERSION})")
     try:
-        dtype = np.dtype(root.get("dtype", "float32"))
+        dtype = _dtype(root.get("dtype", "float32"))
         if dtype not in (np.float32, np.float64):
             raise ValueError(f"dtype {dtype}")
         d, p, k = int(root.get("inputs")), int(root.get("outputs")), int(root.get("kernels"))
@@ -327,7 +342,7 @@ def load_xml(path: str | os.PathLike[str]) -> SLFN:
             "output_units": [e.get("unit", "") for e in outs],
             "card": {e.get("key", ""): (e.text or "") for e in (root.find("card") or [])},
         }
-    except (ValueError, TypeError) as exc:
+    except (ValueError, TypeError, ArithmeticError) as exc:
         raise ModelFileError(path, f"malformed model: {exc}") from exc
     return _build(path, dtype, arrays, meta)
 

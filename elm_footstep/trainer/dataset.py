@@ -14,8 +14,11 @@ Sparsification (:func:`sparsify`): the states are whitened with the training set
 order. Consecutive 400 Hz states are nearly identical, so most of them go; distinct states stay.
 The test set is whole bags (separate trajectories), chosen by a seeded shuffle, and is not sparsified.
 
-A corrupt or truncated bag is skipped with a warning naming it (and kept in ``Dataset.skipped``);
-every other bag is used.
+A damaged bag (truncated: its recorder was killed mid-write; or corrupt) gives the tuples of its
+complete messages before the damage; the damaged rest is skipped with a warning naming the bag and
+the byte where the damage starts (kept in ``Dataset.damaged``). A trainer bag carries its window
+(``/trainer/case``) at its end, so a damaged one is used whole up to the damage. A path that is no
+bag at all is skipped with a warning naming it (``Dataset.skipped``).
 """
 from __future__ import annotations
 
@@ -45,15 +48,20 @@ class BagTuples:
     a: np.ndarray
     leg: np.ndarray
     stamp_ns: np.ndarray
+    damage: Exception | None = None  # BagDamagedError: where the bag's damaged part starts (None: intact)
 
 
-def bag_tuples(path: str | os.PathLike[str], window_only: bool = True) -> BagTuples:
-    """All swing-leg tuples of one bag (raises ``BagDamagedError`` / ``BagError`` when it is unreadable)."""
+def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: bool = True) -> BagTuples:
+    """All swing-leg tuples of one bag.
+
+    ``strict``: a damaged bag raises ``BagDamagedError``; else its tuples before the damage are
+    returned with the error in ``damage``. ``BagError`` when the path is no bag.
+    """
     from elm_footstep.bags import BagReader
     from elm_footstep.messages import footholds_from_msg
 
     path = Path(path)
-    reader = BagReader(path, strict=True)
+    reader = BagReader(path, strict=strict)
     window_start_ns = None
     if window_only and TOPIC_CASE in reader.topics:
         for _t, _ty, _s, msg in reader.messages([TOPIC_CASE]):
@@ -109,7 +117,7 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True) -> BagTup
             emit(stamp)
     X = np.array(rows_x).reshape(-1, N_FEATURES)
     a = np.array(rows_a).reshape(-1, 2)
-    return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64))
+    return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64), reader.damage)
 
 
 def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
@@ -164,13 +172,15 @@ class Dataset:
     train_bags: list[Path]
     test_bags: list[Path]
     raw_train_tuples: int
-    skipped: list[tuple[Path, str]] = field(default_factory=list)
+    skipped: list[tuple[Path, str]] = field(default_factory=list)  # no bag at all: not used
     threshold: float = 0.0
+    damaged: list[tuple[Path, str]] = field(default_factory=list)  # used up to the damage, which the text names
 
     def figures(self) -> dict[str, float]:
         return {"train_tuples": float(len(self.X_train)), "raw_train_tuples": float(self.raw_train_tuples),
                 "test_tuples": float(len(self.X_test)), "train_bags": float(len(self.train_bags)),
                 "test_bags": float(len(self.test_bags)), "skipped_bags": float(len(self.skipped)),
+                "damaged_bags": float(len(self.damaged)),
                 "sparsify_threshold": self.threshold}
 
 
@@ -188,17 +198,23 @@ def split_bags(bags: Sequence[Path], test_fraction: float, seed: int) -> tuple[l
 
 def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
                   seed: int) -> Dataset:
-    """Read ``bags``, skip the damaged ones (warning naming each), split by bag, sparsify the training set."""
+    """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify."""
     from elm_footstep.bags import BagError
 
     tuples: dict[Path, BagTuples] = {}
     skipped: list[tuple[Path, str]] = []
+    damaged: list[tuple[Path, str]] = []
     for b in sorted(Path(p) for p in bags):
         try:
-            tuples[b] = bag_tuples(b)
+            tuples[b] = t = bag_tuples(b, strict=False)
         except (BagError, OSError, ValueError) as exc:
             logger.warning("skipping bag %s: %s", b, exc)
             skipped.append((b, str(exc)))
+            continue
+        if t.damage is not None:
+            logger.warning("bag %s is damaged: %d tuples from before the damage used, the rest skipped (%s)",
+                           b, len(t.X), t.damage)
+            damaged.append((b, str(t.damage)))
     usable = [b for b, t in tuples.items() if len(t.X)]
     for b in tuples:
         if b not in usable:
@@ -210,7 +226,7 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     X_tr, a_tr = stack(train)
     X_te, a_te = stack(test)
     keep = sparsify(X_tr, threshold)
-    logger.info("dataset: %d bags (%d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
-                "%d test tuples from %d held-out bags", len(usable), len(skipped), len(X_tr), keep.size, threshold,
+    logger.info("dataset: %d bags (%d damaged, %d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
+                "%d test tuples from %d held-out bags", len(usable), len(damaged), len(skipped), len(X_tr), keep.size, threshold,
                 len(X_te), len(test))
-    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold)
+    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged)

@@ -62,6 +62,7 @@ def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLik
         "data_train_tuples": str(n), "data_raw_train_tuples": str(dataset.raw_train_tuples),
         "data_test_tuples": str(len(dataset.X_test)), "data_train_bags": str(len(dataset.train_bags)),
         "data_test_bags": str(len(dataset.test_bags)), "data_skipped_bags": str(len(dataset.skipped)),
+        "data_damaged_bags": str(len(dataset.damaged)),
         "sparsify_threshold_mahalanobis": repr(dataset.threshold),
         "test_rmse_mm": f"{rmse:.3f}", "test_mean_error_mm": f"{float(np.mean(test_err)):.3f}",
         "train_rmse_mm": f"{float(np.sqrt(np.mean(train_err ** 2))):.3f}",

@@ -66,6 +66,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)
+    summary["dataset_damaged"] = "; ".join(f"{p.name}: {why}" for p, why in data.damaged)
     card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)",
             "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid"}
     fit = fit_model(data, preset, root, seed, card_extra=card)

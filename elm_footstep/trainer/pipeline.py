@@ -23,13 +23,14 @@ from .presets import TrainerPreset
 logger = logging.getLogger(__name__)
 
 
-def quick_evaluation(model_path: Path, n: int, seed: int = 0) -> dict[str, float]:
-    """Both policies (IP rule, the model through ``SLFNFootholdPolicy``) on the same ``n`` protocol cases."""
-    from elm_footstep.evaluation import sample_cases, summarise
+def quick_evaluation(model_path: Path, n: int, seed: int = 0, impulse_scale: float = 1.0) -> dict[str, float]:
+    """Both policies (IP rule, the model through ``SLFNFootholdPolicy``) on the same ``n`` protocol cases
+    (the paper's protocol with its impulses times ``impulse_scale``)."""
+    from elm_footstep.evaluation import ProtocolParameters, sample_cases, summarise
     from elm_footstep.policy import load_policy
     from sim_bridge import InvertedPendulumPolicy, SimConfig, Simulation
 
-    cases = sample_cases(n, seed)
+    cases = sample_cases(n, seed, ProtocolParameters(impulse_scale=impulse_scale))
     sim = Simulation(SimConfig())
     out: dict[str, float] = {}
     for name, policy in (("ip", InvertedPendulumPolicy()), ("learned", load_policy(model_path))):
@@ -66,6 +67,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)
+    summary["dataset_test_bag_names"] = "; ".join(p.name for p in data.test_bags)
     summary["dataset_damaged"] = "; ".join(f"{p.name}: {why}" for p, why in data.damaged)
     card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)",
             "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid"}
@@ -75,7 +77,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
                     "model_xml": str(fit.xml_path), "model_binary": str(fit.binary_path),
                     "model_xml_bytes": fit.xml_path.stat().st_size})
     if preset.eval_cases > 0:
-        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases))
+        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases, impulse_scale=preset.impulse_scale))
     summary["total_wall_s"] = time.perf_counter() - t0
     atomic_write_json(root / "summary.json", {k: (float(v) if isinstance(v, np.floating) else v)
                                               for k, v in summary.items()})

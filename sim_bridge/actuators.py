@@ -40,10 +40,9 @@ class SeriesElasticActuators:
         a = self._alpha
         tmax = p.torque_limit_nm
         inv_v0 = 1.0 / p.no_load_speed_radps if p.no_load_speed_radps > 0.0 else 0.0
-        out = self.torque
-        for i in range(12):
-            t = out[i] + a * (commanded[i] - out[i])
-            v = qd[i]
+        out = []
+        for prev, cmd, v in zip(self.torque, commanded, qd):
+            t = prev + a * (cmd - prev)
             if inv_v0 and t * v > 0.0:  # motoring: the torque-speed envelope applies
                 lim = tmax * (1.0 - (v if v > 0.0 else -v) * inv_v0)
                 if lim < 0.0:
@@ -52,5 +51,6 @@ class SeriesElasticActuators:
                     t = lim
                 elif t < -lim:
                     t = -lim
-            out[i] = t
+            out.append(t)
+        self.torque = out
         return out

@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .command import CommandLimits, VelocityCommand
-from .footholds import FootholdPolicy, FootholdRecorder, FootholdState, InvertedPendulumPolicy
+from .footholds import (FootholdPolicy, FootholdRecorder, FootholdState, InvertedPendulumPolicy,
+                        foothold_xy_caller)
 from .force_distribution import ContactForceDistribution, ForceDistributionParameters
 from .gait import GaitParameters, GaitPattern
 from .robot import KNEE_SIGN, StarlETH, leg_ik
@@ -97,7 +98,9 @@ class TrotController:
 
     The per-tick code works on Python floats and lists (one ``tolist()`` per MuJoCo array): at this
     size that is several times faster than numpy element access, and the tick must stay well under
-    100 µs for the trainer's throughput. numpy is used where it pays: the QP and the policy's state.
+    100 µs for the trainer's throughput (≈ 50 µs mean on this project's machine kind, loaded). numpy
+    is used where it pays: the QP's matrices and the policy's state (filled when a policy first reads
+    it; the IP rule reads the tick's floats instead, see ``FootholdState._tick_floats``).
     """
 
     def __init__(self, robot: StarlETH, params: ControllerParameters | None = None,
@@ -152,6 +155,7 @@ class TrotController:
         self._q_des_prev = [0.0] * 12
         self._have_q_des_prev = [False] * 4
         self.foot_force_des = np.zeros((4, 3))  # last QP forces (world, N), zero for non-support legs
+        self._ffd_flat = self.foot_force_des.reshape(-1)  # a view
         self.mode = np.full(4, SUPPORT, dtype=np.int64)
         self._mode = [SUPPORT] * 4
         self.events = dict.fromkeys(EVENT_NAMES, 0)
@@ -159,7 +163,21 @@ class TrotController:
         self.torque_command = [0.0] * 12
         self.joint_positions = [0.0] * 12
         self.joint_velocities = [0.0] * 12
+        #: the last tick's torso velocity in the body frame (v_x, v_y, v_z, m/s; w_x, w_y, w_z, rad/s)
+        #: as floats: the numbers in state.base_linear/angular_velocity_body
+        self.base_twist_body = (0.0,) * 6
+        self._in_swing_written: list | None = None
+        self._mode_written: list | None = None
         self.reset()
+
+    @property
+    def policy(self) -> FootholdPolicy:
+        return self._policy
+
+    @policy.setter
+    def policy(self, policy: FootholdPolicy) -> None:
+        self._policy = policy
+        self._foothold_xy = foothold_xy_caller(policy)
 
     # ------------------------------------------------------------------ set-up
     def reset(self, cycle_phase: float = 0.0) -> None:
@@ -185,6 +203,8 @@ class TrotController:
             self.events[k] = 0
         self.policy.reset()
         self._ticks = 0
+        self._in_swing_written = None  # rewrite state.in_swing and mode on the first tick
+        self._mode_written = None
 
     @property
     def next_swing_event(self) -> int:
@@ -197,8 +217,12 @@ class TrotController:
         self.command.set(vx_mps, vy_mps, wz_radps, immediate=immediate)
 
     # ------------------------------------------------------------------ the tick
-    def update(self, time_s: float) -> None:
-        """Compute and write joint torques into ``data.ctrl`` (kinematics must be current: mj_step1)."""
+    def update(self, time_s: float, write_ctrl: bool = True) -> None:
+        """Compute and write joint torques into ``data.ctrl`` (kinematics must be current: mj_step1).
+
+        ``write_ctrl=False`` leaves ``data.ctrl`` alone (for a caller that writes its own actuator
+        model's torques there before ``mj_step2``); the torques are in ``torque_command`` either way.
+        """
         robot, d, p, st = self.robot, self.robot.data, self.params, self.state
         dt = self.dt
         # ---- measured state (Python floats)
@@ -215,10 +239,11 @@ class TrotController:
         hip = self._hip_view().tolist()
         foot = self._foot_view().tolist()
         thr = p.contact_threshold_n
-        grounded = [f >= thr for f in self._touch_view().tolist()]
+        n0, n1, n2, n3 = self._touch_view().tolist()
+        grounded = [n0 >= thr, n1 >= thr, n2 >= thr, n3 >= thr]
         hip_vel = []
-        for h in hip:
-            rx, ry, rz = h[0] - px, h[1] - py, h[2] - pz
+        for hx, hy, hz in hip:
+            rx, ry, rz = hx - px, hy - py, hz - pz
             hip_vel.append((vx + wwy * rz - wwz * ry, vy + wwz * rx - wwx * rz, vz + wwx * ry - wwy * rx))
 
         # ---- command and gait
@@ -233,21 +258,23 @@ class TrotController:
             gait.advance(dt, math.hypot(cvx, cvy))
         in_stance, swing_phase = gait.in_stance, gait.swing_phase
 
-        # ---- the policy's view (numpy arrays, filled in place)
+        # ---- the policy's view (numpy arrays, filled in place when first read)
         st.time_s = time_s
-        flat = [px, py, pz, vx, vy, vz,
-                r00 * vx + r10 * vy + r20 * vz, r01 * vx + r11 * vy + r21 * vz, r02 * vx + r12 * vy + r22 * vz,
-                wbx, wby, wbz]
-        flat += swing_phase
-        flat += gait.stance_phase
-        for rows in (hip, hip_vel, foot):
-            for row in rows:
-                flat += row
-        st.fill_arrays(flat)
+        vbx = r00 * vx + r10 * vy + r20 * vz
+        vby = r01 * vx + r11 * vy + r21 * vz
+        vbz = r02 * vx + r12 * vy + r22 * vz
+        self.base_twist_body = (vbx, vby, vbz, wbx, wby, wbz)
+        h0, h1, h2, h3 = hip
+        v0, v1, v2, v3 = hip_vel
+        f0, f1, f2, f3 = foot
+        st._fill_on_access([px, py, pz, vx, vy, vz, vbx, vby, vbz, wbx, wby, wbz, *swing_phase,
+                            *gait.stance_phase, *h0, *h1, *h2, *h3, *v0, *v1, *v2, *v3, *f0, *f1, *f2, *f3])
         st.base_height_m = pz - st.terrain_height_m
         st.roll_rad, st.pitch_rad, st.yaw_rad = roll, pitch, yaw
         st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = cvx, cvy, cwz
-        st.in_swing[:] = [not s for s in in_stance]
+        if in_stance != self._in_swing_written:  # the plan changes a few times a cycle
+            st.in_swing[:] = [not s for s in in_stance]
+            self._in_swing_written = list(in_stance)
         st.stance_duration_s = gait.stance_duration_s
         st.swing_duration_s = gait.swing_duration_s
 
@@ -260,71 +287,77 @@ class TrotController:
         recorder = self.recorder
         record_now = recorder is not None and self._ticks % recorder.every_ticks == 0
         ground_z = st.terrain_height_m + self._foot_r
-        for leg in range(4):
-            g = grounded[leg]
-            if in_stance[leg]:
-                if not self._prev_planned_stance[leg]:  # planned touchdown now
-                    if not self._early[leg]:
-                        events["touchdown" if g else "late_touchdown"] += 1
-                    self._early[leg] = False
-                elif self._grounded_prev[leg] and not g and mode[leg] == SUPPORT:
-                    events["lost_contact"] += 1
-                if g:
-                    mode[leg] = SUPPORT
-                    support[leg] = True
-                else:  # late touchdown / lost contact: keep the landing point, reach 1 cm into the ground
-                    mode[leg] = SEARCHING
-                    target[leg][2] = ground_z - sw.lost_contact_depth_m
-                continue
-            phi = swing_phase[leg]
-            hl, fl = hip[leg], foot[leg]
-            if self._prev_planned_stance[leg]:  # planned lift-off now
-                events["liftoff"] += 1
-                st.swing_event[leg] = self._next_event
-                self._next_event += 1
-                st.liftoff_time_s[leg] = time_s
-                dx, dy = fl[0] - hl[0], fl[1] - hl[1]
-                self._liftoff_offset[leg] = [cy * dx + sy * dy, -sy * dx + cy * dy]
-                target[leg] = list(fl)
-                self._early[leg] = False
-                self._late[leg] = False
-                record_leg = recorder is not None
-            else:
-                record_leg = record_now
-            if self._early[leg] or (g and phi > p.early_touchdown_phase):
-                if not self._early[leg]:
-                    events["early_touchdown"] += 1
-                    self._early[leg] = True
-                if g:
-                    mode[leg] = SUPPORT
-                    support[leg] = True
+        foothold_xy = self._foothold_xy
+        prev_stance, grounded_prev = self._prev_planned_stance, self._grounded_prev
+        early, late = self._early, self._late
+        st._tick_floats = (hip, hip_vel, vx, vy, cy, sy)  # the policy's fast view, this tick only
+        try:
+            for leg in range(4):
+                g = grounded[leg]
+                if in_stance[leg]:
+                    if not prev_stance[leg]:  # planned touchdown now
+                        if not early[leg]:
+                            events["touchdown" if g else "late_touchdown"] += 1
+                        early[leg] = False
+                    elif grounded_prev[leg] and not g and mode[leg] == SUPPORT:
+                        events["lost_contact"] += 1
+                    if g:
+                        mode[leg] = SUPPORT
+                        support[leg] = True
+                    else:  # late touchdown / lost contact: keep the landing point, reach 1 cm into the ground
+                        mode[leg] = SEARCHING
+                        target[leg][2] = ground_z - sw.lost_contact_depth_m
+                    continue
+                phi = swing_phase[leg]
+                hl, fl = hip[leg], foot[leg]
+                if prev_stance[leg]:  # planned lift-off now
+                    events["liftoff"] += 1
+                    st.swing_event[leg] = self._next_event
+                    self._next_event += 1
+                    st.liftoff_time_s[leg] = time_s
+                    dx, dy = fl[0] - hl[0], fl[1] - hl[1]
+                    self._liftoff_offset[leg] = [cy * dx + sy * dy, -sy * dx + cy * dy]
+                    target[leg] = list(fl)
+                    early[leg] = False
+                    late[leg] = False
+                    record_leg = recorder is not None
                 else:
-                    mode[leg] = SEARCHING
-                    target[leg][2] = ground_z - sw.lost_contact_depth_m
-                continue
-            mode[leg] = SWING
-            a = self.policy.foothold(st, leg)
-            if record_leg:
-                recorder.record(st, leg, a)
-            if g and phi <= p.late_liftoff_phase:
-                # still on the ground early in swing: the horizontal target stays frozen
-                if phi >= 0.1 and not self._late[leg]:
-                    events["late_liftoff"] += 1
-                    self._late[leg] = True
-            else:
-                wx = min(phi / sw.heading_blend_end_phase, 1.0)
-                wy = min(max((phi - sw.lateral_blend_start_phase) / sw.lateral_blend_span, 0.0), 1.0)
-                lo = self._liftoff_offset[leg]
-                ax, ay = float(a[0]), float(a[1])
-                ox = (1.0 - wx) * lo[0] + wx * ax
-                oy = (1.0 - wy) * lo[1] + wy * ay
-                target[leg][0] = hl[0] + cy * ox - sy * oy
-                target[leg][1] = hl[1] + sy * ox + cy * oy
-            if phi < sw.apex_phase:
-                h = sw.apex_height_m * phi / sw.apex_phase
-            else:
-                h = sw.apex_height_m * (1.0 - phi) / (1.0 - sw.apex_phase)
-            target[leg][2] = ground_z + h
+                    record_leg = record_now
+                if early[leg] or (g and phi > p.early_touchdown_phase):
+                    if not early[leg]:
+                        events["early_touchdown"] += 1
+                        early[leg] = True
+                    if g:
+                        mode[leg] = SUPPORT
+                        support[leg] = True
+                    else:
+                        mode[leg] = SEARCHING
+                        target[leg][2] = ground_z - sw.lost_contact_depth_m
+                    continue
+                mode[leg] = SWING
+                ax, ay = foothold_xy(st, leg)
+                if record_leg:
+                    recorder.record(st, leg, (ax, ay))
+                if g and phi <= p.late_liftoff_phase:
+                    # still on the ground early in swing: the horizontal target stays frozen
+                    if phi >= 0.1 and not late[leg]:
+                        events["late_liftoff"] += 1
+                        late[leg] = True
+                else:
+                    wx = min(phi / sw.heading_blend_end_phase, 1.0)
+                    wy = min(max((phi - sw.lateral_blend_start_phase) / sw.lateral_blend_span, 0.0), 1.0)
+                    lo = self._liftoff_offset[leg]
+                    ox = (1.0 - wx) * lo[0] + wx * ax
+                    oy = (1.0 - wy) * lo[1] + wy * ay
+                    target[leg][0] = hl[0] + cy * ox - sy * oy
+                    target[leg][1] = hl[1] + sy * ox + cy * oy
+                if phi < sw.apex_phase:
+                    h = sw.apex_height_m * phi / sw.apex_phase
+                else:
+                    h = sw.apex_height_m * (1.0 - phi) / (1.0 - sw.apex_phase)
+                target[leg][2] = ground_z + h
+        finally:
+            st._tick_floats = None
         self._prev_planned_stance = list(in_stance)
         self._grounded_prev = grounded
 
@@ -354,32 +387,30 @@ class TrotController:
             swinging = mode[leg] == SWING
             ff = swinging and have_prev[leg]
             have_prev[leg] = swinging
-            for i in (j, j + 1, j + 2):
+            for i, qi in ((j, q1), (j + 1, q2), (j + 2, q3)):
                 if ff:
-                    qdd = (q_des[i] - q_prev[i]) * inv_dt
+                    qdd = (qi - q_prev[i]) * inv_dt
                     qdd = qd_max if qdd > qd_max else (-qd_max if qdd < -qd_max else qdd)
                 else:
                     qdd = 0.0
-                tau[i] = kp[i] * (q_des[i] - q[i]) + kd[i] * (qdd - qd[i]) + bias[i]
-                q_prev[i] = q_des[i]
+                tau[i] = kp[i] * (qi - q[i]) + kd[i] * (qdd - qd[i]) + bias[i]
+                q_prev[i] = qi
 
         # ---- torso: virtual model control -> wrench (world) about the torso origin -> QP -> torques
         stance_idx = [leg for leg in range(4) if support[leg]]
-        ffd = self.foot_force_des
-        ffd[:] = 0.0
+        ffd = [0.0] * 12
         if stance_idx:
             wrench = self._virtual_model(px, py, pz, vx, vy, vz, wwx, wwy, wwz, (r00, r01, r10, r11, r20, r21,
                                          r02, r12), foot, cy, sy, cvx, cvy, cwz, st.terrain_height_m)
             rel = [(foot[leg][0] - px, foot[leg][1] - py, foot[leg][2] - pz) for leg in stance_idx]
             forces = self.distribution.solve_list(rel, wrench)
             for k, leg in enumerate(stance_idx):
-                fx, fy, fz = forces[3 * k], forces[3 * k + 1], forces[3 * k + 2]
-                ffd[leg] = (fx, fy, fz)
+                j = 3 * leg
+                fx, fy, fz = ffd[j], ffd[j + 1], ffd[j + 2] = forces[3 * k:3 * k + 3]  # (also foot_force_des)
                 # force in the base frame, then tau = bias - J_base^T f_base (analytic leg Jacobian)
                 bfx = r00 * fx + r10 * fy + r20 * fz
                 bfy = r01 * fx + r11 * fy + r21 * fz
                 bfz = r02 * fx + r12 * fy + r22 * fz
-                j = 3 * leg
                 c1, s1 = math.cos(q[j]), math.sin(q[j])
                 q23 = q[j + 1] + q[j + 2]
                 s2, c2 = math.sin(q[j + 1]), math.cos(q[j + 1])
@@ -400,11 +431,15 @@ class TrotController:
                 events["slipping"] += 1
             self._slipping[leg] = slipping
         self._foot_prev = foot
+        self._ffd_flat[:] = ffd
         self.torque_command = tau
         self.joint_positions = q
         self.joint_velocities = qd
-        self._ctrl[:12] = tau  # MuJoCo clamps to the actuators' ctrlrange (|tau| <= 30 N m)
-        self.mode[:] = mode
+        if write_ctrl:
+            self._ctrl[:12] = tau  # MuJoCo clamps to the actuators' ctrlrange (|tau| <= 30 N m)
+        if mode != self._mode_written:
+            self.mode[:] = mode
+            self._mode_written = list(mode)
         self._ticks += 1
 
     def _virtual_model(self, px: float, py: float, pz: float, vx: float, vy: float, vz: float, wwx: float,
@@ -417,25 +452,31 @@ class TrotController:
         p = self.params
         gait = self.gait
         t0, t1, wmin = p.stance_weight_drop
+        span = t1 - t0
         # horizontal CoM target: weighted mean of the feet
         wsum = tx = ty = 0.0
-        for leg in range(4):
-            if gait.in_stance[leg]:
-                ph = gait.stance_phase[leg]
-                w = 1.0 if ph < t0 else 1.0 + (wmin - 1.0) * min((ph - t0) / (t1 - t0), 1.0)
+        for stance, ph_stance, ph_swing, f in zip(gait.in_stance, gait.stance_phase, gait.swing_phase, foot):
+            if stance:
+                ph = ph_stance
+                w = 1.0 if ph < t0 else 1.0 + (wmin - 1.0) * min((ph - t0) / span, 1.0)
             else:
-                ph = gait.swing_phase[leg]
-                w = wmin if ph < t0 else wmin + (1.0 - wmin) * min((ph - t0) / (t1 - t0), 1.0)
+                ph = ph_swing
+                w = wmin if ph < t0 else wmin + (1.0 - wmin) * min((ph - t0) / span, 1.0)
             wsum += w
-            tx += w * foot[leg][0]
-            ty += w * foot[leg][1]
+            tx += w * f[0]
+            ty += w * f[1]
         ex, ey = tx / wsum - px, ty / wsum - py
         ez = terrain + p.nominal_height_m - pz
-        e_h = (cy * ex + sy * ey, -sy * ex + cy * ey, ez)
-        v_h = (cy * vx + sy * vy, -sy * vx + cy * vy, vz)
-        vdes = (cvx, cvy, 0.0)
-        kp, kd, kff = self._kp, self._kd, self._kff
-        fh = [kp[i] * e_h[i] + kd[i] * (vdes[i] - v_h[i]) + kff[i] * vdes[i] for i in range(3)]
+        # heading-frame position error and velocity (scalars: this runs every tick)
+        ehx, ehy = cy * ex + sy * ey, -sy * ex + cy * ey
+        vhx, vhy = cy * vx + sy * vy, -sy * vx + cy * vy
+        kpx, kpy, kpz = self._kp
+        kdx, kdy, kdz = self._kd
+        kffx, kffy, kffz = self._kff
+        # desired velocity (cvx, cvy, 0)
+        fhx = kpx * ehx + kdx * (cvx - vhx) + kffx * cvx
+        fhy = kpy * ehy + kdy * (cvy - vhy) + kffy * cvy
+        fhz = kpz * ez + kdz * (0.0 - vz) + kffz * 0.0
         # orientation error: rotation from the current attitude to the desired one (roll = pitch = 0,
         # yaw kept): e ~ vee(R_des R^T - R R_des^T) / 2 with R_des = Rz(yaw)
         r00, r01, r10, r11, r20, r21, r02, r12 = r
@@ -444,11 +485,15 @@ class TrotController:
         m10 = sy * r00 + cy * r01
         m12 = sy * r20 + cy * r21
         ewx, ewy, ewz = 0.5 * (r12 - m12), 0.5 * (m02 - r02), 0.5 * (m10 - m01)
-        er = (cy * ewx + sy * ewy, -sy * ewx + cy * ewy, ewz)
-        wh = (cy * wwx + sy * wwy, -sy * wwx + cy * wwy, wwz)
-        wdes = (0.0, 0.0, cwz)
-        kpr, kdr, kffr = self._kp_rot, self._kd_rot, self._kff_rot
-        th = [kpr[i] * er[i] + kdr[i] * (wdes[i] - wh[i]) + kffr[i] * wdes[i] for i in range(3)]
+        erx, ery = cy * ewx + sy * ewy, -sy * ewx + cy * ewy
+        whx, why = cy * wwx + sy * wwy, -sy * wwx + cy * wwy
+        kprx, kpry, kprz = self._kp_rot
+        kdrx, kdry, kdrz = self._kd_rot
+        kffrx, kffry, kffrz = self._kff_rot
+        # desired angular velocity (0, 0, cwz)
+        thx = kprx * erx + kdrx * (0.0 - whx) + kffrx * 0.0
+        thy = kpry * ery + kdry * (0.0 - why) + kffry * 0.0
+        thz = kprz * ewz + kdrz * (cwz - wwz) + kffrz * cwz
         mg = self.assumed_mass_kg * self._g
         if p.stride_gravity_compensation:
             mg /= min(1.0, 2.0 * gait.duty)
@@ -456,11 +501,7 @@ class TrotController:
         cx -= px
         cyy -= py
         w = self._wrench
-        w[0] = cy * fh[0] - sy * fh[1]
-        w[1] = sy * fh[0] + cy * fh[1]
-        w[2] = fh[2] + mg
-        # plus the gravity moment (c - p) x (0, 0, m g)
-        w[3] = cy * th[0] - sy * th[1] + cyy * mg
-        w[4] = sy * th[0] + cy * th[1] - cx * mg
-        w[5] = th[2]
+        # force, then torque plus the gravity moment (c - p) x (0, 0, m g)
+        w[:] = (cy * fhx - sy * fhy, sy * fhx + cy * fhy, fhz + mg,
+                cy * thx - sy * thy + cyy * mg, sy * thx + cy * thy - cx * mg, thz)
         return w

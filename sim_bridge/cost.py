@@ -19,6 +19,7 @@ Failure (terminal): ``failure`` weight plus ``failure_per_s`` per second of the 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -74,21 +75,21 @@ class CostAccumulator:
         self.raw = dict.fromkeys(TERMS, 0.0)  # unweighted integrals
         self.duration_s = 0.0
 
-    def add(self, dt_s: float, tau: list[float], q: list[float], qd: list[float], v_body: np.ndarray,
+    def add(self, dt_s: float, tau: list[float], q: list[float], qd: list[float], v_body: Sequence[float],
             wz: float, height_m: float, roll: float, pitch: float, cmd: list[float] | tuple[float, ...]) -> None:
-        """Add one tick: joint torques / positions / velocities as lists of 12 (JOINT_NAMES order)."""
+        """Add one tick: joint torques / positions / velocities as lists of 12 (JOINT_NAMES order);
+        ``v_body``: the torso velocity in the body frame (its first two components are used)."""
         w = self.weights
         raw = self.raw
-        centre, half = self._centre_l, self._half_l
         qd_max, p_max = w.max_joint_velocity_radps, w.max_power_w
         energy = over_q = over_qd = over_p = 0.0
-        for i in range(12):
-            power = abs(tau[i] * qd[i])
+        for t, v, x, c, h in zip(tau, qd, q, self._centre_l, self._half_l):
+            power = abs(t * v)
             energy += power
-            e = abs(q[i] - centre[i]) - half[i]
+            e = abs(x - c) - h
             if e > 0.0:
                 over_q += e
-            e = abs(qd[i]) - qd_max
+            e = abs(v) - qd_max
             if e > 0.0:
                 over_qd += e
             if power > p_max:

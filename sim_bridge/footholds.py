@@ -62,10 +62,12 @@ class FootholdState:
     def __init__(self) -> None:
         size = sum(int(np.prod(shape)) for _, shape in self._LAYOUT)
         self._buf = np.zeros(size)
+        self._pending: list | None = None  # values for _buf not written yet (see _fill_on_access)
+        self._views = {}
         offset = 0
-        for name, shape in self._LAYOUT:
+        for name, shape in self._LAYOUT:  # the array fields: properties (below) returning these views
             n = int(np.prod(shape))
-            setattr(self, name, self._buf[offset:offset + n].reshape(shape))
+            self._views[name] = self._buf[offset:offset + n].reshape(shape)
             offset += n
         self.time_s = 0.0
         self.base_height_m = 0.0
@@ -82,9 +84,24 @@ class FootholdState:
         self.swing_duration_s = 0.4
         self.terrain_height_m = 0.0
         self.gravity_mps2 = 9.81
+        #: Set by the controller only while it asks its policy for footholds (else None): the same
+        #: numbers as the arrays, as Python floats -- (hip_position_world rows, hip_velocity_world rows,
+        #: base v_x, base v_y (world), cos yaw, sin yaw) -- for policies that read a few scalars
+        #: (numpy scalar access costs more than the arithmetic of the IP rule).
+        self._tick_floats: tuple | None = None
 
     def fill_arrays(self, values: list[float]) -> None:
-        """Overwrite all array fields at once from a flat list in ``_LAYOUT`` order (the controller's tick)."""
+        """Overwrite all array fields at once from a flat list in ``_LAYOUT`` order."""
+        self._buf[:] = values
+        self._pending = None
+
+    def _fill_on_access(self, values: list[float]) -> None:
+        """``fill_arrays`` deferred to the first access of an array field (the controller's tick: a
+        policy that reads only ``_tick_floats`` never pays for the copy). Takes ownership of ``values``."""
+        self._pending = values
+
+    def _flush(self) -> None:
+        values, self._pending = self._pending, None
         self._buf[:] = values
 
     def features(self, leg: int, out: np.ndarray | None = None) -> np.ndarray:
@@ -101,18 +118,61 @@ class FootholdState:
         return x
 
 
+def _array_field(name: str) -> property:
+    def get(self: FootholdState) -> np.ndarray:
+        if self._pending is not None:
+            self._flush()
+        return self._views[name]
+
+    def set_(self: FootholdState, value) -> None:  # assignment writes into the buffer
+        get(self)[...] = value
+    return property(get, set_, doc=f"``{name}`` (a view into the state's buffer, overwritten every tick)")
+
+
+for _name, _shape in FootholdState._LAYOUT:
+    setattr(FootholdState, _name, _array_field(_name))
+
+
 class FootholdPolicy:
     """Interface: ``foothold(state, leg) -> (2,)`` foothold of ``leg`` relative to its hip, heading frame, m.
 
     Called every control tick (400 Hz) for each leg in swing, so it must be cheap (tens of µs).
-    ``reset()`` is called at the start of each run. Subclasses override ``foothold``.
+    ``reset()`` is called at the start of each run. Subclasses override ``foothold``; the controller
+    calls ``foothold_xy`` (the same answer as two floats), which a policy may override as well to
+    skip numpy (the IP rule and :class:`CorrectedPolicy` do: ~1 µs a call instead of ~4).
     """
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         raise NotImplementedError
 
+    def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        """``foothold`` as two Python floats: what the controller's tick calls.
+
+        The default converts ``foothold``'s answer; a policy may override both with the same numbers
+        (the controller uses an override only where it is defined in the class that defines
+        ``foothold`` or below it, see :func:`foothold_xy_caller`).
+        """
+        a = self.foothold(state, leg)
+        return float(a[0]), float(a[1])
+
     def reset(self) -> None:
         """Forget per-run state (default: none)."""
+
+
+def foothold_xy_caller(policy: FootholdPolicy):
+    """``fn(state, leg) -> (x, y)`` floats for ``policy``: its ``foothold_xy`` where that is defined at
+    least as deep in the class hierarchy as its ``foothold`` (so a subclass overriding only ``foothold``
+    is never bypassed), else the conversion of ``foothold``'s answer."""
+    def owner(name: str) -> type:
+        return next(k for k in type(policy).__mro__ if name in vars(k))
+
+    patched = getattr(policy, "__dict__", {})
+    if "foothold" in patched or "foothold_xy" in patched:  # methods replaced on the instance
+        return lambda state, leg: FootholdPolicy.foothold_xy(policy, state, leg)
+    xy_owner, fh_owner = owner("foothold_xy"), owner("foothold")
+    if issubclass(xy_owner, fh_owner):
+        return policy.foothold_xy
+    return lambda state, leg: FootholdPolicy.foothold_xy(policy, state, leg)
 
 
 @dataclass
@@ -130,22 +190,33 @@ class InvertedPendulumPolicy(FootholdPolicy):
     clamp_m: float = 0.25  # +-0.5 leg length (STARLETH.md §2)
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
-        hv = state.hip_velocity_world[leg]
-        bv = state.base_linear_velocity_world
-        vrx = 0.5 * (hv[0] + bv[0])
-        vry = 0.5 * (hv[1] + bv[1])
-        cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        return np.array(self.foothold_xy(state, leg))
+
+    def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        fast = state._tick_floats
+        if fast is not None:  # inside the controller's tick: the same numbers as Python floats
+            hip, hip_vel, bvx, bvy, cy, sy = fast
+            hv = hip_vel[leg]
+            hz = hip[leg][2]
+        else:
+            hv = state.hip_velocity_world[leg].tolist()
+            bvx, bvy = state.base_linear_velocity_world[:2].tolist()
+            hz = float(state.hip_position_world[leg, 2])
+            cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        vrx = 0.5 * (hv[0] + bvx)
+        vry = 0.5 * (hv[1] + bvy)
         # v_ref in the heading frame
         vhx = cy * vrx + sy * vry
         vhy = -sy * vrx + cy * vry
-        h = max(state.hip_position_world[leg][2] - state.terrain_height_m, 0.0)
+        h = max(hz - state.terrain_height_m, 0.0)
         t_pend = math.sqrt(h / state.gravity_mps2)
         half_stance = 0.5 * state.stance_duration_s
         k = self.feedback_gain
-        ax = state.command_vx_mps * half_stance + k * (vhx - state.command_vx_mps) * t_pend
-        ay = state.command_vy_mps * half_stance + k * (vhy - state.command_vy_mps) * t_pend
+        cvx, cvy = state.command_vx_mps, state.command_vy_mps
+        ax = cvx * half_stance + k * (vhx - cvx) * t_pend
+        ay = cvy * half_stance + k * (vhy - cvy) * t_pend
         c = self.clamp_m
-        return np.array((min(max(ax, -c), c), min(max(ay, -c), c)))
+        return min(max(ax, -c), c), min(max(ay, -c), c)
 
 
 class CorrectedPolicy(FootholdPolicy):
@@ -160,6 +231,8 @@ class CorrectedPolicy(FootholdPolicy):
         self.base = base
         self.corrections = np.asarray(corrections, dtype=float).reshape(-1, 2)
         self.first_event = int(first_event)
+        self._base_xy = None
+        self._base_xy_of = None
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         a = self.base.foothold(state, leg)
@@ -167,6 +240,18 @@ class CorrectedPolicy(FootholdPolicy):
         if 0 <= k < len(self.corrections):
             a = a + self.corrections[k]
         return a
+
+    def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        base = self._base_xy
+        if base is None or self._base_xy_of is not self.base:  # resolved once per base policy
+            base = self._base_xy = foothold_xy_caller(self.base)
+            self._base_xy_of = self.base
+        ax, ay = base(state, leg)
+        k = int(state.swing_event[leg]) - self.first_event
+        if 0 <= k < len(self.corrections):
+            cx, cy = self.corrections[k].tolist()
+            return ax + cx, ay + cy
+        return ax, ay
 
     def reset(self) -> None:
         self.base.reset()

@@ -8,16 +8,84 @@ force >= ``min_normal_force_n`` and a 4-face friction pyramid ``|f_x|, |f_y| <= 
 
 Solver: quadprog (Goldfarb-Idnani dual active set, dense). For this size (<= 12 variables, <= 20
 inequalities) it is the fastest maintained option measured here (see ``elm-footstep bench sim``
-and :func:`compare_solvers`): ~10 µs a solve, no setup phase, exact active-set solution. OSQP and
+and :func:`compare_solvers`): ~10-20 µs a call, no setup phase, exact active-set solution. OSQP and
 Clarabel are first-order / interior-point solvers for large sparse problems; their per-problem setup
 (sparse matrix conversion, factorisation) alone costs several times quadprog's full solve.
+
+Fast path of the controller's tick (:meth:`ContactForceDistribution.solve_list`, 1-3 stance legs):
+Goldfarb-Idnani starts from the unconstrained minimum, and when that already satisfies every
+constraint it is the answer (in trotting this is nearly every tick: no constraint is active). The
+fast path computes that minimum with quadprog's own arithmetic -- its LINPACK-style Cholesky
+``H = R^T R`` and the two triangular solves, the same operations in the same order (straight-line
+Python generated per problem size, see :func:`_unconstrained_solver`), and quadprog's feasibility
+test with its ``vsmall`` -- so the forces are bitwise identical to quadprog's; any violated
+constraint (or a matrix that is not positive definite) goes to quadprog. ~2x cheaper than the call.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import quadprog
+
+
+def _quadprog_vsmall() -> float:
+    """quadprog's (Powell's ZQPCVX) bound on the relative precision: |constraint value| below it is 0."""
+    vsmall = 1e-60
+    while True:
+        vsmall += vsmall
+        if vsmall * 0.1 + 1.0 > 1.0 and vsmall * 0.2 + 1.0 > 1.0:
+            return vsmall
+
+
+_VSMALL = _quadprog_vsmall()
+
+
+def _unconstrained_solver(n: int):
+    """``solve(hf, g, mu, fmin)``: the unconstrained minimiser ``H^-1 g`` of ``1/2 x^T H x - g^T x`` as
+    quadprog computes it (quadprog/linear-algebra.c: ``cholesky``, ``triangular_solve_transpose``,
+    ``triangular_solve``) if it satisfies the friction pyramid and the minimum normal force as quadprog
+    tests them, else None -- also where quadprog's Cholesky fails (H not positive definite).
+
+    ``hf``: H (n x n) flattened row-major (only its upper triangle is read, as quadprog's column-major
+    Cholesky reads it), ``g``: list of n. Straight-line code with the C loops unrolled: each sum
+    starts at 0.0 and adds its products in the C order, so every rounding is the same (IEEE double,
+    no fused multiply-add in either), and the result is bitwise quadprog's.
+    """
+    lines = ["def solve(hf, g, mu, fmin):"]
+    for j in range(n):  # cholesky: R[k][j] for k < j, then R[j][j]
+        for k in range(j):
+            dot = "".join(f" + r{i}_{k} * r{i}_{j}" for i in range(k))
+            lines.append(f"    r{k}_{j} = (hf[{k * n + j}] - (0.0{dot})) / r{k}_{k}")
+        dot = "".join(f" + r{i}_{j} * r{i}_{j}" for i in range(j))
+        lines.append(f"    s = hf[{j * n + j}] - (0.0{dot})")
+        lines.append("    if s <= 0.0:")
+        lines.append("        return None")
+        lines.append(f"    r{j}_{j} = sqrt(s)")
+    for k in range(n):  # triangular_solve_transpose: R^T y = g
+        dot = "".join(f" + r{i}_{k} * b{i}" for i in range(k))
+        lines.append(f"    b{k} = (g[{k}] - (0.0{dot})) / r{k}_{k}")
+    for k in range(n - 1, -1, -1):  # triangular_solve: R x = y (axpy with -x_k)
+        lines.append(f"    b{k} /= r{k}_{k}")
+        if k:
+            lines.append(f"    nb = -b{k}")
+        for i in range(k):
+            lines.append(f"    b{i} += nb * r{i}_{k}")
+    # quadprog's first-iteration test on the unconstrained minimum: a constraint value C^T f - b below
+    # zero, once values under vsmall in magnitude count as zero, is violated. Each value is formed as
+    # quadprog forms it (the zero coefficients of the other legs add exact zeros): f_z - f_min,
+    # mu f_z -+ f_x, mu f_z -+ f_y.
+    for leg in range(n // 3):
+        x, y, z = (f"b{3 * leg + i}" for i in range(3))
+        lines.append(f"    m = mu * {z}")
+        lines.append(f"    if ({z} - fmin <= NEG_VSMALL or m - {x} <= NEG_VSMALL or m + {x} <= NEG_VSMALL"
+                     f" or m - {y} <= NEG_VSMALL or m + {y} <= NEG_VSMALL):")
+        lines.append("        return None")
+    lines.append("    return [" + ", ".join(f"b{k}" for k in range(n)) + "]")
+    namespace = {"sqrt": math.sqrt, "NEG_VSMALL": -_VSMALL}
+    exec("\n".join(lines), namespace)  # noqa: S102 - generated from the loops above, no outside input
+    return namespace["solve"]
 
 
 @dataclass
@@ -78,7 +146,15 @@ class ContactForceDistribution:
         self._buffers = {n: (self._at[n], self._at[n].T, self._at_flat[n], np.empty((3 * n, 6)),
                              np.empty((3 * n, 3 * n)), np.empty(3 * n), self._reg[n], self._c[n], self._b[n])
                          for n in range(1, 5)}
+        self._h_flat = {n: bufs[4].reshape(-1) for n, bufs in self._buffers.items()}  # views of H
         self.last_iterations = 0
+        # the bitwise-quadprog unconstrained solve for 1-3 stance legs (4 legs: straight-line Python
+        # for 12 variables is slower than the quadprog call)
+        self._unconstrained = {n: _unconstrained_solver(3 * n) for n in range(1, 4)}
+        self._mu = float(mu)
+        self._fmin = float(p.min_normal_force_n)
+        self.fast_solves = 0  # solve_list calls answered by the fast path
+        self.quadprog_solves = 0  # solve_list calls that needed quadprog
 
     def wrench_matrix(self, foot_rel_base: np.ndarray) -> np.ndarray:
         """A (6, 3n) mapping stacked foot forces to the wrench about the torso origin (a view reused)."""
@@ -101,7 +177,8 @@ class ContactForceDistribution:
 
         Works in preallocated buffers (the tick runs at 400 Hz; numpy allocation is a visible cost).
         """
-        at, at_t, flat, as_, h, g, reg, c, b = self._buffers[len(foot_rel_base)]
+        n = len(foot_rel_base)
+        at, at_t, flat, as_, h, g, reg, c, b = self._buffers[n]
         vals = []
         for x, y, z in foot_rel_base:  # the [r]x entries of A^T, in `flat` order
             vals += (z, -y, -z, x, y, -x)
@@ -110,6 +187,13 @@ class ContactForceDistribution:
         np.dot(as_, at_t, out=h)
         np.add(h, reg, out=h)
         np.dot(as_, wrench, out=g)
+        solve = self._unconstrained.get(n)
+        if solve is not None:
+            f = solve(self._h_flat[n].tolist(), g.tolist(), self._mu, self._fmin)
+            if f is not None:
+                self.fast_solves += 1
+                return f
+        self.quadprog_solves += 1
         return quadprog.solve_qp(h, g, c, b, 0)[0].tolist()
 
     def solve(self, foot_rel_base: np.ndarray, wrench: np.ndarray) -> np.ndarray:
@@ -134,7 +218,10 @@ class ContactForceDistribution:
 
 
 def compare_solvers(repeats: int = 2000, seed: int = 0) -> dict[str, float]:
-    """Median solve time (µs) of this QP with quadprog, OSQP and Clarabel on random 4-leg stances.
+    """Median solve time (µs) of this QP with quadprog, OSQP and Clarabel on random 4-leg stances,
+    and of the controller's :meth:`ContactForceDistribution.solve_list` on a trot's diagonal pair
+    (``trot_pair_solve_list_us``, whole call with the matrices' set-up) beside quadprog's call alone
+    on the same problems (``trot_pair_quadprog_call_us``).
 
     Each solver builds its problem from scratch per call, as the controller must (the matrices
     change every tick). Missing solvers are skipped. ``*_max_diff_n`` is the largest force difference
@@ -160,6 +247,21 @@ def compare_solvers(repeats: int = 2000, seed: int = 0) -> dict[str, float]:
         return float(np.median(ts) * 1e6)
 
     out["quadprog_us"] = timed(dist.solve)
+    # the controller's case: a trot's diagonal pair, through solve_list (bitwise quadprog's forces, by
+    # the unconstrained fast path where no constraint is active), against the quadprog call alone
+    pair = [0, 3]
+    trot = [([tuple(f) for f in r[pair].tolist()], w) for r, w in cases]
+    ts, tq = [], []
+    for rel, w in trot:
+        t0 = time.perf_counter()
+        dist.solve_list(rel, w)
+        t1 = time.perf_counter()
+        at, at_t, _, as_, h, g, reg, c, b = dist._buffers[2]
+        quadprog.solve_qp(h, g, c, b, 0)
+        ts.append(t1 - t0)
+        tq.append(time.perf_counter() - t1)
+    out["trot_pair_solve_list_us"] = float(np.median(ts) * 1e6)
+    out["trot_pair_quadprog_call_us"] = float(np.median(tq) * 1e6)
     reference = [dist.solve(r, w).ravel() for r, w in cases[:50]]
 
     def agreement(fn) -> float:  # largest force difference to quadprog's solution, N

@@ -107,13 +107,14 @@ class GaitPattern:
     def _update_legs(self) -> None:
         d = self.duty
         phase = self.cycle_phase
-        for leg in range(4):
-            lp = (phase - self._offsets[leg]) % 1.0
+        in_stance, stance_phase, swing_phase = self.in_stance, self.stance_phase, self.swing_phase
+        for leg, offset in enumerate(self._offsets):
+            lp = (phase - offset) % 1.0
             if lp < d:
-                self.in_stance[leg] = True
-                self.stance_phase[leg] = lp / d
-                self.swing_phase[leg] = 0.0
+                in_stance[leg] = True
+                stance_phase[leg] = lp / d
+                swing_phase[leg] = 0.0
             else:
-                self.in_stance[leg] = False
-                self.stance_phase[leg] = 1.0
-                self.swing_phase[leg] = min((lp - d) / (1.0 - d), 1.0)
+                in_stance[leg] = False
+                stance_phase[leg] = 1.0
+                swing_phase[leg] = min((lp - d) / (1.0 - d), 1.0)

@@ -162,6 +162,9 @@ class Simulation:
         self._root_v_view = d.qvel[0:3]
         self._torso_touch_view = d.sensordata[self.robot.torso_touch_adr:self.robot.torso_touch_adr + 1]
         self._xmat_base_view = d.xmat[self.robot.base_body]
+        self._upright_tilt = self._upright_r22 = math.nan  # see check_failure
+        self._ctrl_view = d.ctrl[:12]
+        self._actuator_force_view = d.actuator_force[:12]
 
     @property
     def policy(self) -> FootholdPolicy:
@@ -185,11 +188,12 @@ class Simulation:
     def step(self) -> None:
         """One control tick: kinematics, controller, physics (``substeps`` MuJoCo steps)."""
         m, d = self.model, self.robot.data
+        ctrl, act = self.controller, self.actuators
+        enabled = act.enabled
         mujoco.mj_step1(m, d)
-        self.controller.update(d.time)
-        act = self.actuators
-        if act.enabled:
-            d.ctrl[:12] = act.apply(self.controller.torque_command, self.controller.joint_velocities)
+        ctrl.update(d.time, not enabled)  # with the actuator model, it writes data.ctrl
+        if enabled:
+            self._ctrl_view[:] = act.apply(ctrl.torque_command, ctrl.joint_velocities)
         mujoco.mj_step2(m, d)
         for _ in range(self.substeps - 1):
             mujoco.mj_step(m, d)
@@ -208,6 +212,14 @@ class Simulation:
         if z < f.min_height_m:
             return "low_height"
         r = self._xmat_base_view.tolist()
+        tilt = f.max_tilt_rad
+        if tilt != self._upright_tilt:
+            # R22 = cos(roll) cos(pitch) above this: |roll| and |pitch| are both clearly below the limit
+            # (a cheap pre-test of the exact angles below; 1e-6 covers any rounding of the matrix)
+            self._upright_tilt = tilt
+            self._upright_r22 = math.cos(tilt) + 1e-6 if 0.0 < tilt < math.pi / 2 else math.inf
+        if r[8] > self._upright_r22:
+            return None
         # exact ZYX roll and pitch of the torso
         roll = math.atan2(r[7], r[8])
         s = r[6]
@@ -245,6 +257,7 @@ class Simulation:
         failure_time: float | None = None
         impulse_phase: float | None = None
         ctrl_cmd = ctrl.command
+        actuator_force = self._actuator_force_view
         first_window_event = 0
         if case.ball is not None and self.ball is None:
             raise ValueError("this case throws the ball: create the Simulation with with_ball=True")
@@ -268,9 +281,9 @@ class Simulation:
                 first_window_event = ctrl.next_swing_event
             if tick >= window_tick:
                 st = ctrl.state
-                cost.add(dt, d.actuator_force[:12].tolist(), ctrl.joint_positions, ctrl.joint_velocities,
-                         st.base_linear_velocity_body, st.base_angular_velocity_body[2], st.base_height_m,
-                         st.roll_rad, st.pitch_rad, ctrl_cmd.target)
+                twist = ctrl.base_twist_body  # = st.base_linear/angular_velocity_body, as floats
+                cost.add(dt, actuator_force.tolist(), ctrl.joint_positions, ctrl.joint_velocities,
+                         twist, twist[5], st.base_height_m, st.roll_rad, st.pitch_rad, ctrl_cmd.target)
             if log is not None and tick % log_every_ticks == 0:
                 log.append(t)
             if failure is not None:

@@ -81,3 +81,21 @@ def test_features_order():
     st.swing_phase[2] = 12
     assert len(FEATURE_NAMES) == 12
     assert list(st.features(2)) == list(range(1, 13))
+
+
+def test_fast_foothold_path_never_bypasses_an_override():
+    """The controller calls foothold_xy; a subclass that overrides only foothold keeps being asked."""
+    from sim_bridge.footholds import foothold_xy_caller
+
+    st = make_state()
+
+    class Shifted(InvertedPendulumPolicy):
+        def foothold(self, state, leg):
+            return super().foothold(state, leg) + 0.01
+
+    ip = InvertedPendulumPolicy()
+    assert foothold_xy_caller(Shifted())(st, 0) == pytest.approx(tuple(ip.foothold(st, 0) + 0.01))
+    assert foothold_xy_caller(ip)(st, 0) == tuple(ip.foothold(st, 0))
+    pol = CorrectedPolicy(Shifted(), [[0.03, 0.04]], first_event=0)
+    st.swing_event[0] = 0
+    assert foothold_xy_caller(pol)(st, 0) == tuple(pol.foothold(st, 0))

@@ -7,6 +7,12 @@ compares cost (and its terms), failure, events, the foothold samples, the decima
 relative (a trotting robot amplifies any difference, so the final state is a sharp test). The test
 also reports, without failing on it, whether everything is bitwise identical.
 
+The references hold for the platform they were recorded on (``fingerprint`` in the file: numpy's
+BLAS and its CPU kernels, numpy and MuJoCo versions): the force QP's matrix products go through
+OpenBLAS, whose kernels round differently on other CPUs (the SkylakeX kernels here use fused
+multiply-adds), so elsewhere the test skips with the reason. On a new platform, record the
+references from the code *before* a change (a checkout of that commit) and keep both entries.
+
 Re-record (only on a deliberate behaviour change, with a note in the commit message)::
 
     python test/test_sim_determinism.py --record
@@ -15,6 +21,7 @@ from __future__ import annotations
 
 import json
 import math
+import platform
 import sys
 from pathlib import Path
 
@@ -92,6 +99,16 @@ def _run(name: str) -> dict:
     return out
 
 
+def fingerprint() -> str:
+    """What the trajectories' rounding depends on besides the code: BLAS kernels, versions, CPU."""
+    import mujoco
+    import threadpoolctl
+
+    blas = sorted(f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}"
+                  for i in threadpoolctl.threadpool_info() if i.get("user_api") == "blas")
+    return f"{platform.machine()}; numpy {np.__version__}; mujoco {mujoco.__version__}; blas {', '.join(blas)}"
+
+
 def _compare(ref, got, path: str, mismatches: list[str], inexact: list[str]) -> None:
     if isinstance(ref, dict):
         if set(ref) != set(got):
@@ -118,7 +135,11 @@ def _compare(ref, got, path: str, mismatches: list[str], inexact: list[str]) -> 
 
 @pytest.fixture(scope="module")
 def reference() -> dict:
-    return json.loads(REFERENCE.read_text())
+    platforms = json.loads(REFERENCE.read_text())["platforms"]
+    here = fingerprint()
+    if here not in platforms:
+        pytest.skip(f"no reference recorded for this platform ({here}; recorded: {sorted(platforms)})")
+    return platforms[here]
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
@@ -141,7 +162,10 @@ if __name__ == "__main__":
     if "--record" not in sys.argv:
         sys.exit("usage: python test/test_sim_determinism.py --record")
     data = {name: _run(name) for name in sorted(CASES)}
+    stored = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {"platforms": {}}
+    stored["platforms"][fingerprint()] = data
     REFERENCE.parent.mkdir(parents=True, exist_ok=True)
-    REFERENCE.write_text(json.dumps(data, sort_keys=True) + "\n")
+    REFERENCE.write_text(json.dumps(stored, sort_keys=True) + "\n")
+    print(f"recorded for {fingerprint()}")
     for name, v in data.items():
         print(f"{name}: cost {v['cost']:.6g} failed {v['failed']} ({v['failure_reason']})")

@@ -35,15 +35,18 @@
         n_sigmoid: 300
         n_kernels: 40
         eval_cases: 4
-      # under an hour on 2 cores: 96 cases x <= 64 rollouts of 4.5 s + 96 bags, then a 5,000-kernel pool.
+      # under an hour on 2 cores: 128 cases x <= 64 rollouts of 4.5 s + 128 bags, then an 8,000-kernel pool.
       # impulse_scale 3: the calibrated protocol the policy is evaluated on (elm_footstep/evaluation.py);
       # sigma_cold_m 0.04: on 6 IP failures of this distribution, 0.02 / 0.05 rescued 5 of 6 alike,
       # 0.05 reached lower costs on 2 of them
       small:
-        n_cases: 96
+        n_cases: 128
         impulse_scale: 3.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
+        # 200 per m^2 left CMA-ES's sampling noise in the solutions (43 mm RMS corrections, 14 of 96
+        # cases at exactly zero): 20,000 makes a 3 cm correction pay 18 cost units
+        correction_penalty: 20000.0
         duration_s: 5.0
         n_events: 6
         events_before_impact: 2
@@ -55,8 +58,8 @@
         neighbours: 3
         sparsify_threshold: 0.75
         test_fraction: 0.15
-        n_sigmoid: 5000
-        n_kernels: 300
+        n_sigmoid: 8000
+        n_kernels: 500
         eval_cases: 0
       # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000
       paper:

@@ -169,3 +169,22 @@ def test_presets_load_and_bad_ones_are_refused(tmp_path):
         load_preset("x", bad)
     with pytest.raises(ValueError, match="opt_duration_s"):
         TrainerPreset(duration_s=1.0, opt_duration_s=2.0)
+
+
+def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
+    paths = []
+    for k in range(4):
+        p = tmp_path / f"case_{k:05d}"
+        case = _short_case(ix=2.0 * k)
+        with BagWriter(p) as bag:
+            rec = record_rollout(sim, case, InvertedPendulumPolicy(), bag)
+            write_solution(bag, np.zeros((0, 2)), 0, {"window_start_s": case.window_start_s, "failed": k == 2},
+                           int(rec.end_time_s * 1e9))
+        paths.append(p)
+    assert bag_tuples(paths[2]).case_failed and not bag_tuples(paths[1]).case_failed
+    ds = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0)
+    assert [p.name for p in ds.failed_cases] == ["case_00002"]
+    assert paths[2] not in ds.train_bags + ds.test_bags and len(ds.train_bags) + len(ds.test_bags) == 3
+    assert ds.figures()["failed_case_bags"] == 1.0
+    kept = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, use_failed_cases=True)
+    assert kept.failed_cases == [] and len(kept.train_bags) + len(kept.test_bags) == 4

@@ -49,6 +49,7 @@ class BagTuples:
     leg: np.ndarray
     stamp_ns: np.ndarray
     damage: Exception | None = None  # BagDamagedError: where the bag's damaged part starts (None: intact)
+    case_failed: bool = False  # /trainer/case says the optimised rollout fell anyway
 
 
 def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: bool = True) -> BagTuples:
@@ -63,11 +64,13 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     path = Path(path)
     reader = BagReader(path, strict=strict)
     window_start_ns = None
-    if window_only and TOPIC_CASE in reader.topics:
+    case_failed = False
+    if TOPIC_CASE in reader.topics:
         for _t, _ty, _s, msg in reader.messages([TOPIC_CASE]):
             info = case_summary_from_status(msg)
-            if "window_start_s" in info:
+            if window_only and "window_start_s" in info:
                 window_start_ns = int(round(float(info["window_start_s"]) * 1e9))
+            case_failed = info.get("failed") == "True"
     odom: dict[int, object] = {}
     gait: dict[int, object] = {}
     feet: dict[int, np.ndarray] = {}
@@ -97,7 +100,10 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
             legs.append(leg)
             stamps.append(stamp)
 
-    for topic, _type, _stamp, msg in reader.messages([TOPIC_CMD, TOPIC_ODOM, TOPIC_GAIT, TOPIC_FOOTHOLDS]):
+    wanted = [TOPIC_CMD, TOPIC_ODOM, TOPIC_GAIT, TOPIC_FOOTHOLDS]
+    if not strict:  # a bag cut early may not have reached some topics: none of their messages survive
+        wanted = [t for t in wanted if t in reader.topics]
+    for topic, _type, _stamp, msg in reader.messages(wanted) if wanted else ():
         if topic == TOPIC_CMD:
             tw = msg.twist if hasattr(msg, "twist") else msg
             cmd = (tw.linear.x, tw.linear.y, tw.angular.z)
@@ -117,7 +123,8 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
             emit(stamp)
     X = np.array(rows_x).reshape(-1, N_FEATURES)
     a = np.array(rows_a).reshape(-1, 2)
-    return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64), reader.damage)
+    return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64), reader.damage,
+                     case_failed)
 
 
 def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
@@ -175,12 +182,13 @@ class Dataset:
     skipped: list[tuple[Path, str]] = field(default_factory=list)  # no bag at all: not used
     threshold: float = 0.0
     damaged: list[tuple[Path, str]] = field(default_factory=list)  # used up to the damage, which the text names
+    failed_cases: list[Path] = field(default_factory=list)  # optimised rollouts that fell: not imitated
 
     def figures(self) -> dict[str, float]:
         return {"train_tuples": float(len(self.X_train)), "raw_train_tuples": float(self.raw_train_tuples),
                 "test_tuples": float(len(self.X_test)), "train_bags": float(len(self.train_bags)),
                 "test_bags": float(len(self.test_bags)), "skipped_bags": float(len(self.skipped)),
-                "damaged_bags": float(len(self.damaged)),
+                "damaged_bags": float(len(self.damaged)), "failed_case_bags": float(len(self.failed_cases)),
                 "sparsify_threshold": self.threshold}
 
 
@@ -197,8 +205,14 @@ def split_bags(bags: Sequence[Path], test_fraction: float, seed: int) -> tuple[l
 
 
 def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
-                  seed: int) -> Dataset:
-    """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify."""
+                  seed: int, use_failed_cases: bool = False) -> Dataset:
+    """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify.
+
+    A bag whose optimised rollout still fell (``failed`` in ``/trainer/case``) is left out unless
+    ``use_failed_cases``: its footholds did not keep the robot up, and its states after the impulse
+    (tumbling, tipping) are ones no foothold helps in, so imitating them only spends the model's
+    kernels on noise.
+    """
     from elm_footstep.bags import BagError
 
     tuples: dict[Path, BagTuples] = {}
@@ -215,9 +229,13 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
             logger.warning("bag %s is damaged: %d tuples from before the damage used, the rest skipped (%s)",
                            b, len(t.X), t.damage)
             damaged.append((b, str(t.damage)))
-    usable = [b for b, t in tuples.items() if len(t.X)]
+    failed = [b for b, t in tuples.items() if t.case_failed and not use_failed_cases]
+    if failed:
+        logger.info("%d bags of optimisations that fell anyway are not imitated: %s", len(failed),
+                    ", ".join(b.name for b in failed))
+    usable = [b for b, t in tuples.items() if len(t.X) and b not in failed]
     for b in tuples:
-        if b not in usable:
+        if b not in usable and b not in failed:
             logger.warning("bag %s has no swing-leg tuples in its window: not used", b)
     train, test = split_bags(usable, test_fraction, seed)
 
@@ -229,4 +247,4 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     logger.info("dataset: %d bags (%d damaged, %d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
                 "%d test tuples from %d held-out bags", len(usable), len(damaged), len(skipped), len(X_tr), keep.size, threshold,
                 len(X_te), len(test))
-    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged)
+    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged, failed)

@@ -58,6 +58,7 @@ class TrainerPreset:
     bag_compression: str = "zstd"
     # ---- dataset
     sparsify_threshold: float = 0.25  # minimum Mahalanobis distance between kept states
+    use_failed_cases: bool = False  # also imitate optimisations that fell anyway (trainer.dataset.build_dataset)
     test_fraction: float = 0.2  # whole bags held out for the test set
     # ---- OP-ELM
     n_sigmoid: int = 30000

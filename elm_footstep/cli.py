@@ -30,6 +30,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "latency": ("elm_footstep.bench.latency_bench", "state -> foothold round trip over DDS between the sim bridge and policy nodes"),
     "sim": ("elm_footstep.bench.sim_bench", "real-time factor of simulation + controller on one core"),
     "train": ("elm_footstep.bench.train_bench", "trainer throughput: rollouts/s/core, case optimisation time, fit time, paper estimate"),
+    "faults": ("elm_footstep.bench.faults_bench", "faults injected into the nodes, fuzzed inputs and load: what survived"),
 }
 
 

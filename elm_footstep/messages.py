@@ -15,6 +15,7 @@ Topics and conventions (REP 103/105, SI units):
 | ``impulse`` | geometry_msgs/Vector3Stamped | an impulse on the torso in N s; ``frame_id`` ``base``/``heading``/empty = heading frame, ``odom``/``world`` = world |
 | ``ball/pose`` | geometry_msgs/PoseStamped | the thrown ball's position in ``odom`` (published while it flies) |
 | ``throw_ball`` | geometry_msgs/Vector3Stamped | the 4 kg ball's velocity (m/s; its norm is the speed); same frames as ``impulse`` |
+| ``cmd_vel/applied`` | geometry_msgs/TwistStamped | the command the controller follows (``cmd_vel`` bounded to the command limits and rate-limited), heading frame, stamped with simulated time |
 """
 from __future__ import annotations
 

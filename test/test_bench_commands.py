@@ -33,3 +33,13 @@ def test_bench_eval_small_model(tmp_path):
         assert key in fig and fig[key] > 0, fig
     assert fig["kernels"] == 100
     assert fig["model_bytes_binary"] < fig["model_bytes_xml"]
+
+
+def test_bench_faults_quick_subset_prints_and_writes_its_table(tmp_path):
+    """The plain-Python part of `bench faults --quick` (bag cuts, fuzzing); the node scenarios it also
+    runs are the test_faults_*.py tests, and its load checks run only in the bench (minutes)."""
+    fig = _bench(tmp_path, "faults", "--quick", "--only", "bags,fuzz", "--fuzz-examples", "20")
+    assert fig["all_held"] is True and fig["bags_injected"] == fig["bags_survived"] == 10
+    for target in ("model_file_xml", "model_file_binary", "bag_reader", "message_features", "parameter_files",
+                   "path_parameters"):
+        assert fig[f"fuzz_{target}_inputs"] == 20 and fig[f"fuzz_{target}_crashes"] == 0, fig

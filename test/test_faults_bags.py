@@ -4,6 +4,7 @@ starts; the trainer's dataset uses the tuples before the damage and names it."""
 from __future__ import annotations
 
 from elm_footstep.bench.fault_scenarios import truncated_bags
+from elm_footstep.trainer import bag_tuples
 
 
 def test_bag_cut_at_random_offsets(tmp_path):
@@ -11,3 +12,10 @@ def test_bag_cut_at_random_offsets(tmp_path):
     assert out.figures["messages"] > 1000
     assert out.figures["worst_messages_lost"] == 0, out.explain()
     assert out.ok, out.explain()
+    # cut before the state topics' first messages: no tuples, the damage named (found by the bench)
+    mcap = next((tmp_path / "intact").glob("*.mcap"))
+    early = tmp_path / "early"
+    early.mkdir()
+    (early / mcap.name).write_bytes(mcap.read_bytes()[:1823])
+    part = bag_tuples(early, window_only=False, strict=False)
+    assert len(part.X) == 0 and part.damage is not None and str(early / mcap.name) in str(part.damage)

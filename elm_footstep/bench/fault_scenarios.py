@@ -479,6 +479,7 @@ def trainer_killed(workdir: Path, seeds: Sequence[int] = (1, 2, 3), kills_per_se
     exactly one bag and result, every case finished before a kill must be the same bag (not re-run),
     and the run must exit 0."""
     workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         p for p in (str(Path(__file__).resolve().parents[2]), os.environ.get("PYTHONPATH", "")) if p))
     injected = survived = 0

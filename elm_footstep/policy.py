@@ -11,31 +11,45 @@ import os
 
 import numpy as np
 
-from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
+from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, InvertedPendulumPolicy
 
 from .features import mirror_action, mirror_features
 from .opelm import SLFN, load_model
 
 
 class SLFNFootholdPolicy(FootholdPolicy):
-    """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading-frame x, y, m)."""
+    """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading frame, m).
+
+    The model's card says what it outputs (``target``, written by the trainer): ``foothold`` (the
+    paper's direct state → foothold mapping; the default for models without the entry) or
+    ``ip_correction`` (the correction to the IP rule's foothold on the same state, which this policy
+    computes exactly and adds).
+    """
 
     #: The largest foothold component the training data can hold: the IP rule's clamp (0.25 m) plus the
     #: trainer's correction bound (``correction_bound_m``, 0.15 m). A tighter clamp would cut off the
     #: optimised footholds of the hardest pushes, which are what the policy is trained to reproduce.
     DEFAULT_CLAMP_M = 0.40
+    TARGETS = ("foothold", "ip_correction")
 
     def __init__(self, model: SLFN, clamp_m: float = DEFAULT_CLAMP_M) -> None:
         if model.n_inputs != N_FEATURES or model.n_outputs != 2:
             raise ValueError(f"a foothold model maps {N_FEATURES} features to 2 outputs; this one maps "
                              f"{model.n_inputs} to {model.n_outputs}")
+        target = model.card.get("target", "foothold")
+        if target not in self.TARGETS:
+            raise ValueError(f"the model's card names target {target!r}; this policy knows {', '.join(self.TARGETS)}")
         self.model = model
+        self.target = target
+        self._ip = InvertedPendulumPolicy() if target == "ip_correction" else None
         self.clamp_m = float(clamp_m)  # a learned foothold stays within what the training data can hold
         self._x = np.empty(N_FEATURES)
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         x = mirror_features(state.features(leg, out=self._x), leg)
         a = mirror_action(self.model.predict_one(x), leg)
+        if self._ip is not None:
+            a = a + self._ip.foothold(state, leg)
         return np.clip(a, -self.clamp_m, self.clamp_m)
 
 

@@ -113,6 +113,25 @@ def test_slfn_policy_mirrors_right_legs(trotting):
                                 np.zeros(2), np.ones(2)))
 
 
+def test_slfn_policy_adds_the_ip_rule_to_a_correction_model(trotting):
+    """A model whose card says target = ip_correction outputs the correction; the policy adds the IP rule."""
+    d = 12
+    bias = np.array([0.02, 0.03])  # a constant correction (left-leg frame): the output's mean
+    model = SLFN(KernelSet(np.arange(d), np.zeros((0, d)), np.zeros(0), np.zeros((0, d)), np.zeros(0)),
+                 np.zeros((d, 2)), np.zeros(2), np.zeros(d), np.ones(d), bias, np.ones(2))
+    st = trotting.sim.controller.state
+    ip = InvertedPendulumPolicy()
+    model.card = {"target": "ip_correction"}
+    pol = SLFNFootholdPolicy(model)
+    np.testing.assert_allclose(pol.foothold(st, 0), ip.foothold(st, 0) + bias, atol=1e-6)
+    np.testing.assert_allclose(pol.foothold(st, 1), ip.foothold(st, 1) + bias * [1, -1], atol=1e-6)  # mirrored
+    model.card = {}  # no entry: the paper's direct mapping
+    np.testing.assert_allclose(SLFNFootholdPolicy(model).foothold(st, 0), bias, atol=1e-6)
+    model.card = {"target": "torques"}
+    with pytest.raises(ValueError, match="target 'torques'"):
+        SLFNFootholdPolicy(model)
+
+
 def test_footholds_message_round_trip_and_validation():
     xy = np.array([[0.1, 0.02], [0.1, -0.02], [0.05, 0.0], [-0.03, 0.01]])
     msg = M.footholds(xy, 3.25)

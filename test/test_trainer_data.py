@@ -182,9 +182,17 @@ def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
                            int(rec.end_time_s * 1e9))
         paths.append(p)
     assert bag_tuples(paths[2]).case_failed and not bag_tuples(paths[1]).case_failed
+    # an IP-rule bag: the IP rule recomputed from the messages is the recorded foothold, correction 0
+    t = bag_tuples(paths[1])
+    np.testing.assert_allclose(t.targets("ip_correction"), 0.0, atol=1e-9)
+    np.testing.assert_array_equal(t.targets("foothold"), t.a)
+    with pytest.raises(ValueError, match="unknown target"):
+        t.targets("torques")
     ds = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0)
     assert [p.name for p in ds.failed_cases] == ["case_00002"]
     assert paths[2] not in ds.train_bags + ds.test_bags and len(ds.train_bags) + len(ds.test_bags) == 3
     assert ds.figures()["failed_case_bags"] == 1.0
-    kept = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, use_failed_cases=True)
+    kept = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, use_failed_cases=True,
+                         target="ip_correction")
     assert kept.failed_cases == [] and len(kept.train_bags) + len(kept.test_bags) == 4
+    assert kept.target == "ip_correction" and np.abs(kept.a_train).max() < 1e-9

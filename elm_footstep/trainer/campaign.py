@@ -34,7 +34,7 @@ import numpy as np
 from sim_bridge import Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation
 from sim_bridge.gait import GaitPattern
 
-from .presets import TrainerPreset
+from .presets import FIT_FIELDS, TrainerPreset
 
 logger = logging.getLogger(__name__)
 
@@ -417,7 +417,9 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
         old = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path} is not readable ({exc}); move the directory away to start afresh") from None
-    if old.get("preset") != preset.as_dict() or old.get("seed") != seed:
+    # the dataset and fit fields may differ: the same bags are refitted
+    old_campaign = {k: v for k, v in (old.get("preset") or {}).items() if k not in FIT_FIELDS}
+    if old_campaign != preset.campaign_dict() or old.get("seed") != seed:
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")
 

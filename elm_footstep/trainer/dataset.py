@@ -32,7 +32,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from elm_footstep.features import StateError, mirror_action, mirror_features, state_from_messages
-from sim_bridge.footholds import N_FEATURES, FootholdState
+from sim_bridge.footholds import N_FEATURES, FootholdState, InvertedPendulumPolicy
 
 from .recording import TOPIC_CASE, TOPIC_CMD, TOPIC_FOOTHOLDS, TOPIC_GAIT, TOPIC_ODOM, case_summary_from_status
 
@@ -50,6 +50,16 @@ class BagTuples:
     stamp_ns: np.ndarray
     damage: Exception | None = None  # BagDamagedError: where the bag's damaged part starts (None: intact)
     case_failed: bool = False  # /trainer/case says the optimised rollout fell anyway
+    a_ip: np.ndarray | None = None  # (n, 2) the IP rule's foothold on the same (mirrored) states
+
+    def targets(self, target: str) -> np.ndarray:
+        """What a model learns: ``"foothold"`` (the optimised foothold, the paper's choice) or
+        ``"ip_correction"`` (the optimised foothold minus the IP rule's on the same state)."""
+        if target == "foothold":
+            return self.a
+        if target == "ip_correction":
+            return self.a - self.a_ip
+        raise ValueError(f"unknown target {target!r}: use 'foothold' or 'ip_correction'")
 
 
 def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: bool = True) -> BagTuples:
@@ -78,6 +88,8 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     cmd_at: dict[int, tuple[float, float, float]] = {}
     rows_x: list[np.ndarray] = []
     rows_a: list[np.ndarray] = []
+    rows_ip: list[np.ndarray] = []
+    ip = InvertedPendulumPolicy()
     legs: list[int] = []
     stamps: list[int] = []
     state = FootholdState()
@@ -97,6 +109,7 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
                 continue
             rows_x.append(mirror_features(st.features(leg, out=x), leg).copy())
             rows_a.append(mirror_action(f[leg], leg))
+            rows_ip.append(mirror_action(ip.foothold(st, leg), leg))
             legs.append(leg)
             stamps.append(stamp)
 
@@ -124,7 +137,7 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     X = np.array(rows_x).reshape(-1, N_FEATURES)
     a = np.array(rows_a).reshape(-1, 2)
     return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64), reader.damage,
-                     case_failed)
+                     case_failed, np.array(rows_ip).reshape(-1, 2))
 
 
 def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
@@ -183,6 +196,7 @@ class Dataset:
     threshold: float = 0.0
     damaged: list[tuple[Path, str]] = field(default_factory=list)  # used up to the damage, which the text names
     failed_cases: list[Path] = field(default_factory=list)  # optimised rollouts that fell: not imitated
+    target: str = "foothold"  # what a_train / a_test hold (BagTuples.targets)
 
     def figures(self) -> dict[str, float]:
         return {"train_tuples": float(len(self.X_train)), "raw_train_tuples": float(self.raw_train_tuples),
@@ -205,13 +219,13 @@ def split_bags(bags: Sequence[Path], test_fraction: float, seed: int) -> tuple[l
 
 
 def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
-                  seed: int, use_failed_cases: bool = False) -> Dataset:
+                  seed: int, use_failed_cases: bool = False, target: str = "foothold") -> Dataset:
     """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify.
 
     A bag whose optimised rollout still fell (``failed`` in ``/trainer/case``) is left out unless
     ``use_failed_cases``: its footholds did not keep the robot up, and its states after the impulse
     (tumbling, tipping) are ones no foothold helps in, so imitating them only spends the model's
-    kernels on noise.
+    kernels on noise. ``target``: what ``a_train`` / ``a_test`` hold (:meth:`BagTuples.targets`).
     """
     from elm_footstep.bags import BagError
 
@@ -240,11 +254,12 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     train, test = split_bags(usable, test_fraction, seed)
 
     def stack(names: Sequence[Path]) -> tuple[np.ndarray, np.ndarray]:
-        return (np.vstack([tuples[b].X for b in names]), np.vstack([tuples[b].a for b in names]))
+        return (np.vstack([tuples[b].X for b in names]), np.vstack([tuples[b].targets(target) for b in names]))
     X_tr, a_tr = stack(train)
     X_te, a_te = stack(test)
     keep = sparsify(X_tr, threshold)
     logger.info("dataset: %d bags (%d damaged, %d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
                 "%d test tuples from %d held-out bags", len(usable), len(damaged), len(skipped), len(X_tr), keep.size, threshold,
                 len(X_te), len(test))
-    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged, failed)
+    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged, failed,
+                   target)

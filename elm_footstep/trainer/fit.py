@@ -17,6 +17,13 @@ from .presets import TrainerPreset
 
 logger = logging.getLogger(__name__)
 
+#: The ``target`` card entry, read by :class:`elm_footstep.policy.SLFNFootholdPolicy`.
+TARGET_MEANING = {
+    "foothold": "the foothold itself (heading frame, relative to the hip, m; left-leg frame)",
+    "ip_correction": "the correction added to the IP rule's foothold on the same state (heading frame, m; "
+                     "left-leg frame)",
+}
+
 
 @dataclass
 class FitResult:
@@ -66,7 +73,8 @@ def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLik
         "sparsify_threshold_mahalanobis": repr(dataset.threshold),
         "test_rmse_mm": f"{rmse:.3f}", "test_mean_error_mm": f"{float(np.mean(test_err)):.3f}",
         "train_rmse_mm": f"{float(np.sqrt(np.mean(train_err ** 2))):.3f}",
-        "fit_s": f"{fit_s:.2f}", "symmetry": "right legs mirrored onto the left (y -> -y); fore and hind shared",
+        "fit_s": f"{fit_s:.2f}", "target": dataset.target,
+        "target_meaning": TARGET_MEANING[dataset.target], "symmetry": "right legs mirrored onto the left (y -> -y); fore and hind shared",
     })
     card.update({str(k): str(v) for k, v in (card_extra or {}).items()})
     model.card = card

@@ -63,7 +63,8 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary.update({f"campaign_{k}": v for k, v in camp.figures().items()})
     t_data = time.perf_counter()
     bags = sorted(p for p in (root / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
-    data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases)
+    data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
+                         preset.target)
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)

@@ -16,6 +16,11 @@ from typing import Any, Mapping
 import yaml
 
 PRESET_NAMES = ("tiny", "small", "paper")
+TARGETS = ("ip_correction", "foothold")
+#: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
+#: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
+FIT_FIELDS = frozenset({"sparsify_threshold", "test_fraction", "use_failed_cases", "target", "n_sigmoid",
+                        "n_kernels", "sigmoid_gain", "eval_cases"})
 
 
 @dataclass(frozen=True)
@@ -59,6 +64,9 @@ class TrainerPreset:
     # ---- dataset
     sparsify_threshold: float = 0.25  # minimum Mahalanobis distance between kept states
     use_failed_cases: bool = False  # also imitate optimisations that fell anyway (trainer.dataset.build_dataset)
+    #: what the model learns: "ip_correction" (optimised foothold minus the IP rule's on the same state;
+    #: the policy adds the IP rule back, computed exactly) or "foothold" (the paper's direct mapping)
+    target: str = "ip_correction"
     test_fraction: float = 0.2  # whole bags held out for the test set
     # ---- OP-ELM
     n_sigmoid: int = 30000
@@ -94,6 +102,8 @@ class TrainerPreset:
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"preset {self.name!r}: {name} must be (low, high) with low <= high")
+        if self.target not in TARGETS:
+            raise ValueError(f"preset {self.name!r}: target must be one of {', '.join(TARGETS)}, got {self.target!r}")
         if self.bag_compression not in ("none", "zstd", "lz4"):
             raise ValueError(f"preset {self.name!r}: bag_compression must be none, zstd or lz4")
 
@@ -101,6 +111,10 @@ class TrainerPreset:
     def dimension(self) -> int:
         """Numbers CMA-ES searches over per case."""
         return 2 * self.n_events
+
+    def campaign_dict(self) -> dict[str, Any]:
+        """The fields that define the campaign (cases and their optimisation): all but FIT_FIELDS."""
+        return {k: v for k, v in self.as_dict().items() if k not in FIT_FIELDS}
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)

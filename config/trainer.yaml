@@ -47,8 +47,12 @@
         # 200 per m^2 left CMA-ES's sampling noise in the solutions (43 mm RMS corrections, 14 of 96
         # cases at exactly zero): 20,000 makes a 3 cm correction pay 18 cost units
         correction_penalty: 20000.0
+        # corrections a state -> foothold model can learn: keep only the vectors that pay (1 %), and
+        # 4 vectors (the pair swinging at the push and the next pair) instead of 6 -- with 6 and no
+        # pruning the fitted model was no better than the IP rule even on its own training cases
+        prune_tolerance: 0.01
         duration_s: 5.0
-        n_events: 6
+        n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5
         popsize: 8

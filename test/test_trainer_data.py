@@ -196,3 +196,21 @@ def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
                          target="ip_correction")
     assert kept.failed_cases == [] and len(kept.train_bags) + len(kept.test_bags) == 4
     assert kept.target == "ip_correction" and np.abs(kept.a_train).max() < 1e-9
+
+
+def test_prune_keeps_only_the_corrections_that_pay():
+    from elm_footstep.trainer.campaign import prune
+
+    want = np.array([0.05, -0.02, 0.0, 0.0, 0.0, 0.0])
+
+    def cost(x):  # only the first vector matters; the others are the optimiser's noise
+        return 1000.0 + 1e5 * float(np.sum((x[:2] - want[:2]) ** 2))
+    noisy = want + np.array([0.001, -0.001, 0.03, -0.02, 0.01, 0.04])
+    history = [cost(noisy)]
+    x, f = prune(cost, noisy, cost(noisy), tolerance=0.01, history=history)
+    np.testing.assert_array_equal(x[2:], 0.0)  # the noise is gone
+    np.testing.assert_allclose(x[:2], noisy[:2])  # the vector that pays stays (halving it costs too much)
+    assert f == pytest.approx(cost(x)) and len(history) == 1 + 3 + 1
+    assert all(a >= b for a, b in zip(history, history[1:]))
+    zero, f0 = prune(cost, np.zeros(6), 5.0, 0.01)
+    assert not zero.any() and f0 == 5.0

@@ -226,6 +226,35 @@ def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: flo
     return best_x, best_f, history
 
 
+def prune(cost_of: Callable[[np.ndarray], float], x: np.ndarray, f: float, tolerance: float,
+          history: list[float] | None = None) -> tuple[np.ndarray, float]:
+    """The simplest correction that costs (almost) as little as ``x``: CMA-ES's best sample carries its
+    sampling noise in every coordinate, which a state → foothold model cannot learn (it is no function
+    of the state). Each correction vector, last first, is set to zero, and then what remains is halved;
+    a change is kept when its cost (penalty included) is within ``tolerance`` (relative) of the cost
+    so far. One rollout per try; returns (x, its cost).
+    """
+    x = np.asarray(x, dtype=float).copy()
+    n = x.size // 2
+    tries = [("zero", k) for k in reversed(range(n))] + [("halve", -1)]
+    for kind, k in tries:
+        trial = x.copy()
+        if kind == "zero":
+            if not np.any(trial[2 * k:2 * k + 2]):
+                continue
+            trial[2 * k:2 * k + 2] = 0.0
+        else:
+            if not np.any(trial):
+                break
+            trial *= 0.5
+        ft = cost_of(trial)
+        if history is not None:
+            history.append(min(history[-1], ft) if history else ft)
+        if ft <= f + tolerance * abs(f):
+            x, f = trial, ft
+    return x, f
+
+
 def solve_case(task: CaseTask) -> CaseResult:
     """Optimise one case and write its result JSON and bag (the executor's task; never starts rclpy)."""
     t0 = time.perf_counter()
@@ -262,6 +291,8 @@ def solve_case(task: CaseTask) -> CaseResult:
     best_x, best_f, history = optimise(cost_of, x0, sigma, p.correction_bound_m, p.popsize, p.max_evals,
                                        p.patience_generations, p.min_improvement, task.seed * 100003 + task.index,
                                        base.cost, abort=lambda: os.getppid() != parent)
+    if p.prune_tolerance > 0 and np.any(best_x != 0):
+        best_x, best_f = prune(cost_of, best_x, best_f, p.prune_tolerance, history)
     policy = CorrectedPolicy(ip, best_x.reshape(-1, 2), first_event)
     full_ip = run(case, ip) if p.opt_duration_s < p.duration_s else base
     final = run(case, policy) if p.opt_duration_s < p.duration_s or np.any(best_x != 0) else full_ip

@@ -44,6 +44,9 @@ class TrainerPreset:
     events_before_impact: int = 2  # of which this many start before the impulse (the swings under way at impact)
     correction_bound_m: float = 0.15  # box on each correction component
     correction_penalty: float = 200.0  # objective = eq. (9) cost + this * sum of squared corrections (m^2)
+    #: after CMA-ES, zero each correction vector / halve them all while the objective rises by at most
+    #: this fraction (trainer.campaign.prune; 0 = off): the dataset then holds only corrections that pay
+    prune_tolerance: float = 0.0
     opt_duration_s: float = 5.0  # costed window during optimisation (<= duration_s; shorter = cheaper rollouts)
     # ---- CMA-ES
     popsize: int = 8
@@ -94,6 +97,8 @@ class TrainerPreset:
             raise ValueError(f"preset {self.name!r}: opt_duration_s must be <= duration_s")
         if not (0.0 < self.test_fraction < 1.0):
             raise ValueError(f"preset {self.name!r}: test_fraction must lie in (0, 1)")
+        if not (math.isfinite(self.prune_tolerance) and 0 <= self.prune_tolerance < 1):
+            raise ValueError(f"preset {self.name!r}: prune_tolerance must lie in [0, 1)")
         if not (math.isfinite(self.correction_penalty) and self.correction_penalty >= 0):
             raise ValueError(f"preset {self.name!r}: correction_penalty must be >= 0")
         if self.eval_cases < 0:

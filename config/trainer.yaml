@@ -65,6 +65,33 @@
         n_sigmoid: 8000
         n_kernels: 500
         eval_cases: 0
+      # one DAgger-style round after `small`: the same campaign around small's model (base_model), whose
+      # states are the ones the learned policy visits; fitted on both campaigns' bags:
+      #   elm-footstep train --preset small --out runs/small
+      #   elm-footstep train --preset small_refine --out runs/small_refine --seed 2 --with-bags runs/small
+      # (base_model is read relative to the working directory)
+      small_refine:
+        base_model: runs/small/model.slfn
+        n_cases: 128
+        impulse_scale: 3.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        duration_s: 5.0
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
       # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000
       paper:
         n_cases: 880

@@ -8,7 +8,13 @@ PACKAGE = "elm_footstep"
 
 
 def share_candidates(relative: str) -> list[Path]:
-    """Where ``relative`` (e.g. ``config/trainer.yaml``) may be, in the order they are tried."""
+    """Where ``relative`` (e.g. ``config/trainer.yaml``) may be, in the order they are tried: the files
+    next to the code that runs first when that code is a source checkout (``package.xml`` beside the
+    package), so an edited checkout never picks up an older installed copy; else the installed share
+    directory, then the source tree."""
+    source = Path(__file__).resolve().parents[1]
+    if (source / "package.xml").is_file():
+        return [source / relative]
     out = []
     try:
         from ament_index_python.packages import get_package_share_directory
@@ -17,7 +23,7 @@ def share_candidates(relative: str) -> list[Path]:
     except (ImportError, LookupError, OSError, ValueError):
         # not installed, not in the index, or AMENT_PREFIX_PATH unset (OSError): the source tree
         pass
-    out.append(Path(__file__).resolve().parents[1] / relative)
+    out.append(source / relative)
     return out
 
 

@@ -214,3 +214,26 @@ def test_prune_keeps_only_the_corrections_that_pay():
     assert all(a >= b for a, b in zip(history, history[1:]))
     zero, f0 = prune(cost, np.zeros(6), 5.0, 0.01)
     assert not zero.any() and f0 == 5.0
+
+
+def test_a_campaign_can_refine_a_learned_policy(tmp_path):
+    from dataclasses import replace
+
+    from elm_footstep.opelm import SLFN, KernelSet, save_model
+    from elm_footstep.policy import SLFNFootholdPolicy
+    from elm_footstep.trainer import train
+    from elm_footstep.trainer.campaign import base_policy
+
+    d = 12
+    model = SLFN(KernelSet(np.arange(d), np.zeros((0, d)), np.zeros(0), np.zeros((0, d)), np.zeros(0)),
+                 np.zeros((d, 2)), np.zeros(2), np.zeros(d), np.ones(d), np.zeros(2), np.ones(2))
+    model.card = {"target": "ip_correction"}
+    path = save_model(model, tmp_path / "base.slfn")
+    tiny = load_preset("tiny")
+    assert isinstance(base_policy(tiny), InvertedPendulumPolicy)
+    pol = base_policy(replace(tiny, base_model=str(path)))
+    assert isinstance(pol, SLFNFootholdPolicy) and pol.target == "ip_correction"
+    assert "base_model" in tiny.campaign_dict()  # another base policy is another campaign
+    assert load_preset("small_refine").base_model.endswith("model.slfn")
+    with pytest.raises(FileNotFoundError, match="no campaign bags"):
+        train(tiny, tmp_path / "camp", extra_campaigns=[tmp_path / "nowhere"], workers=1)

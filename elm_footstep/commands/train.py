@@ -20,6 +20,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=1, help="campaign seed (evaluation uses 0 by default)")
     parser.add_argument("--config", default=None, help="presets file (default: config/trainer.yaml)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--with-bags", action="append", default=[], metavar="CAMPAIGN_DIR",
+                        help="also fit on the bags of this earlier campaign (repeatable), e.g. the IP-rule "
+                             "campaign that a campaign around its model (base_model) refines")
 
 
 class ProgressBar:
@@ -60,8 +63,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         s = train(preset, args.out, seed=args.seed, workers=args.workers, scheduler=args.scheduler, command=command,
-                  progress=None if args.no_progress else ProgressBar())
-    except ValueError as exc:
+                  progress=None if args.no_progress else ProgressBar(), extra_campaigns=args.with_bags)
+    except (ValueError, FileNotFoundError) as exc:
         print(f"elm-footstep train: {exc}", file=sys.stderr)
         return 2
     lines = [

@@ -164,6 +164,20 @@ def _simulation() -> Simulation:
     return sim
 
 
+def base_policy(preset: TrainerPreset) -> Any:
+    """The policy whose footholds a case's corrections are added to: the IP rule, or the learned policy
+    of ``preset.base_model`` (a campaign around a learned policy: its states are the ones that policy
+    visits, the next model is fitted to them -- one DAgger-style round). Cached per worker."""
+    if not preset.base_model:
+        return InvertedPendulumPolicy()
+    key = ("base", preset.base_model)
+    if key not in _SIM:
+        from elm_footstep.policy import load_policy
+
+        _SIM[key] = load_policy(preset.base_model)
+    return _SIM[key]
+
+
 def evals_to_fraction(history: Sequence[float], fraction: float = 0.95) -> int:
     """Evaluations until the best-so-far cost achieved ``fraction`` of its final improvement."""
     if not history:
@@ -261,7 +275,7 @@ def solve_case(task: CaseTask) -> CaseResult:
     parent = os.getppid()
     p = task.preset
     sim = _simulation()
-    ip = InvertedPendulumPolicy()
+    ip = base_policy(p)  # the IP rule unless the preset names a base model
     case = task.case
     opt_case = replace(case, duration_s=p.opt_duration_s)
     rollouts = 0

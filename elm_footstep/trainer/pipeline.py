@@ -11,7 +11,7 @@ import logging
 import os
 import time
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -49,8 +49,12 @@ def quick_evaluation(model_path: Path, n: int, seed: int = 0, impulse_scale: flo
 
 def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, workers: int = 0,
           scheduler: str = "", command: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
-          mp_context: Any = None) -> dict[str, Any]:
-    """Run or resume the campaign, build the dataset, fit and save the model; returns the flat summary."""
+          mp_context: Any = None, extra_campaigns: Sequence[str | os.PathLike[str]] = ()) -> dict[str, Any]:
+    """Run or resume the campaign, build the dataset, fit and save the model; returns the flat summary.
+
+    ``extra_campaigns``: directories of earlier campaigns whose bags join the dataset (their held-out
+    split included), e.g. the IP-rule campaign a campaign around its model (``base_model``) refines.
+    """
     t0 = time.perf_counter()
     root = Path(out)
     executor, close = make_executor(workers, scheduler, mp_context)
@@ -62,7 +66,11 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
                                "scheduler": scheduler or "local", "workers": workers or (os.cpu_count() or 1)}
     summary.update({f"campaign_{k}": v for k, v in camp.figures().items()})
     t_data = time.perf_counter()
-    bags = sorted(p for p in (root / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
+    bags = []
+    for d in (root, *map(Path, extra_campaigns)):
+        if not (d / BAGS_DIR).is_dir():
+            raise FileNotFoundError(f"{d} holds no campaign bags ({d / BAGS_DIR} is missing)")
+        bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
                          preset.target)
     summary["dataset_s"] = time.perf_counter() - t_data
@@ -70,7 +78,8 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)
     summary["dataset_test_bag_names"] = "; ".join(p.name for p in data.test_bags)
     summary["dataset_damaged"] = "; ".join(f"{p.name}: {why}" for p, why in data.damaged)
-    card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)",
+    card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
+                        + "".join(f" + bags of {Path(d).resolve()}" for d in extra_campaigns),
             "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid"}
     fit = fit_model(data, preset, root, seed, card_extra=card)
     summary.update({"fit_s": fit.fit_s, "test_rmse_mm": fit.test_rmse_mm, "test_mean_error_mm": fit.test_mean_error_mm,

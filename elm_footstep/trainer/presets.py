@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 import yaml
 
-PRESET_NAMES = ("tiny", "small", "paper")
+PRESET_NAMES = ("tiny", "small", "small_refine", "paper")
 TARGETS = ("ip_correction", "foothold")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
@@ -44,6 +44,9 @@ class TrainerPreset:
     events_before_impact: int = 2  # of which this many start before the impulse (the swings under way at impact)
     correction_bound_m: float = 0.15  # box on each correction component
     correction_penalty: float = 200.0  # objective = eq. (9) cost + this * sum of squared corrections (m^2)
+    #: the policy the corrections are added to: "" = the IP rule; a model file = a learned policy (a
+    #: campaign around it, trainer.campaign.base_policy); the result's ip_* figures are then its
+    base_model: str = ""
     #: after CMA-ES, zero each correction vector / halve them all while the objective rises by at most
     #: this fraction (trainer.campaign.prune; 0 = off): the dataset then holds only corrections that pay
     prune_tolerance: float = 0.0

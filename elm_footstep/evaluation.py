@@ -32,7 +32,8 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, FootholdPolicy, Impulse, InvertedPendulumPolicy, SimConfig, Simulation
+from sim_bridge import (Case, EstimatedStateIPPolicy, FootholdPolicy, Impulse, InvertedPendulumPolicy, SimConfig,
+                        Simulation)
 from sim_bridge.gait import GaitPattern
 from sim_bridge.simulation import PhysicsVariant
 
@@ -40,14 +41,26 @@ logger = logging.getLogger(__name__)
 
 
 def make_policy(spec: str) -> FootholdPolicy:
-    """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default), or the
-    path of an SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
+    """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default),
+    ``"ip-estimated:DELAY_MS:ERROR_MPS"`` = the IP rule on a delayed, erroneous velocity estimate
+    (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), or the path of an
+    SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
 
     This is the one place a command-line policy name is resolved.
     """
     name = spec.strip()
     if name.lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
         return InvertedPendulumPolicy()
+    if name.lower().startswith("ip-estimated"):
+        parts = name.split(":")
+        try:
+            delay_ms, error = (float(parts[1]), float(parts[2])) if len(parts) == 3 else (20.0, 0.1)
+            if len(parts) not in (1, 3):
+                raise ValueError
+            return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error)
+        except ValueError:
+            raise ValueError(f"bad policy {spec!r}: use ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15") \
+                from None
     path = Path(name)
     if path.suffix.lower() in (".xml", ".slfn", ".bin") or path.exists():
         from .policy import load_policy

@@ -219,6 +219,61 @@ class InvertedPendulumPolicy(FootholdPolicy):
         return min(max(ax, -c), c), min(max(ay, -c), c)
 
 
+class EstimatedStateIPPolicy(FootholdPolicy):
+    """The IP rule fed an imperfect velocity estimate, as on the real robot (its state estimator).
+
+    The simulated controller sees the true state; StarlETH's controller saw an EKF estimate. This
+    policy models that for the IP rule's only state input, the horizontal velocities: they are used
+    ``delay_s`` late (a ring buffer of ticks), plus a slowly varying estimation error (a first-order
+    Gauss-Markov process per axis, standard deviation ``error_mps``, correlation time
+    ``error_correlation_s``, world frame, the same for torso and hips), seeded per run. Everything
+    else (height, command, gait timing) is exact. ``delay_s = error_mps = 0`` is the IP rule exactly.
+    Every run (``reset``) restarts the same error sequence from ``seed``, so a case gives the same
+    result whichever worker runs it.
+    """
+
+    def __init__(self, delay_s: float = 0.02, error_mps: float = 0.1, error_correlation_s: float = 0.2,
+                 seed: int = 0, dt_s: float = 0.0025) -> None:
+        for name, v in (("delay_s", delay_s), ("error_mps", error_mps)):
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
+        if not (math.isfinite(error_correlation_s) and error_correlation_s > 0.0):
+            raise ValueError("error_correlation_s must be finite and > 0")
+        self.ip = InvertedPendulumPolicy()
+        self.delay_ticks = int(round(delay_s / dt_s))
+        self.error_mps = float(error_mps)
+        self._a = math.exp(-dt_s / error_correlation_s)
+        self._b = self.error_mps * math.sqrt(1.0 - self._a * self._a)
+        self.seed = int(seed)
+        self.reset()
+
+    def reset(self) -> None:
+        self._rng = np.random.default_rng(self.seed)
+        self._buf: list[tuple[np.ndarray, np.ndarray]] = []
+        self._t: float | None = None
+        self._err = self._rng.standard_normal(2) * self.error_mps
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        if state.time_s != self._t:  # a new tick: advance the estimator's error and delay line
+            self._t = state.time_s
+            self._err = self._a * self._err + self._b * self._rng.standard_normal(2)
+            self._buf.append((np.array(state.hip_velocity_world[:, :2]), np.array(state.base_linear_velocity_world[:2])))
+            if len(self._buf) > self.delay_ticks + 1:
+                del self._buf[0]
+        hv, bv = self._buf[0]
+        vrx, vry = 0.5 * (hv[leg] + bv) + self._err
+        cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        vhx, vhy = cy * vrx + sy * vry, -sy * vrx + cy * vry
+        h = max(float(state.hip_position_world[leg, 2]) - state.terrain_height_m, 0.0)
+        t_pend = math.sqrt(h / state.gravity_mps2)
+        half_stance = 0.5 * state.stance_duration_s
+        k, c = self.ip.feedback_gain, self.ip.clamp_m
+        cvx, cvy = state.command_vx_mps, state.command_vy_mps
+        ax = cvx * half_stance + k * (vhx - cvx) * t_pend
+        ay = cvy * half_stance + k * (vhy - cvy) * t_pend
+        return np.array((min(max(ax, -c), c), min(max(ay, -c), c)))
+
+
 class CorrectedPolicy(FootholdPolicy):
     """A base policy plus one correction vector per swing event: what the trajectory optimiser tunes.
 

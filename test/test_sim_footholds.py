@@ -99,3 +99,21 @@ def test_fast_foothold_path_never_bypasses_an_override():
     pol = CorrectedPolicy(Shifted(), [[0.03, 0.04]], first_event=0)
     st.swing_event[0] = 0
     assert foothold_xy_caller(pol)(st, 0) == tuple(pol.foothold(st, 0))
+
+
+def test_estimated_state_ip_rule():
+    """The IP rule on a delayed, erroneous velocity estimate: exact IP at zero, deterministic per run."""
+    from sim_bridge import Case, EstimatedStateIPPolicy, InvertedPendulumPolicy, Simulation
+
+    sim = Simulation()
+    case = Case(command=(0.3, 0.0, 0.1), warmup_s=0.6, duration_s=0.6)
+    sim.policy = InvertedPendulumPolicy()
+    exact = sim.run(case).cost
+    sim.policy = EstimatedStateIPPolicy(delay_s=0.0, error_mps=0.0)
+    assert sim.run(case).cost == pytest.approx(exact, rel=1e-12)
+    sim.policy = EstimatedStateIPPolicy(delay_s=0.04, error_mps=0.15, seed=3)
+    first, again = sim.run(case).cost, sim.run(case).cost
+    assert first == again and first != pytest.approx(exact, rel=1e-6)  # same error sequence every run
+    for bad in (dict(delay_s=-1.0), dict(error_mps=float("nan")), dict(error_correlation_s=0.0)):
+        with pytest.raises(ValueError):
+            EstimatedStateIPPolicy(**bad)

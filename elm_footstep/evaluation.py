@@ -14,11 +14,16 @@ model in the paper: it is markedly more robust. Checked causes: the impulse wind
 the CoM delivers the full momentum; the ground cannot resist 2 kN), actuator limits (a 5 ms SEA
 torque lag and a 12 rad/s torque-speed envelope were added, estimates; they change the failure rate
 by about a percentage point) and the failure thresholds (failures are collapses: "low_height").
-Remaining differences are the ideal sensing (no state-estimation noise or delay, which the IP rule
-feeds straight back) and our estimated masses/limits. Rather than make the controller worse, the
-benchmark keeps the paper's distribution *shape* and scales the impulses: x2.5 gives 18.4 %
-(16.1-20.9 %), x3 gives 28.0 % (25.3-30.9 %, the paper's 29.3 % inside) -- the calibrated protocol
-is ``impulse_scale=3``. Always report the x1 figure alongside.
+The remaining difference is sensing: the simulated controller feeds the true torso and hip
+velocities into the IP rule, the real one fed its state estimator's. The IP rule on a delayed,
+erroneous velocity estimate (``--policy ip-estimated:DELAY_MS:ERROR_MPS``,
+:class:`sim_bridge.footholds.EstimatedStateIPPolicy`) on the paper's protocol (x1, 300 cases, seed 0):
+exact 1.3 %, 20 ms late 1.7 %, 20 ms and 0.1 m/s error 10.3 %, 40 ms and 0.15 m/s 26.0 % -- the
+velocity estimate alone accounts for the paper's failure rate. Rather than degrade the controller's
+sensing (whose real figures we do not know), the benchmark keeps the paper's distribution *shape*
+and scales the impulses: x2.5 gives 18.4 % (16.1-20.9 %), x3 gives 28.0 % (25.3-30.9 %, the paper's
+29.3 % inside) -- the calibrated protocol is ``impulse_scale=3``. Always report the x1 figure
+alongside.
 """
 from __future__ import annotations
 

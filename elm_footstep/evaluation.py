@@ -18,8 +18,9 @@ The remaining difference is sensing: the simulated controller feeds the true tor
 velocities into the IP rule, the real one fed its state estimator's. The IP rule on a delayed,
 erroneous velocity estimate (``--policy ip-estimated:DELAY_MS:ERROR_MPS``,
 :class:`sim_bridge.footholds.EstimatedStateIPPolicy`) on the paper's protocol (x1, 300 cases, seed 0):
-exact 1.3 %, 20 ms late 1.7 %, 20 ms and 0.1 m/s error 10.3 %, 40 ms and 0.15 m/s 26.0 % -- the
-velocity estimate alone accounts for the paper's failure rate. Rather than degrade the controller's
+exact 1.3 %, 20 ms late 1.7 %, 20 ms and 0.1 m/s error 6.0 %, 40 ms and 0.15 m/s 12.7 %
+(9.4-16.9 %), 40 ms and 0.25 m/s 42.7 % (37.2-48.3 %) -- an estimator within these bounds alone
+accounts for the paper's 29.3 %. Rather than degrade the controller's
 sensing (whose real figures we do not know), the benchmark keeps the paper's distribution *shape*
 and scales the impulses: x2.5 gives 18.4 % (16.1-20.9 %), x3 gives 28.0 % (25.3-30.9 %, the paper's
 29.3 % inside) -- the calibrated protocol is ``impulse_scale=3``. Always report the x1 figure

@@ -21,6 +21,7 @@
       # tests: end to end in well under 2 min on 2 cores (4 cases, 2 waves, short optimisations)
       tiny:
         n_cases: 4
+        use_failed_cases: true  # tests: a micro campaign may have a single optimisation that stayed up
         duration_s: 2.0
         n_events: 4
         events_before_impact: 2

@@ -104,8 +104,11 @@ def fingerprint() -> str:
     import mujoco
     import threadpoolctl
 
+    # numpy's own BLAS only: scipy's (loaded or not, depending on what was imported first) is not used
+    # by the simulation
     blas = sorted(f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}"
-                  for i in threadpoolctl.threadpool_info() if i.get("user_api") == "blas")
+                  for i in threadpoolctl.threadpool_info()
+                  if i.get("user_api") == "blas" and "numpy" in str(i.get("filepath", "")))
     return f"{platform.machine()}; numpy {np.__version__}; mujoco {mujoco.__version__}; blas {', '.join(blas)}"
 
 

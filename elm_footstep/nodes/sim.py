@@ -316,7 +316,16 @@ SPEC = NodeSpec(
 )
 
 
+#: The simulation loop thread and the executor thread share the GIL. With CPython's default 5 ms switch
+#: interval an arriving foothold can wait for a whole tick's Python work; 0.1 ms lets the executor take
+#: it at once (the round trip the latency bench measures).
+GIL_SWITCH_INTERVAL_S = 1e-4
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    import sys
+
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
     return run_node(SPEC, argv)
 
 

@@ -251,6 +251,9 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     for b in tuples:
         if b not in usable and b not in failed:
             logger.warning("bag %s has no swing-leg tuples in its window: not used", b)
+    if len(usable) < 2 and failed:
+        raise ValueError(f"need at least 2 bags for a train/test split, got {len(usable)} after leaving out "
+                         f"{len(failed)} optimisations that fell (use_failed_cases keeps them)")
     train, test = split_bags(usable, test_fraction, seed)
 
     def stack(names: Sequence[Path]) -> tuple[np.ndarray, np.ndarray]:

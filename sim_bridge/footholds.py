@@ -203,12 +203,16 @@ class InvertedPendulumPolicy(FootholdPolicy):
             bvx, bvy = state.base_linear_velocity_world[:2].tolist()
             hz = float(state.hip_position_world[leg, 2])
             cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
-        vrx = 0.5 * (hv[0] + bvx)
-        vry = 0.5 * (hv[1] + bvy)
+        return self.rule(state, 0.5 * (hv[0] + bvx), 0.5 * (hv[1] + bvy), hz, cy, sy)
+
+    def rule(self, state: FootholdState, vrx: float, vry: float, hip_z: float, cy: float,
+             sy: float) -> tuple[float, float]:
+        """The rule itself, given v_ref (world, horizontal), the hip height and the heading's cos/sin;
+        the command, gait timing and terrain come from ``state``."""
         # v_ref in the heading frame
         vhx = cy * vrx + sy * vry
         vhy = -sy * vrx + cy * vry
-        h = max(hz - state.terrain_height_m, 0.0)
+        h = max(hip_z - state.terrain_height_m, 0.0)
         t_pend = math.sqrt(h / state.gravity_mps2)
         half_stance = 0.5 * state.stance_duration_s
         k = self.feedback_gain
@@ -261,17 +265,9 @@ class EstimatedStateIPPolicy(FootholdPolicy):
             if len(self._buf) > self.delay_ticks + 1:
                 del self._buf[0]
         hv, bv = self._buf[0]
-        vrx, vry = 0.5 * (hv[leg] + bv) + self._err
-        cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
-        vhx, vhy = cy * vrx + sy * vry, -sy * vrx + cy * vry
-        h = max(float(state.hip_position_world[leg, 2]) - state.terrain_height_m, 0.0)
-        t_pend = math.sqrt(h / state.gravity_mps2)
-        half_stance = 0.5 * state.stance_duration_s
-        k, c = self.ip.feedback_gain, self.ip.clamp_m
-        cvx, cvy = state.command_vx_mps, state.command_vy_mps
-        ax = cvx * half_stance + k * (vhx - cvx) * t_pend
-        ay = cvy * half_stance + k * (vhy - cvy) * t_pend
-        return np.array((min(max(ax, -c), c), min(max(ay, -c), c)))
+        vrx, vry = (0.5 * (hv[leg] + bv) + self._err).tolist()
+        return np.array(self.ip.rule(state, vrx, vry, float(state.hip_position_world[leg, 2]),
+                                     math.cos(state.yaw_rad), math.sin(state.yaw_rad)))
 
 
 class CorrectedPolicy(FootholdPolicy):

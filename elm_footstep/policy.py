@@ -17,6 +17,14 @@ from .features import mirror_action, mirror_features
 from .opelm import SLFN, load_model
 
 
+#: What a foothold model outputs (its card's ``target``, written by the trainer) and what that means.
+TARGETS = {
+    "foothold": "the foothold itself (heading frame, relative to the hip, m; left-leg frame)",
+    "ip_correction": "the correction added to the IP rule's foothold on the same state (heading frame, m; "
+                     "left-leg frame)",
+}
+
+
 class SLFNFootholdPolicy(FootholdPolicy):
     """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading frame, m).
 
@@ -30,15 +38,14 @@ class SLFNFootholdPolicy(FootholdPolicy):
     #: trainer's correction bound (``correction_bound_m``, 0.15 m). A tighter clamp would cut off the
     #: optimised footholds of the hardest pushes, which are what the policy is trained to reproduce.
     DEFAULT_CLAMP_M = 0.40
-    TARGETS = ("foothold", "ip_correction")
 
     def __init__(self, model: SLFN, clamp_m: float = DEFAULT_CLAMP_M) -> None:
         if model.n_inputs != N_FEATURES or model.n_outputs != 2:
             raise ValueError(f"a foothold model maps {N_FEATURES} features to 2 outputs; this one maps "
                              f"{model.n_inputs} to {model.n_outputs}")
         target = model.card.get("target", "foothold")
-        if target not in self.TARGETS:
-            raise ValueError(f"the model's card names target {target!r}; this policy knows {', '.join(self.TARGETS)}")
+        if target not in TARGETS:
+            raise ValueError(f"the model's card names target {target!r}; this policy knows {', '.join(TARGETS)}")
         self.model = model
         self.target = target
         self._ip = InvertedPendulumPolicy() if target == "ip_correction" else None

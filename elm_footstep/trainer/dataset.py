@@ -32,6 +32,7 @@ from typing import Iterable, Sequence
 import numpy as np
 
 from elm_footstep.features import StateError, mirror_action, mirror_features, state_from_messages
+from elm_footstep.policy import TARGETS
 from sim_bridge.footholds import N_FEATURES, FootholdState, InvertedPendulumPolicy
 
 from .recording import TOPIC_CASE, TOPIC_CMD, TOPIC_FOOTHOLDS, TOPIC_GAIT, TOPIC_ODOM, case_summary_from_status
@@ -59,7 +60,7 @@ class BagTuples:
             return self.a
         if target == "ip_correction":
             return self.a - self.a_ip
-        raise ValueError(f"unknown target {target!r}: use 'foothold' or 'ip_correction'")
+        raise ValueError(f"unknown target {target!r}: use one of {', '.join(TARGETS)}")
 
 
 def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: bool = True) -> BagTuples:

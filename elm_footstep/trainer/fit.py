@@ -11,18 +11,12 @@ from typing import Mapping
 import numpy as np
 
 from elm_footstep.features import ACTION_NAMES, ACTION_UNITS, FEATURE_NAMES, FEATURE_UNITS
+from elm_footstep.policy import TARGETS
 
 from .dataset import Dataset
 from .presets import TrainerPreset
 
 logger = logging.getLogger(__name__)
-
-#: The ``target`` card entry, read by :class:`elm_footstep.policy.SLFNFootholdPolicy`.
-TARGET_MEANING = {
-    "foothold": "the foothold itself (heading frame, relative to the hip, m; left-leg frame)",
-    "ip_correction": "the correction added to the IP rule's foothold on the same state (heading frame, m; "
-                     "left-leg frame)",
-}
 
 
 @dataclass
@@ -74,7 +68,7 @@ def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLik
         "test_rmse_mm": f"{rmse:.3f}", "test_mean_error_mm": f"{float(np.mean(test_err)):.3f}",
         "train_rmse_mm": f"{float(np.sqrt(np.mean(train_err ** 2))):.3f}",
         "fit_s": f"{fit_s:.2f}", "target": dataset.target,
-        "target_meaning": TARGET_MEANING[dataset.target], "symmetry": "right legs mirrored onto the left (y -> -y); fore and hind shared",
+        "target_meaning": TARGETS[dataset.target], "symmetry": "right legs mirrored onto the left (y -> -y); fore and hind shared",
     })
     card.update({str(k): str(v) for k, v in (card_extra or {}).items()})
     model.card = card

@@ -16,7 +16,6 @@ from typing import Any, Mapping
 import yaml
 
 PRESET_NAMES = ("tiny", "small", "small_refine", "paper")
-TARGETS = ("ip_correction", "foothold")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "test_fraction", "use_failed_cases", "target", "n_sigmoid",
@@ -110,6 +109,8 @@ class TrainerPreset:
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"preset {self.name!r}: {name} must be (low, high) with low <= high")
+        from elm_footstep.policy import TARGETS
+
         if self.target not in TARGETS:
             raise ValueError(f"preset {self.name!r}: target must be one of {', '.join(TARGETS)}, got {self.target!r}")
         if self.bag_compression not in ("none", "zstd", "lz4"):

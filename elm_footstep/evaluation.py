@@ -60,9 +60,9 @@ def make_policy(spec: str) -> FootholdPolicy:
     if name.lower().startswith("ip-estimated"):
         parts = name.split(":")
         try:
-            delay_ms, error = (float(parts[1]), float(parts[2])) if len(parts) == 3 else (20.0, 0.1)
             if len(parts) not in (1, 3):
-                raise ValueError
+                raise ValueError(parts)
+            delay_ms, error = (float(parts[1]), float(parts[2])) if len(parts) == 3 else (20.0, 0.1)
             return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error)
         except ValueError:
             raise ValueError(f"bad policy {spec!r}: use ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15") \

@@ -98,3 +98,14 @@ def test_cases_csv_round_trip_and_bad_files(tmp_path):
     (tmp_path / "empty.csv").write_text("")
     with pytest.raises(ValueError, match="no case rows"):
         read_cases_csv(tmp_path / "empty.csv")
+
+
+def test_evaluate_command_names_a_bad_policy_or_baseline_before_running(tmp_path):
+    from elm_footstep.cli import main
+
+    for argv, flag in ((["--policy", "nope"], "--policy"), (["--baseline", str(tmp_path / "missing.xml")], "--baseline"),
+                       (["--baseline", "ip-estimated:1:2:3"], "--baseline")):
+        with pytest.raises(SystemExit) as exc:
+            main(["evaluate", "--impulses", "2", "--out", str(tmp_path / "out"), *argv])
+        assert str(exc.value).startswith(f"evaluate: {flag}: ")
+    assert not (tmp_path / "out").exists()  # nothing was run

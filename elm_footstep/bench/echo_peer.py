@@ -18,12 +18,6 @@ import time
 from typing import Sequence
 
 
-def _percentiles(values: Sequence[float], *qs: float) -> list[float]:
-    import numpy as np
-
-    return [float(np.percentile(values, q)) if len(values) else float("nan") for q in qs]
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or argv[0] not in ("ping", "pong") or (argv[0] == "ping" and len(argv) != 3):
@@ -34,6 +28,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from nav_msgs.msg import Odometry
     from rclpy.executors import ExternalShutdownException
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from elm_footstep.nodes.common import Window
 
     rclpy.init()
     qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
@@ -56,7 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         pub = node.create_publisher(Odometry, "echo/odom", qos)
         lock = threading.Lock()
         sent: dict[int, float] = {}
-        rtts: list[float] = []
+        rtts = Window(int(seconds * 400) + 1000)  # every answer of the run
         state = {"first": False, "lost": 0}
 
         def on_answer(msg: PoseArray) -> None:
@@ -99,7 +95,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         while not done.is_set():
             rclpy.spin_once(node, timeout_sec=0.05)
         with lock:
-            p50, p99 = _percentiles(rtts, 50, 99)
+            p50, p99 = rtts.percentiles(50, 99)
             figures = {"p50_ms": p50 * 1e3, "p99_ms": p99 * 1e3, "answered": len(rtts),
                        "lost": state["lost"] + len(sent) if state["first"] else -1}
         with open(out, "w") as fh:

@@ -54,6 +54,14 @@ def run(args: argparse.Namespace) -> int:
                                   ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
                                   impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
                                   duration_s=args.duration)
+    from elm_footstep.evaluation import make_policy
+
+    for flag, spec in (("--policy", args.policy), ("--baseline", args.baseline)):
+        if spec and not (flag == "--baseline" and spec.endswith(".csv")):
+            try:
+                make_policy(spec)  # both policies checked before the long runs
+            except ValueError as exc:  # ModelFileError included
+                raise SystemExit(f"evaluate: {flag}: {exc}") from None
     reused = None
     if args.baseline and args.baseline.endswith(".csv"):  # checked before the long run
         try:

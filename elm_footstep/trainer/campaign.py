@@ -275,7 +275,7 @@ def solve_case(task: CaseTask) -> CaseResult:
     parent = os.getppid()
     p = task.preset
     sim = _simulation()
-    ip = base_policy(p)  # the IP rule unless the preset names a base model
+    base_pol = base_policy(p)  # the IP rule unless the preset names a base model
     case = task.case
     opt_case = replace(case, duration_s=p.opt_duration_s)
     rollouts = 0
@@ -289,14 +289,14 @@ def solve_case(task: CaseTask) -> CaseResult:
         rollout_s += r.wall_time_s
         return r
 
-    base = run(opt_case, ip)
+    base = run(opt_case, base_pol)
     first_event = max(0, base.first_window_swing_event - p.events_before_impact)
 
     def cost_of(x: np.ndarray) -> float:
         # eq. (9) plus a small quadratic penalty: corrections that do not pay are driven back to zero, so
         # the dataset does not learn the optimiser's noise
         penalty = p.correction_penalty * float(x @ x)
-        return float(run(opt_case, CorrectedPolicy(ip, x.reshape(-1, 2), first_event)).cost) + penalty
+        return float(run(opt_case, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event)).cost) + penalty
 
     x0 = np.zeros(p.dimension) if task.x0 is None else np.asarray(task.x0, dtype=float)
     if x0.size != p.dimension:
@@ -307,8 +307,8 @@ def solve_case(task: CaseTask) -> CaseResult:
                                        base.cost, abort=lambda: os.getppid() != parent)
     if p.prune_tolerance > 0 and np.any(best_x != 0):
         best_x, best_f = prune(cost_of, best_x, best_f, p.prune_tolerance, history)
-    policy = CorrectedPolicy(ip, best_x.reshape(-1, 2), first_event)
-    full_ip = run(case, ip) if p.opt_duration_s < p.duration_s else base
+    policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
+    full_ip = run(case, base_pol) if p.opt_duration_s < p.duration_s else base
     final = run(case, policy) if p.opt_duration_s < p.duration_s or np.any(best_x != 0) else full_ip
     if final.cost > full_ip.cost and np.any(best_x != 0):
         # better over the optimisation window but worse over the full one: keep the IP footholds, so the
@@ -316,7 +316,7 @@ def solve_case(task: CaseTask) -> CaseResult:
         logger.info("case %d: the correction costs %.1f > IP %.1f over the full window; keeping the IP rule",
                     task.index, final.cost, full_ip.cost)
         best_x = np.zeros_like(best_x)
-        policy = CorrectedPolicy(ip, best_x.reshape(-1, 2), first_event)
+        policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
         final = full_ip
     imp = case.impulse
     result = CaseResult(

@@ -76,7 +76,9 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)
-    summary["dataset_test_bag_names"] = "; ".join(p.name for p in data.test_bags)
+    # this campaign's bags by name, an earlier campaign's (--with-bags) by path: names repeat across campaigns
+    summary["dataset_test_bag_names"] = "; ".join(p.name if p.parent.parent == root else str(p)
+                                                  for p in data.test_bags)
     summary["dataset_damaged"] = "; ".join(f"{p.name}: {why}" for p, why in data.damaged)
     card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
                         + "".join(f" + bags of {Path(d).resolve()}" for d in extra_campaigns),

@@ -215,8 +215,13 @@ def sim_bridge_killed(workdir: Path, state_timeout_s: float = 0.5) -> Outcome:
         t_kill = time.monotonic()
         g.until(lambda: g.diag.get("policy", {}).get("stale") == "True", 30, "the policy node to report stale state")
         fig["stale_reported_after_s"] = time.monotonic() - t_kill
+        # The policy's own count, from the diagnostics that report the stale state and from those
+        # 1 s later: arrival times here would also count footholds published before the timeout
+        # that this (busy) process only took off the wire later.
+        published_at_stale = g.value("policy", "footholds_published")
         g.spin(1.0)
-        fig["footholds_after_timeout"] = sum(1 for t, _ in feet if t > t_kill + state_timeout_s + 0.2)
+        fig["footholds_after_timeout"] = int(g.value("policy", "footholds_published") - published_at_stale)
+        fig["footholds_arriving_after_timeout"] = sum(1 for t, _ in feet if t > t_kill + state_timeout_s + 0.2)
         fig["stale_logged"] = "state stale" in policy.output()
         n_before = len(feet)
         g.start("sim_bridge")

@@ -15,4 +15,5 @@
     duration_s: 0.0             # 0 = run until stopped
     odom_frame: odom
     base_frame: base
+    round_trip_from_s: 0.0      # s of sim time not timed (warm-up) in the round-trip figures
     stats_file: ""

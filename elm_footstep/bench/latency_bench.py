@@ -2,8 +2,8 @@
 
 Starts the sim bridge and the policy node as separate processes on a private ROS domain, lets the
 robot trot at 0.4 m/s for ``--seconds`` of real time, and reads the sim bridge's own measurement:
-for every state it publishes, the wall time until the foothold message stamped with that state
-comes back. ``lost`` counts states never answered once footholds flow.
+for every state it publishes after a 5 s warm-up (discovery), the wall time until the foothold
+message stamped with that state comes back. ``lost`` counts states never answered.
 
 The peer, measured first in the same run (``--peer-seconds``): two bare rclpy processes exchanging the
 same message types at 400 Hz with the same QoS and threading (:mod:`elm_footstep.bench.echo_peer`),
@@ -60,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         policy = NodeProcess("policy", ["-p", f"model:={args.model}"] if args.model else [], env, tmp_path)
         time.sleep(1.0)
         sim = NodeProcess("sim_bridge", ["-p", f"duration_s:={warmup_s + args.seconds}", "-p", "rate_factor:=1.0",
-                                         "-p", f"stats_file:={stats}", "-p", "cmd_vel_timeout_s:=0.0"],
+                                         "-p", f"stats_file:={stats}", "-p", f"round_trip_from_s:={warmup_s}", "-p", "cmd_vel_timeout_s:=0.0"],
                           env, tmp_path)
         print(f"[bench latency] sim bridge + policy node over DDS for {warmup_s + args.seconds:.0f} s ...", flush=True)
         code = sim.wait(warmup_s + args.seconds + 60.0)
@@ -85,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         ("p99 round trip (ms)", f"{fig['p99_ms']:.3f}", peer_cell("p99_ms"), "<= 5"),
         ("lost", str(fig["lost"]), peer_cell("lost", "{}"), "0"),
         ("states answered", str(fig["answered"]), peer_cell("answered", "{}"),
-         f"~{400 * (warmup_s + args.seconds):.0f} at 400 Hz"),
+         f"~{400 * args.seconds:.0f} at 400 Hz"),
     ], ("figure", "sim bridge <-> policy node", "peer: bare rclpy echo", "target")))
     write_json(args.json, figures)
     return 0

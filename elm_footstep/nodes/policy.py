@@ -18,7 +18,6 @@ on ``/diagnostics``.
 """
 from __future__ import annotations
 
-import collections
 import sys
 import time
 from pathlib import Path
@@ -41,6 +40,54 @@ PARAMS = (
 )
 
 SHIPPED_MODEL = "config/models/starleth_footholds.slfn"
+
+
+class StateHalves:
+    """Pairs the two messages of one state, ``odom`` and ``gait_state``, by their stamp.
+
+    Each topic arrives in order but the two are not synchronised: either half may come first, and
+    the other half of a state may come after halves of later states. Every state whose two halves
+    both arrive is returned exactly once; since each topic is in order, states complete in stamp
+    order, so a half older than a completed state can no longer complete and is dropped. At most
+    ``keep`` unpaired halves per topic are kept (a half whose partner never comes).
+    """
+
+    def __init__(self, keep: int = 8) -> None:
+        self.keep = keep
+        self._odom: dict[tuple[int, int], Any] = {}
+        self._gait: dict[tuple[int, int], Any] = {}
+        self.dropped = 0  # halves that never found their partner
+
+    def add_odom(self, msg: Any) -> tuple[Any, Any] | None:
+        """(odom, gait) when ``msg`` completes a state, else None."""
+        other = self._add(msg, self._gait, self._odom)
+        return None if other is None else (msg, other)
+
+    def add_gait(self, msg: Any) -> tuple[Any, Any] | None:
+        """(odom, gait) when ``msg`` completes a state, else None."""
+        other = self._add(msg, self._odom, self._gait)
+        return None if other is None else (other, msg)
+
+    def clear(self) -> None:
+        self.dropped += len(self._odom) + len(self._gait)
+        self._odom.clear()
+        self._gait.clear()
+
+    def _add(self, msg: Any, others: dict, mine: dict) -> Any:
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        other = others.pop(stamp, None)
+        if other is None:
+            mine[stamp] = msg
+            while len(mine) > self.keep:
+                del mine[next(iter(mine))]
+                self.dropped += 1
+            return None
+        for d in (others, mine):
+            old = [k for k in d if k < stamp]
+            for k in old:
+                del d[k]
+            self.dropped += len(old)
+        return other
 
 
 def shipped_model() -> Path | None:
@@ -104,8 +151,7 @@ def _make_node() -> Any:
             cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
             self.create_subscription(cmd_type, "cmd_vel", self._on_cmd, 10)
             self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
-            self._odom: collections.deque = collections.deque(maxlen=8)
-            self._gait: collections.deque = collections.deque(maxlen=8)
+            self._halves = StateHalves()
             self._command = VelocityCommand()  # the controller's limits and rate limits
             self._command_t: float | None = None  # state stamp the command was last advanced to
             self._cmd_wall = -1e9
@@ -147,27 +193,14 @@ def _make_node() -> Any:
             return c.current[0], c.current[1], c.current[2]
 
         def _on_odom(self, msg: Any) -> None:
-            self._odom.append(msg)
-            self._match()
+            state = self._halves.add_odom(msg)
+            if state is not None:
+                self._answer(*state)
 
         def _on_gait(self, msg: Any) -> None:
-            self._gait.append(msg)
-            self._match()
-
-        def _match(self) -> None:
-            """Answer the newest state whose odom and gait_state carry the same stamp."""
-            if not self._odom or not self._gait:
-                return
-            g = self._gait[-1]
-            gs = (g.header.stamp.sec, g.header.stamp.nanosec)
-            for o in reversed(self._odom):
-                if (o.header.stamp.sec, o.header.stamp.nanosec) == gs:
-                    self._gait.clear()
-                    while self._odom and self._odom[0] is not o:
-                        self._odom.popleft()
-                    self._odom.popleft()
-                    self._answer(o, g)
-                    return
+            state = self._halves.add_gait(msg)
+            if state is not None:
+                self._answer(*state)
 
         def _answer(self, odom: Any, gait: Any) -> None:
             t0 = time.perf_counter()
@@ -208,6 +241,7 @@ def _make_node() -> Any:
             if time.monotonic() - self._last_state_wall > self.p.state_timeout_s:
                 self._stale = True
                 self.stale_events += 1
+                self._halves.clear()  # halves of states from a sim bridge that is gone
                 self.get_logger().warning(f"state stale (none for {self.p.state_timeout_s:.2f} s): "
                                           "no footholds until it returns")
 
@@ -220,7 +254,7 @@ def _make_node() -> Any:
             fig = self.latency_figures()
             values = {"footholds_published": self.published, "states_rejected": self.rejected,
                       "commands_rejected": self.commands_rejected, "stale": self._stale,
-                      "stale_events": self.stale_events, "command_vx": self._command.current[0],
+                      "stale_events": self.stale_events, "state_halves_dropped": self._halves.dropped, "command_vx": self._command.current[0],
                       "command_wz": self._command.current[2], **fig}
             arr = DiagnosticArray()
             arr.header.stamp = self.get_clock().now().to_msg()

@@ -41,6 +41,8 @@ PARAMS = (
     Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)"),
     Param("odom_frame", "odom", "frame of the odometry pose (REP 105)"),
     Param("base_frame", "base", "the robot's base frame (child frame of odom)"),
+    Param("round_trip_from_s", 0.0, "time state -> foothold round trips (and count lost states) from this simulated "
+          "time on: a warm-up for discovery (0 = from the start)"),
     Param("stats_file", "", "on exit, write the run's figures (falls, distance, round trip) here as JSON"),
 )
 
@@ -150,7 +152,10 @@ def _make_node() -> Any:
                 if sent is not None:
                     self._round_trips.append(now - sent)
                     self.answered += 1
-                    self._first_answer = True
+                    if not self._first_answer:  # footholds flow from here: states published before
+                        self._first_answer = True  # (the policy node not yet matched) are not lost
+                        for k in [k for k in self._sent if k < key]:
+                            del self._sent[k]
 
         def _on_impulse(self, msg: Any) -> None:
             try:
@@ -215,6 +220,7 @@ def _make_node() -> Any:
                             f"footholds are stale (newest {delay:.3f} s old, timeout {p.foothold_timeout_s} s): "
                             f"the IP rule is stepping ({fallbacks} fallbacks so far)", throttle_duration_sec=2.0)
                     if p.duration_s > 0 and live.time_s >= p.duration_s:
+                        self._await_answers(0.2)
                         break
             except Exception as exc:  # noqa: BLE001 - reported; the node exits non-zero
                 self.get_logger().error(f"simulation loop failed: {exc!r}")
@@ -222,6 +228,17 @@ def _make_node() -> Any:
             finally:
                 if not self.finished.done():
                     self.finished.set_result(True)
+
+        def _await_answers(self, timeout_s: float) -> None:
+            """At the end of a run of ``duration_s``, give the footholds for the last states (in flight)
+            up to ``timeout_s`` to come back while the executor still spins, so that they are not
+            counted as lost."""
+            end = time.perf_counter() + timeout_s
+            while self._first_answer and time.perf_counter() < end:
+                with self.lock:
+                    if not self._sent:
+                        return
+                time.sleep(0.002)
 
         def _publish_state(self, snap: Any) -> None:
             M = self._M
@@ -235,12 +252,13 @@ def _make_node() -> Any:
             self.pub_imu.publish(reuse["imu"])
             reuse["odom"] = M.odometry(snap, self.p.odom_frame, self.p.base_frame, reuse.get("odom"))
             self.pub_odom.publish(reuse["odom"])
-            with self.lock:
-                self._sent[key] = time.perf_counter()
-                while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
-                    self._sent.popitem(last=False)
-                    if self._first_answer:
-                        self.lost += 1
+            if snap.time_s >= self.p.round_trip_from_s:  # before: a warm-up, not timed
+                with self.lock:
+                    self._sent[key] = time.perf_counter()
+                    while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
+                        self._sent.popitem(last=False)
+                        if self._first_answer:
+                            self.lost += 1
             reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
             self.pub_gait.publish(reuse["gait"])
             if snap.ball_position_world is not None and snap.ball_position_world[2] < 20.0:

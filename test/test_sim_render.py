@@ -17,3 +17,15 @@ def test_render_without_gl_writes_plots(tmp_path):
     assert (out / "velocity_tracking.png").stat().st_size > 10_000
     assert (out / "footholds.png").stat().st_size > 10_000
     assert not (out / "rollout.mp4").exists()
+
+
+def test_render_names_a_bad_policy_before_writing_anything(tmp_path):
+    import pytest
+
+    from elm_footstep.cli import main
+
+    for spec in ("nope", str(tmp_path / "missing.slfn")):
+        with pytest.raises(SystemExit) as exc:
+            main(["render", "--policy", spec, "--out", str(tmp_path / "out")])
+        assert str(exc.value).startswith("render: --policy: ")
+    assert not (tmp_path / "out").exists()

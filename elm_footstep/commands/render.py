@@ -102,12 +102,16 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.report import write_json
     from sim_bridge import BallThrow, Case, Impulse, Simulation
 
+    try:
+        policy = make_policy(args.policy)  # before anything is written
+    except ValueError as exc:  # ModelFileError included
+        raise SystemExit(f"render: --policy: {exc}") from None
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     ctrl_dt = 0.0025
     every = max(1, int(round(1.0 / (args.fps * ctrl_dt))))
     fps = 1.0 / (every * ctrl_dt)
-    sim = Simulation(policy=make_policy(args.policy), with_ball=True)
+    sim = Simulation(policy=policy, with_ball=True)
     ball = BallThrow(time_s=args.ball_time, direction_rad=math.radians(args.ball_direction))
     case = Case(command=(args.vx, 0.0, args.wz), impulse=Impulse(args.push[0], args.push[1], args.push_time),
                 ball=ball, warmup_s=args.push_time, duration_s=args.duration - args.push_time)

@@ -169,6 +169,10 @@ def _hip_offsets_list() -> list[tuple[float, float, float]]:
 # function of the state (the IP rule is, exactly), so the right legs are mirrored onto the left ones
 # and all four feet train and query one model.
 _MIRROR_SIGN = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, 1, -1, 1], dtype=float)
+#: The same for the four legs at once (rows in leg order): multiply the (4, 12) features by
+#: MIRROR_FEATURES_4 and the lateral footholds (4,) by MIRROR_ACTION_Y_4.
+MIRROR_FEATURES_4 = np.array([_MIRROR_SIGN if leg in RIGHT_LEGS else np.ones_like(_MIRROR_SIGN) for leg in range(4)])
+MIRROR_ACTION_Y_4 = np.array([-1.0 if leg in RIGHT_LEGS else 1.0 for leg in range(4)])
 
 
 def mirror_features(x: np.ndarray, leg: int) -> np.ndarray:

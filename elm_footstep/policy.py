@@ -13,7 +13,7 @@ import numpy as np
 
 from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, InvertedPendulumPolicy
 
-from .features import mirror_action, mirror_features
+from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, mirror_action, mirror_features
 from .opelm import SLFN, load_model
 
 
@@ -51,6 +51,7 @@ class SLFNFootholdPolicy(FootholdPolicy):
         self._ip = InvertedPendulumPolicy() if target == "ip_correction" else None
         self.clamp_m = float(clamp_m)  # a learned foothold stays within what the training data can hold
         self._x = np.empty(N_FEATURES)
+        self._X4 = np.empty((4, N_FEATURES))
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         x = mirror_features(state.features(leg, out=self._x), leg)
@@ -58,6 +59,22 @@ class SLFNFootholdPolicy(FootholdPolicy):
         if self._ip is not None:
             a = a + self._ip.foothold(state, leg)
         return np.clip(a, -self.clamp_m, self.clamp_m)
+
+    def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
+        """The four legs in one model evaluation (the policy node's path): the same footholds as
+        ``foothold`` leg by leg."""
+        X = self._X4
+        for leg in range(4):
+            state.features(leg, out=X[leg])
+        X *= MIRROR_FEATURES_4
+        a = self.model.predict_rows(X)
+        a[:, 1] *= MIRROR_ACTION_Y_4
+        if self._ip is not None:
+            for leg in range(4):
+                ax, ay = self._ip.foothold_xy(state, leg)
+                a[leg, 0] += ax
+                a[leg, 1] += ay
+        return np.clip(a, -self.clamp_m, self.clamp_m, out=out)
 
 
 def load_policy(path: str | os.PathLike[str]) -> SLFNFootholdPolicy:

@@ -155,6 +155,14 @@ class FootholdPolicy:
         a = self.foothold(state, leg)
         return float(a[0]), float(a[1])
 
+    def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
+        """All four legs' footholds (4, 2) for one state (what a policy node publishes per state);
+        the default asks ``foothold`` leg by leg, a policy may answer all four at once."""
+        out = np.empty((4, 2)) if out is None else out
+        for leg in range(4):
+            out[leg] = self.foothold(state, leg)
+        return out
+
     def reset(self) -> None:
         """Forget per-run state (default: none)."""
 

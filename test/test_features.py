@@ -132,6 +132,27 @@ def test_slfn_policy_adds_the_ip_rule_to_a_correction_model(trotting):
         SLFNFootholdPolicy(model)
 
 
+def test_four_legs_at_once_equal_leg_by_leg(trotting):
+    """``footholds`` (the policy node's path: one model evaluation for the four legs) gives what
+    ``foothold`` gives leg by leg, for the shipped correction model, a direct model and the IP rule."""
+    from elm_footstep.opelm import load_model
+    from elm_footstep.nodes.policy import shipped_model
+
+    st = trotting.sim.controller.state
+    shipped = load_model(shipped_model())
+    direct = load_model(shipped_model())
+    direct.card = {}
+    for pol in (SLFNFootholdPolicy(shipped), SLFNFootholdPolicy(direct), InvertedPendulumPolicy()):
+        out = np.full((4, 2), np.nan)
+        got = pol.footholds(st, out=out)
+        assert got is out
+        want = np.array([pol.foothold(st, leg) for leg in range(4)])
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-6)  # a float32 model: gemm vs gemv rounding
+        assert np.ptp(want[:, 1]) > 1e-4  # the legs differ: a mix-up of legs would show
+    with pytest.raises(ValueError, match="shape"):
+        shipped.predict_rows(np.zeros((4, 11)))
+
+
 def test_footholds_message_round_trip_and_validation():
     xy = np.array([[0.1, 0.02], [0.1, -0.02], [0.05, 0.0], [-0.03, 0.01]])
     msg = M.footholds(xy, 3.25)

@@ -208,8 +208,7 @@ def _make_node() -> Any:
             cmd = self._command_at(self._M.stamp_s(odom.header.stamp), now)
             try:
                 st = self._state_from(odom, gait, cmd, self._state)
-                for leg in range(4):
-                    self._xy[leg] = self.policy.foothold(st, leg)
+                self.policy.footholds(st, out=self._xy)
                 if not np.all(np.isfinite(self._xy)):
                     raise self._StateError("the policy produced a non-finite foothold")
             except self._StateError as exc:

@@ -168,28 +168,44 @@ class SLFN:
 
         Works in per-thread buffers (thread-safe, nothing allocated but the result).
         """
-        bufs = getattr(self._tls, "bufs", None)
-        if bufs is None:
-            d, k = self._d, self.kernels.n_sigmoid
-            xb = np.ones(d + 1, dtype=self.dtype)
-            hb = np.ones(k + 1, dtype=self.dtype)
-            bufs = self._tls.bufs = (xb, xb[:d], hb, hb[:k])
-        xb, xv, hb, hv = bufs
         try:
-            xv[:] = x
+            return self._predict_rows(x, 0)
         except ValueError:
             raise ValueError(f"predict_one expects a vector of {self._d} inputs, got shape {np.shape(x)}") from None
+
+    def predict_rows(self, X: np.ndarray) -> np.ndarray:
+        """A few inputs (n, d) → outputs (n, p) in float64 with :meth:`predict_one`'s arithmetic
+        (tanh, per-thread buffers): e.g. the four legs of one state in one call."""
+        X = np.asarray(X)
+        if X.ndim != 2 or X.shape[1] != self._d:
+            raise ValueError(f"predict_rows expects an array of shape (n, {self._d}), got {X.shape}")
+        return self._predict_rows(X, X.shape[0])
+
+    def _predict_rows(self, x: np.ndarray, n: int) -> np.ndarray:
+        """``x`` (d,) when ``n`` = 0, else (n, d)."""
+        bufs_by_n = getattr(self._tls, "bufs", None)
+        if bufs_by_n is None:
+            bufs_by_n = self._tls.bufs = {}
+        bufs = bufs_by_n.get(n)
+        if bufs is None:
+            d, k = self._d, self.kernels.n_sigmoid
+            lead = (n,) if n else ()
+            xb = np.ones(lead + (d + 1,), dtype=self.dtype)
+            hb = np.ones(lead + (k + 1,), dtype=self.dtype)
+            bufs = bufs_by_n[n] = (xb, xb[..., :d], hb, hb[..., :k])
+        xb, xv, hb, hv = bufs
+        xv[...] = x
         if self._has_sig:
             np.matmul(xb, self._one_WbT, out=hv)
             np.tanh(hv, out=hv)
             y = hb @ self._one_beta_aug  # includes the output bias (hb's last entry is 1)
         else:
-            y = self._const.copy()
+            y = np.broadcast_to(self._const, (n, self.n_outputs) if n else self._const.shape).copy()
         if self._has_lin:
             y += xv @ self._lin_full
         if self._has_gau:
             z = (xv - self._mu) * self._inv_sc
-            sq = (z @ z) - 2.0 * (z @ self._gau_CT) + self._gau_C2
+            sq = (z * z).sum(-1)[..., None] - 2.0 * (z @ self._gau_CT) + self._gau_C2
             np.maximum(sq, 0, out=sq)
             y += np.exp(-sq * self._gau_inv) @ self._gau_beta
         return y.astype(np.float64)

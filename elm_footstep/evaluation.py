@@ -48,6 +48,7 @@ logger = logging.getLogger(__name__)
 
 def make_policy(spec: str) -> FootholdPolicy:
     """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default),
+    ``"ip:GAIN:CLAMP_M"`` = the IP rule with another feedback gain k_fb and clamp (a baseline study),
     ``"ip-estimated:DELAY_MS:ERROR_MPS"`` = the IP rule on a delayed, erroneous velocity estimate
     (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), or the path of an
     SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
@@ -57,6 +58,15 @@ def make_policy(spec: str) -> FootholdPolicy:
     name = spec.strip()
     if name.lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
         return InvertedPendulumPolicy()
+    if name.lower().startswith("ip:"):
+        try:
+            gain, clamp = (float(v) for v in name.split(":")[1:])
+            if not (math.isfinite(gain) and math.isfinite(clamp) and clamp > 0):
+                raise ValueError
+            return InvertedPendulumPolicy(feedback_gain=gain, clamp_m=clamp)
+        except ValueError:
+            raise ValueError(f"bad policy {spec!r}: use ip:GAIN:CLAMP_M, e.g. ip:1.1:0.25 (the default rule)") \
+                from None
     if name.lower().startswith("ip-estimated"):
         parts = name.split(":")
         try:

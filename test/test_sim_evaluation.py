@@ -56,6 +56,18 @@ def test_make_policy_loads_a_model_file_and_names_a_bad_one(tmp_path):
         make_policy(str(tmp_path / "missing.xml"))
 
 
+def test_make_policy_ip_with_gain_and_clamp():
+    from sim_bridge import InvertedPendulumPolicy
+
+    pol = make_policy("ip:1.4:0.3")
+    assert isinstance(pol, InvertedPendulumPolicy) and (pol.feedback_gain, pol.clamp_m) == (1.4, 0.3)
+    default = make_policy("ip:1.1:0.25")
+    assert (default.feedback_gain, default.clamp_m) == (InvertedPendulumPolicy.feedback_gain, InvertedPendulumPolicy.clamp_m)
+    for bad in ("ip:1.4", "ip:a:0.3", "ip:1.1:0", "ip:nan:0.25", "ip:1:2:3"):
+        with pytest.raises(ValueError, match="ip:GAIN:CLAMP_M"):
+            make_policy(bad)
+
+
 def _rows(failed, costs, policy="p"):
     return [{"index": i, "ix": float(i), "iy": 2.0 * i, "failed": f, "cost": c, "failure_reason": "low_height" if f else "",
              "policy": policy} for i, (f, c) in enumerate(zip(failed, costs))]

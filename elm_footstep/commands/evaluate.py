@@ -12,7 +12,9 @@ import argparse
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="ip",
-                        help="foothold policy: 'ip' (the inverted-pendulum rule) or a model file (.xml / .slfn)")
+                        help="foothold policy: 'ip' (the inverted-pendulum rule), 'ip:GAIN:CLAMP_M' (the rule with another "
+                             "k_fb and clamp), 'ip-estimated:DELAY_MS:ERROR_MPS' (the rule on an imperfect velocity "
+                             "estimate) or a model file (.xml / .slfn)")
     parser.add_argument("--baseline", default=None,
                         help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "
                              "cost ratios, two-proportion and McNemar tests, Fig. 5 side by side; a cases.csv of an "

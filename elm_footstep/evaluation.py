@@ -38,8 +38,8 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import (Case, EstimatedStateIPPolicy, FootholdPolicy, Impulse, InvertedPendulumPolicy, SimConfig,
-                        Simulation)
+from sim_bridge import (Case, EstimatedStateIPPolicy, FootholdPolicy, Impulse, InvertedPendulumPolicy,
+                        RandomCorrectionIPPolicy, SimConfig, Simulation)
 from sim_bridge.gait import GaitPattern
 from sim_bridge.simulation import PhysicsVariant
 
@@ -49,6 +49,8 @@ logger = logging.getLogger(__name__)
 def make_policy(spec: str) -> FootholdPolicy:
     """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default),
     ``"ip:GAIN:CLAMP_M"`` = the IP rule with another feedback gain k_fb and clamp (a baseline study),
+    ``"ip-random:SIGMA_M"`` = the IP rule plus a random correction per swing (the null model of a
+    learned correction, :class:`sim_bridge.footholds.RandomCorrectionIPPolicy`),
     ``"ip-estimated:DELAY_MS:ERROR_MPS"`` = the IP rule on a delayed, erroneous velocity estimate
     (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), or the path of an
     SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
@@ -58,6 +60,11 @@ def make_policy(spec: str) -> FootholdPolicy:
     name = spec.strip()
     if name.lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
         return InvertedPendulumPolicy()
+    if name.lower().startswith("ip-random:"):
+        try:
+            return RandomCorrectionIPPolicy(sigma_m=float(name.split(":", 1)[1]))
+        except ValueError:
+            raise ValueError(f"bad policy {spec!r}: use ip-random:SIGMA_M, e.g. ip-random:0.03") from None
     if name.lower().startswith("ip:"):
         try:
             gain, clamp = (float(v) for v in name.split(":")[1:])

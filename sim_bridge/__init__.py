@@ -17,13 +17,14 @@ from .controller import ControllerParameters, TrotController
 from .cost import CostWeights, FailureCriteria
 from .disturbances import IMPULSE_METHOD, BallThrow, Impulse
 from .footholds import (FEATURE_NAMES, CorrectedPolicy, ExternalPolicy, FootholdPolicy, FootholdRecorder,
-                        FootholdState, InvertedPendulumPolicy, EstimatedStateIPPolicy)
+                        FootholdState, InvertedPendulumPolicy, EstimatedStateIPPolicy,
+                        RandomCorrectionIPPolicy)
 from .robot import JOINT_NAMES, LEGS, StarlETH, load_model, model_path
 from .simulation import Case, PhysicsVariant, RolloutResult, SimConfig, Simulation, rollout
 
 __all__ = [
     "BallThrow", "Case", "ControllerParameters", "CorrectedPolicy", "CostWeights", "ExternalPolicy",
     "FEATURE_NAMES", "FailureCriteria", "FootholdPolicy", "FootholdRecorder", "FootholdState", "IMPULSE_METHOD",
-    "EstimatedStateIPPolicy", "Impulse", "InvertedPendulumPolicy", "JOINT_NAMES", "LEGS", "PhysicsVariant", "RolloutResult", "SimConfig",
+    "EstimatedStateIPPolicy", "Impulse", "RandomCorrectionIPPolicy", "InvertedPendulumPolicy", "JOINT_NAMES", "LEGS", "PhysicsVariant", "RolloutResult", "SimConfig",
     "Simulation", "StarlETH", "TrotController", "load_model", "model_path", "rollout",
 ]

@@ -278,6 +278,39 @@ class EstimatedStateIPPolicy(FootholdPolicy):
                                      math.cos(state.yaw_rad), math.sin(state.yaw_rad)))
 
 
+class RandomCorrectionIPPolicy(FootholdPolicy):
+    """The IP rule plus a random correction per swing: a null model for learned corrections.
+
+    Every swing (``state.swing_event`` of a leg) gets its own correction vector ~ N(0, sigma_m^2 I)
+    (heading frame), drawn from (``seed``, event) and held over the swing, so a case gives the same
+    rollout whichever worker runs it; the foothold is clamped to ``clamp_m`` like a learned one. A
+    learned policy that changes which pushes are survived no more selectively than this one has not
+    learned where to step.
+    """
+
+    def __init__(self, sigma_m: float = 0.03, seed: int = 0, clamp_m: float = 0.40) -> None:
+        if not (math.isfinite(sigma_m) and sigma_m >= 0.0):
+            raise ValueError(f"sigma_m must be finite and >= 0, got {sigma_m}")
+        self.ip = InvertedPendulumPolicy()
+        self.sigma_m = float(sigma_m)
+        self.seed = int(seed)
+        self.clamp_m = float(clamp_m)
+        self._cache: dict[int, np.ndarray] = {}
+
+    def reset(self) -> None:
+        self._cache.clear()
+
+    def correction(self, event: int) -> np.ndarray:
+        c = self._cache.get(event)
+        if c is None:
+            c = self._cache[event] = self.sigma_m * np.random.default_rng((self.seed, event)).standard_normal(2)
+        return c
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        a = self.ip.foothold(state, leg) + self.correction(int(state.swing_event[leg]))
+        return np.clip(a, -self.clamp_m, self.clamp_m)
+
+
 class CorrectedPolicy(FootholdPolicy):
     """A base policy plus one correction vector per swing event: what the trajectory optimiser tunes.
 

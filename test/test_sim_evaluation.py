@@ -66,6 +66,12 @@ def test_make_policy_ip_with_gain_and_clamp():
     for bad in ("ip:1.4", "ip:a:0.3", "ip:1.1:0", "ip:nan:0.25", "ip:1:2:3"):
         with pytest.raises(ValueError, match="ip:GAIN:CLAMP_M"):
             make_policy(bad)
+    from sim_bridge import RandomCorrectionIPPolicy
+
+    assert make_policy("ip-random:0.05").sigma_m == 0.05 and isinstance(make_policy("ip-random:0"), RandomCorrectionIPPolicy)
+    for bad in ("ip-random:x", "ip-random:-1", "ip-random:"):
+        with pytest.raises(ValueError, match="ip-random:SIGMA_M"):
+            make_policy(bad)
 
 
 def _rows(failed, costs, policy="p"):

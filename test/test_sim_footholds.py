@@ -117,3 +117,25 @@ def test_estimated_state_ip_rule():
     for bad in (dict(delay_s=-1.0), dict(error_mps=float("nan")), dict(error_correlation_s=0.0)):
         with pytest.raises(ValueError):
             EstimatedStateIPPolicy(**bad)
+
+
+def test_random_correction_ip_rule():
+    """The null model: exact IP at sigma 0, one fixed random vector per swing, the same every run."""
+    from sim_bridge import Case, InvertedPendulumPolicy, RandomCorrectionIPPolicy, Simulation
+
+    sim = Simulation()
+    case = Case(command=(0.3, 0.0, 0.1), warmup_s=0.6, duration_s=0.6)
+    sim.policy = InvertedPendulumPolicy()
+    exact = sim.run(case).cost
+    sim.policy = RandomCorrectionIPPolicy(sigma_m=0.0)
+    assert sim.run(case).cost == pytest.approx(exact, rel=1e-12)
+    pol = RandomCorrectionIPPolicy(sigma_m=0.03, seed=2)
+    sim.policy = pol
+    first, again = sim.run(case).cost, sim.run(case).cost
+    assert first == again and first != pytest.approx(exact, rel=1e-6)
+    c = np.array([pol.correction(k) for k in range(400)])
+    assert np.array_equal(c[5], RandomCorrectionIPPolicy(sigma_m=0.03, seed=2).correction(5))  # from (seed, event)
+    assert 0.025 < c.std() < 0.035 and abs(c.mean()) < 0.005
+    assert not np.array_equal(c[5], RandomCorrectionIPPolicy(sigma_m=0.03, seed=3).correction(5))
+    with pytest.raises(ValueError):
+        RandomCorrectionIPPolicy(sigma_m=-0.01)

@@ -13,7 +13,8 @@ import argparse
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="ip",
                         help="foothold policy: 'ip' (the inverted-pendulum rule), 'ip:GAIN:CLAMP_M' (the rule with another "
-                             "k_fb and clamp), 'ip-estimated:DELAY_MS:ERROR_MPS' (the rule on an imperfect velocity "
+                             "k_fb and clamp), 'ip-random:SIGMA_M' (plus a random correction per swing: a null model), "
+                             "'ip-estimated:DELAY_MS:ERROR_MPS' (the rule on an imperfect velocity "
                              "estimate) or a model file (.xml / .slfn)")
     parser.add_argument("--baseline", default=None,
                         help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "

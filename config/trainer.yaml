@@ -10,6 +10,7 @@
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tcp://HOST:PORT; "" = local process pool
     seed: 1                 # campaign seed (the evaluation protocol uses seed 0 by default: different cases)
+    with_bags: ""           # earlier campaign directories to fit on as well, comma-separated (the CLI's --with-bags)
     diagnostics_period_s: 1.0
     # sparsify_threshold: minimum Mahalanobis distance (in standard deviations of the training states)
     # between kept states; measured on 4 tiny bags (10,526 window tuples): 0.3 keeps 32 %, 0.5 19 %,

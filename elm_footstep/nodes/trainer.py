@@ -46,6 +46,8 @@ PARAMS = (
     Param("workers", 0, "local worker processes (0 = all cores)"),
     Param("scheduler", "", "Dask scheduler tcp://HOST:PORT ('' = a local process pool)"),
     Param("seed", 1, "campaign seed"),
+    Param("with_bags", "", "also fit on the bags of these earlier campaign directories (comma-separated; "
+                           "the CLI's --with-bags)"),
     Param("diagnostics_period_s", 1.0, "period of the progress report on /diagnostics, s"),
 ) + _preset_params()
 
@@ -102,12 +104,13 @@ def _make_node() -> Any:
 
         def _work(self) -> None:
             p = self.p
+            extra = [d.strip() for d in p.with_bags.split(",") if d.strip()]
             command = (f"ros2 run elm_footstep trainer --ros-args -p preset:={p.preset} -p out:={p.out} "
-                       f"-p seed:={p.seed}")
+                       f"-p seed:={p.seed}" + (f" -p with_bags:={','.join(extra)}" if extra else ""))
             try:
                 # spawn: workers never inherit this process's rclpy/DDS state
                 self._summary = train(self.preset, p.out, seed=p.seed, workers=p.workers, scheduler=p.scheduler,
-                                      command=command, progress=self._on_progress,
+                                      command=command, progress=self._on_progress, extra_campaigns=extra,
                                       mp_context=multiprocessing.get_context("spawn"))
             except Exception as exc:  # noqa: BLE001 - reported, and the node exits non-zero
                 self._error = f"{type(exc).__name__}: {exc}"

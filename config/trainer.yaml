@@ -5,7 +5,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | paper
+    preset: tiny            # tiny | small | medium | small_refine | paper
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tcp://HOST:PORT; "" = local process pool
@@ -52,6 +52,29 @@
         # corrections a state -> foothold model can learn: keep only the vectors that pay (1 %), and
         # 4 vectors (the pair swinging at the push and the next pair) instead of 6 -- with 6 and no
         # pruning the fitted model was no better than the IP rule even on its own training cases
+        prune_tolerance: 0.01
+        duration_s: 5.0
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # `small` with 320 cases (about 30 min on 2 cores): more campaigns of it, each fitted with the bags of
+      # the earlier ones (--with-bags), make the model that ships (config/models/starleth_footholds.md)
+      medium:
+        n_cases: 320
+        impulse_scale: 3.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
         prune_tolerance: 0.01
         duration_s: 5.0
         n_events: 4

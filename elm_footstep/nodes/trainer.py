@@ -41,7 +41,7 @@ def _preset_params() -> tuple[Param, ...]:
 
 
 PARAMS = (
-    Param("preset", "tiny", "campaign preset: tiny, small or paper"),
+    Param("preset", "tiny", "campaign preset: tiny, small, medium, small_refine or paper"),
     Param("out", "", "campaign directory (required; an existing campaign there is resumed)"),
     Param("workers", 0, "local worker processes (0 = all cores)"),
     Param("scheduler", "", "Dask scheduler tcp://HOST:PORT ('' = a local process pool)"),

@@ -247,7 +247,7 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     failed = [b for b, t in tuples.items() if t.case_failed and not use_failed_cases]
     if failed:
         logger.info("%d bags of optimisations that fell anyway are not imitated: %s", len(failed),
-                    ", ".join(b.name for b in failed))
+                    ", ".join(f"{b.parent.parent.name}/{b.name}" for b in failed))  # case names repeat across campaigns
     usable = [b for b, t in tuples.items() if len(t.X) and b not in failed]
     for b in tuples:
         if b not in usable and b not in failed:

@@ -39,7 +39,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from sim_bridge import (Case, EstimatedStateIPPolicy, FootholdPolicy, Impulse, InvertedPendulumPolicy,
-                        RandomCorrectionIPPolicy, SimConfig, Simulation)
+                        RandomCorrectionIPPolicy, SimConfig, Simulation, StanceOffsetPolicy)
 from sim_bridge.gait import GaitPattern
 from sim_bridge.simulation import PhysicsVariant
 
@@ -50,7 +50,8 @@ def make_policy(spec: str) -> FootholdPolicy:
     """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default),
     ``"ip:GAIN:CLAMP_M"`` = the IP rule with another feedback gain k_fb and clamp (a baseline study),
     ``"ip-random:SIGMA_M"`` = the IP rule plus a random correction per swing (the null model of a
-    learned correction, :class:`sim_bridge.footholds.RandomCorrectionIPPolicy`),
+    learned correction, :class:`sim_bridge.footholds.RandomCorrectionIPPolicy`), ``"ip-wide:OUTWARD_M"`` =
+    the IP rule with every foothold moved outward (a wider stance, :class:`~sim_bridge.footholds.StanceOffsetPolicy`),
     ``"ip-estimated:DELAY_MS:ERROR_MPS"`` = the IP rule on a delayed, erroneous velocity estimate
     (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), or the path of an
     SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
@@ -65,6 +66,11 @@ def make_policy(spec: str) -> FootholdPolicy:
             return RandomCorrectionIPPolicy(sigma_m=float(name.split(":", 1)[1]))
         except ValueError:
             raise ValueError(f"bad policy {spec!r}: use ip-random:SIGMA_M, e.g. ip-random:0.03") from None
+    if name.lower().startswith("ip-wide:"):
+        try:
+            return StanceOffsetPolicy(float(name.split(":", 1)[1]))
+        except ValueError:
+            raise ValueError(f"bad policy {spec!r}: use ip-wide:OUTWARD_M, e.g. ip-wide:0.05") from None
     if name.lower().startswith("ip:"):
         try:
             gain, clamp = (float(v) for v in name.split(":")[1:])

@@ -311,6 +311,27 @@ class RandomCorrectionIPPolicy(FootholdPolicy):
         return np.clip(a, -self.clamp_m, self.clamp_m)
 
 
+class StanceOffsetPolicy(FootholdPolicy):
+    """A base policy (default: the IP rule) with every foothold moved ``outward_m`` away from the body's
+    midline (+y for the left legs LF, LH; -y for the right legs RF, RH), clamped to ``clamp_m``: a wider
+    stance. A study of the baseline: the IP rule steps under the hips."""
+
+    def __init__(self, outward_m: float, base: FootholdPolicy | None = None, clamp_m: float = 0.40) -> None:
+        if not (math.isfinite(outward_m) and abs(outward_m) <= clamp_m):
+            raise ValueError(f"outward_m must be finite and within +-{clamp_m} m, got {outward_m}")
+        self.base = base if base is not None else InvertedPendulumPolicy()
+        self.outward_m = float(outward_m)
+        self.clamp_m = float(clamp_m)
+
+    def reset(self) -> None:
+        self.base.reset()
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        a = np.array(self.base.foothold(state, leg), dtype=float)
+        a[1] += self.outward_m if leg in (0, 2) else -self.outward_m  # LEGS order LF, RF, LH, RH
+        return np.clip(a, -self.clamp_m, self.clamp_m)
+
+
 class CorrectedPolicy(FootholdPolicy):
     """A base policy plus one correction vector per swing event: what the trajectory optimiser tunes.
 

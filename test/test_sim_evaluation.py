@@ -72,6 +72,13 @@ def test_make_policy_ip_with_gain_and_clamp():
     for bad in ("ip-random:x", "ip-random:-1", "ip-random:"):
         with pytest.raises(ValueError, match="ip-random:SIGMA_M"):
             make_policy(bad)
+    from sim_bridge import StanceOffsetPolicy
+
+    wide = make_policy("ip-wide:0.05")
+    assert isinstance(wide, StanceOffsetPolicy) and wide.outward_m == 0.05
+    for bad in ("ip-wide:x", "ip-wide:1.0", "ip-wide:"):
+        with pytest.raises(ValueError, match="ip-wide:OUTWARD_M"):
+            make_policy(bad)
 
 
 def _rows(failed, costs, policy="p"):

@@ -139,3 +139,29 @@ def test_random_correction_ip_rule():
     assert not np.array_equal(c[5], RandomCorrectionIPPolicy(sigma_m=0.03, seed=3).correction(5))
     with pytest.raises(ValueError):
         RandomCorrectionIPPolicy(sigma_m=-0.01)
+
+
+def test_stance_offset_policy_widens_the_stance_symmetrically():
+    """Left legs' footholds move +y, right legs' -y, by the offset, on top of the IP rule; then clamped."""
+    from sim_bridge import InvertedPendulumPolicy, Simulation, StanceOffsetPolicy
+    from sim_bridge.live import LiveSimulation
+
+    live = LiveSimulation(command_timeout_s=0.0)
+    live.set_command(0.3, 0.0, 0.1)
+    for _ in range(600):
+        live.step()
+    st = live.sim.controller.state
+    ip = InvertedPendulumPolicy()
+    wide = StanceOffsetPolicy(0.05)
+    for leg, side in ((0, 1.0), (1, -1.0), (2, 1.0), (3, -1.0)):  # LF, RF, LH, RH
+        want = np.clip(ip.foothold(st, leg) + [0.0, side * 0.05], -0.40, 0.40)
+        np.testing.assert_allclose(wide.foothold(st, leg), want, atol=1e-12)
+    np.testing.assert_allclose(StanceOffsetPolicy(0.0).foothold(st, 1), ip.foothold(st, 1), atol=1e-12)
+    assert StanceOffsetPolicy(0.39).foothold(st, 0)[1] <= 0.40
+    for bad in (float("nan"), 0.5):
+        with pytest.raises(ValueError):
+            StanceOffsetPolicy(bad)
+    sim = Simulation(policy=wide)  # the controller steps with it
+    from sim_bridge import Case
+    res = sim.run(Case(command=(0.3, 0.0, 0.0), warmup_s=0.5, duration_s=0.5))
+    assert not res.failed

@@ -9,6 +9,7 @@ names the file and the parameter (rcl's own parser error is not that clear).
 from __future__ import annotations
 
 import logging
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -323,6 +324,7 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     spins, e.g. the teleop keyboard loop) and ``close()`` (always called before shutdown, also
     after SIGINT/SIGTERM: the recorder finishes its bag there).
     """
+    as_program = argv is None  # a console script / ``python -m``, not a call from other code
     argv = list(sys.argv if argv is None else argv)
     user_args, ros_args = split_args(argv)
     if "-h" in user_args or "--help" in user_args:
@@ -360,11 +362,13 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     executor = None
     spinner = None
     code = EXIT_OK
+    startup_failed = False
     try:
         try:
             node = spec.factory()
         except StartupError as exc:
             sys.stderr.write(f"{spec.executable}: {exc}\n")
+            startup_failed = True
             return EXIT_STARTUP
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -410,6 +414,13 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
             if node is not None:
                 node.destroy_node()
             rclpy.try_shutdown()
+            if startup_failed and as_program:
+                # The node failed while being built: nothing to save, and the half-built rclpy node cannot
+                # be destroyed explicitly; its teardown at interpreter exit hung once in CI (a replay node
+                # with a missing bag, 6 nodes starting on 2 cores). A program leaves at once, message out.
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(EXIT_STARTUP)
 
 
 def _spin_quietly(executor: Any) -> None:

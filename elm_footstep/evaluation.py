@@ -46,6 +46,24 @@ from sim_bridge.simulation import PhysicsVariant
 logger = logging.getLogger(__name__)
 
 
+def _ip_rule(gain: float, clamp_m: float) -> InvertedPendulumPolicy:
+    if not (math.isfinite(gain) and math.isfinite(clamp_m) and clamp_m > 0):
+        raise ValueError((gain, clamp_m))
+    return InvertedPendulumPolicy(feedback_gain=gain, clamp_m=clamp_m)
+
+
+#: The IP-rule family of policy names, ``NAME:NUMBER:...``: NAME -> (how many numbers it takes, usage,
+#: the builder given those numbers).
+_IP_SPECS: dict[str, tuple[tuple[int, ...], str, Any]] = {
+    "ip": ((2,), "ip:GAIN:CLAMP_M, e.g. ip:1.1:0.25 (the default rule)", _ip_rule),
+    "ip-random": ((1,), "ip-random:SIGMA_M, e.g. ip-random:0.03", lambda sigma: RandomCorrectionIPPolicy(sigma_m=sigma)),
+    "ip-wide": ((1,), "ip-wide:OUTWARD_M, e.g. ip-wide:0.05", StanceOffsetPolicy),
+    "ip-estimated": ((0, 2), "ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15",
+                     lambda delay_ms=20.0, error_mps=0.1: EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0,
+                                                                                 error_mps=error_mps)),
+}
+
+
 def make_policy(spec: str) -> FootholdPolicy:
     """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default),
     ``"ip:GAIN:CLAMP_M"`` = the IP rule with another feedback gain k_fb and clamp (a baseline study),
@@ -61,35 +79,16 @@ def make_policy(spec: str) -> FootholdPolicy:
     name = spec.strip()
     if name.lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
         return InvertedPendulumPolicy()
-    if name.lower().startswith("ip-random:"):
+    head, *args = name.split(":")
+    family = _IP_SPECS.get(head.lower())
+    if family is not None:
+        counts, usage, build = family
         try:
-            return RandomCorrectionIPPolicy(sigma_m=float(name.split(":", 1)[1]))
+            if len(args) not in counts:
+                raise ValueError(args)
+            return build(*(float(a) for a in args))  # the policies' own range checks raise ValueError too
         except ValueError:
-            raise ValueError(f"bad policy {spec!r}: use ip-random:SIGMA_M, e.g. ip-random:0.03") from None
-    if name.lower().startswith("ip-wide:"):
-        try:
-            return StanceOffsetPolicy(float(name.split(":", 1)[1]))
-        except ValueError:
-            raise ValueError(f"bad policy {spec!r}: use ip-wide:OUTWARD_M, e.g. ip-wide:0.05") from None
-    if name.lower().startswith("ip:"):
-        try:
-            gain, clamp = (float(v) for v in name.split(":")[1:])
-            if not (math.isfinite(gain) and math.isfinite(clamp) and clamp > 0):
-                raise ValueError
-            return InvertedPendulumPolicy(feedback_gain=gain, clamp_m=clamp)
-        except ValueError:
-            raise ValueError(f"bad policy {spec!r}: use ip:GAIN:CLAMP_M, e.g. ip:1.1:0.25 (the default rule)") \
-                from None
-    if name.lower().startswith("ip-estimated"):
-        parts = name.split(":")
-        try:
-            if len(parts) not in (1, 3):
-                raise ValueError(parts)
-            delay_ms, error = (float(parts[1]), float(parts[2])) if len(parts) == 3 else (20.0, 0.1)
-            return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error)
-        except ValueError:
-            raise ValueError(f"bad policy {spec!r}: use ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15") \
-                from None
+            raise ValueError(f"bad policy {spec!r}: use {usage}") from None
     path = Path(name)
     if path.suffix.lower() in (".xml", ".slfn", ".bin") or path.exists():
         from .policy import load_policy

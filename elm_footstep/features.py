@@ -26,6 +26,7 @@ import numpy as np
 
 from sim_bridge.footholds import FEATURE_NAMES, N_FEATURES, FootholdState
 from sim_bridge.gait import GaitParameters, GaitPattern
+from sim_bridge.robot import RIGHT_LEGS  # the model is fitted in the left legs' frame, mirrored for these
 from sim_bridge.robot import LEGS
 
 FEATURE_UNITS: tuple[str, ...] = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "m", "rad", "rad", "m/s", "rad/s", "")
@@ -35,8 +36,6 @@ ACTION_UNITS: tuple[str, ...] = ("m", "m")
 __all__ = ["ACTION_NAMES", "ACTION_UNITS", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "LEGS", "StateError",
            "hip_offsets_base", "mirror_features", "mirror_action", "state_from_messages", "RIGHT_LEGS"]
 
-#: Legs on the right side: the model is fitted in the left legs' frame and mirrored for these.
-RIGHT_LEGS = (1, 3)
 
 
 class StateError(ValueError):

@@ -21,6 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .robot import RIGHT_LEGS
+
 #: The paper's state X in R^12 (Hwangbo et al., Sec. IV-C), in this order, for one leg.
 FEATURE_NAMES: tuple[str, ...] = (
     "base_vx_body_mps", "base_vy_body_mps", "base_vz_body_mps",
@@ -328,7 +330,7 @@ class StanceOffsetPolicy(FootholdPolicy):
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         a = np.array(self.base.foothold(state, leg), dtype=float)
-        a[1] += self.outward_m if leg in (0, 2) else -self.outward_m  # LEGS order LF, RF, LH, RH
+        a[1] += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
         return np.clip(a, -self.clamp_m, self.clamp_m)
 
 

@@ -5,7 +5,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | small_refine | paper
+    preset: tiny            # tiny | small | medium | medium_wide | small_refine | paper
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tcp://HOST:PORT; "" = local process pool
@@ -70,6 +70,35 @@
       # `small` with 320 cases (about 30 min on 2 cores): more campaigns of it, each fitted with the bags of
       # the earlier ones (--with-bags), make the model that ships (config/models/starleth_footholds.md)
       medium:
+        n_cases: 320
+        impulse_scale: 3.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        duration_s: 5.0
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # `medium` around a wider stance: every base foothold 12 cm outward (base_outward_m), CMA-ES's
+      # corrections on top, and the model learns both (the ip_correction targets carry the offset).
+      # 12 cm from a sweep of the base over 300 training-distribution cases (seed 21, not an
+      # evaluation seed), mean eq. (9) cost over all cases (failures included):
+      #   elm-footstep evaluate --policy ip-wide:X --impulses 300 --seed 21 --impulse-scale 3
+      #   X = 0: 6,641 (36.3 % fell), 0.04: 5,242 (21.7 %), 0.08: 4,825 (19.7 %), 0.12: 4,104 (13.0 %),
+      #   0.16: 4,117 (14.0 %)
+      medium_wide:
+        base_outward_m: 0.12
         n_cases: 320
         impulse_scale: 3.0
         sigma_cold_m: 0.04

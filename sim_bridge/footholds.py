@@ -324,14 +324,24 @@ class StanceOffsetPolicy(FootholdPolicy):
         self.base = base if base is not None else InvertedPendulumPolicy()
         self.outward_m = float(outward_m)
         self.clamp_m = float(clamp_m)
+        self._base_xy = None
+        self._base_xy_of = None
 
     def reset(self) -> None:
         self.base.reset()
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
-        a = np.array(self.base.foothold(state, leg), dtype=float)
-        a[1] += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
-        return np.clip(a, -self.clamp_m, self.clamp_m)
+        return np.array(self.foothold_xy(state, leg))
+
+    def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        base = self._base_xy
+        if base is None or self._base_xy_of is not self.base:  # resolved once per base policy
+            base = self._base_xy = foothold_xy_caller(self.base)
+            self._base_xy_of = self.base
+        ax, ay = base(state, leg)
+        ay += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
+        c = self.clamp_m
+        return min(max(ax, -c), c), min(max(ay, -c), c)
 
 
 class CorrectedPolicy(FootholdPolicy):

@@ -157,6 +157,10 @@ def test_stance_offset_policy_widens_the_stance_symmetrically():
         want = np.clip(ip.foothold(st, leg) + [0.0, side * 0.05], -0.40, 0.40)
         np.testing.assert_allclose(wide.foothold(st, leg), want, atol=1e-12)
     np.testing.assert_allclose(StanceOffsetPolicy(0.0).foothold(st, 1), ip.foothold(st, 1), atol=1e-12)
+    for leg in range(4):  # the controller's fast path gives the same numbers
+        assert wide.foothold_xy(st, leg) == tuple(wide.foothold(st, leg))
+    outer = StanceOffsetPolicy(0.02, base=StanceOffsetPolicy(0.03))  # any base policy
+    np.testing.assert_allclose(outer.foothold(st, 0), wide.foothold(st, 0), atol=1e-12)
     assert StanceOffsetPolicy(0.39).foothold(st, 0)[1] <= 0.40
     for bad in (float("nan"), 0.5):
         with pytest.raises(ValueError):

@@ -235,5 +235,16 @@ def test_a_campaign_can_refine_a_learned_policy(tmp_path):
     assert isinstance(pol, SLFNFootholdPolicy) and pol.target == "ip_correction"
     assert "base_model" in tiny.campaign_dict()  # another base policy is another campaign
     assert load_preset("small_refine").base_model.endswith("model.slfn")
+    from sim_bridge import StanceOffsetPolicy
+
+    wide = base_policy(replace(tiny, base_outward_m=0.12))  # a wider stance under the corrections
+    assert isinstance(wide, StanceOffsetPolicy) and wide.outward_m == 0.12
+    assert isinstance(wide.base, InvertedPendulumPolicy)
+    wide_learned = base_policy(replace(tiny, base_model=str(path), base_outward_m=0.05))
+    assert isinstance(wide_learned.base, SLFNFootholdPolicy)
+    assert load_preset("medium_wide").base_outward_m == 0.12
+    for bad in (0.3, float("nan")):
+        with pytest.raises(ValueError, match="base_outward_m"):
+            replace(tiny, base_outward_m=bad)
     with pytest.raises(FileNotFoundError, match="no campaign bags"):
         train(tiny, tmp_path / "camp", extra_campaigns=[tmp_path / "nowhere"], workers=1)

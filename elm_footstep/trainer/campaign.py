@@ -31,7 +31,7 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation
+from sim_bridge import Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation, StanceOffsetPolicy
 from sim_bridge.gait import GaitPattern
 
 from .presets import FIT_FIELDS, TrainerPreset
@@ -167,14 +167,19 @@ def _simulation() -> Simulation:
 def base_policy(preset: TrainerPreset) -> Any:
     """The policy whose footholds a case's corrections are added to: the IP rule, or the learned policy
     of ``preset.base_model`` (a campaign around a learned policy: its states are the ones that policy
-    visits, the next model is fitted to them -- one DAgger-style round). Cached per worker."""
-    if not preset.base_model:
-        return InvertedPendulumPolicy()
-    key = ("base", preset.base_model)
+    visits, the next model is fitted to them -- one DAgger-style round); either with its footholds moved
+    ``preset.base_outward_m`` outward (a wider stance). Cached per worker."""
+    key = ("base", preset.base_model, preset.base_outward_m)
     if key not in _SIM:
-        from elm_footstep.policy import load_policy
+        if preset.base_model:
+            from elm_footstep.policy import load_policy
 
-        _SIM[key] = load_policy(preset.base_model)
+            pol = load_policy(preset.base_model)
+        else:
+            pol = InvertedPendulumPolicy()
+        if preset.base_outward_m:
+            pol = StanceOffsetPolicy(preset.base_outward_m, base=pol)
+        _SIM[key] = pol
     return _SIM[key]
 
 

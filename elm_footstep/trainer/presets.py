@@ -15,7 +15,7 @@ from typing import Any, Mapping
 
 import yaml
 
-PRESET_NAMES = ("tiny", "small", "medium", "small_refine", "paper")
+PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "small_refine", "paper")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "test_fraction", "use_failed_cases", "target", "n_sigmoid",
@@ -46,6 +46,10 @@ class TrainerPreset:
     #: the policy the corrections are added to: "" = the IP rule; a model file = a learned policy (a
     #: campaign around it, trainer.campaign.base_policy); the result's ip_* figures are then its
     base_model: str = ""
+    #: every base foothold moved this far outward, away from the body's midline (a wider stance,
+    #: sim_bridge.StanceOffsetPolicy); the corrections are optimised on top and the dataset's
+    #: ip_correction targets then carry the offset too, so the model learns it (0 = off)
+    base_outward_m: float = 0.0
     #: after CMA-ES, zero each correction vector / halve them all while the objective rises by at most
     #: this fraction (trainer.campaign.prune; 0 = off): the dataset then holds only corrections that pay
     prune_tolerance: float = 0.0
@@ -103,6 +107,8 @@ class TrainerPreset:
             raise ValueError(f"preset {self.name!r}: prune_tolerance must lie in [0, 1)")
         if not (math.isfinite(self.correction_penalty) and self.correction_penalty >= 0):
             raise ValueError(f"preset {self.name!r}: correction_penalty must be >= 0")
+        if not (math.isfinite(self.base_outward_m) and abs(self.base_outward_m) <= 0.2):
+            raise ValueError(f"preset {self.name!r}: base_outward_m must lie in [-0.2, 0.2] m, got {self.base_outward_m!r}")
         if self.eval_cases < 0:
             raise ValueError(f"preset {self.name!r}: eval_cases must be >= 0")
         for name in ("ix_range_nsec", "iy_range_nsec", "vx_range_mps", "wz_range_radps"):

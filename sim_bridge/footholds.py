@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -313,6 +313,16 @@ class RandomCorrectionIPPolicy(FootholdPolicy):
         return np.clip(a, -self.clamp_m, self.clamp_m)
 
 
+def _base_caller(wrapper: Any):
+    """``foothold_xy_caller`` of ``wrapper.base``, resolved once per base policy (a wrapper's base may
+    be swapped) and kept in ``wrapper._base_xy`` / ``wrapper._base_xy_of``."""
+    fn = wrapper._base_xy
+    if fn is None or wrapper._base_xy_of is not wrapper.base:
+        fn = wrapper._base_xy = foothold_xy_caller(wrapper.base)
+        wrapper._base_xy_of = wrapper.base
+    return fn
+
+
 class StanceOffsetPolicy(FootholdPolicy):
     """A base policy (default: the IP rule) with every foothold moved ``outward_m`` away from the body's
     midline (+y for the left legs LF, LH; -y for the right legs RF, RH), clamped to ``clamp_m``: a wider
@@ -334,10 +344,7 @@ class StanceOffsetPolicy(FootholdPolicy):
         return np.array(self.foothold_xy(state, leg))
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
-        base = self._base_xy
-        if base is None or self._base_xy_of is not self.base:  # resolved once per base policy
-            base = self._base_xy = foothold_xy_caller(self.base)
-            self._base_xy_of = self.base
+        base = _base_caller(self)
         ax, ay = base(state, leg)
         ay += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
         c = self.clamp_m
@@ -367,10 +374,7 @@ class CorrectedPolicy(FootholdPolicy):
         return a
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
-        base = self._base_xy
-        if base is None or self._base_xy_of is not self.base:  # resolved once per base policy
-            base = self._base_xy = foothold_xy_caller(self.base)
-            self._base_xy_of = self.base
+        base = _base_caller(self)
         ax, ay = base(state, leg)
         k = int(state.swing_event[leg]) - self.first_event
         if 0 <= k < len(self.corrections):

@@ -21,6 +21,14 @@ def test_trot_and_sim_benchmarks_write_their_keys(tmp_path):
     assert main(["bench", "trot", "--duration", "2.5", "--settle", "1.5", "--workers", "2", "--json", str(js)]) == 0
     f = json.loads(js.read_text())
     assert f["cases"] == 7 and f["falls"] == 0 and 0.0 <= f["max_tracking_rms"] < 0.3
+    assert f["policy"] == "ip" and f["mean_cost_per_5s"] > 0.0
+    js_wide = tmp_path / "trot_wide.json"  # another policy, same cases: other footholds, other figures
+    assert main(["bench", "trot", "--duration", "2.5", "--settle", "1.5", "--workers", "2", "--policy", "ip-wide:0.1",
+                 "--json", str(js_wide)]) == 0
+    w = json.loads(js_wide.read_text())
+    assert w["policy"] == "ip-wide:0.1" and w["falls"] == 0 and w["mean_cost_per_5s"] != f["mean_cost_per_5s"]
+    assert main(["bench", "trot", "--policy", "ip-wide:nope"]) == 2
+    assert main(["bench", "trot", "--policy", str(tmp_path / "missing.slfn")]) == 2
     js = tmp_path / "sim.json"
     assert main(["bench", "sim", "--seconds", "1", "--repeats", "1", "--json", str(js)]) == 0
     f = json.loads(js.read_text())

@@ -1,11 +1,13 @@
-"""Undisturbed trotting of the simulated StarlETH under the IP foothold rule.
+"""Undisturbed trotting of the simulated StarlETH under a foothold policy (default: the IP rule).
 
 60 s of simulated time at each of v_x in {0, 0.2, 0.4, 0.6, 0.8} m/s and at omega_z = -+0.5 rad/s
 with v_x = 0.3 m/s. Tracking error after 2 s of settling: e = (v_x - v_x*, v_y - v_y*,
 r_hip (omega_z - omega_z*)) in the body frame, r_hip = 0.31 m. ``max_tracking_rms`` is the RMS of e
 averaged over each gait cycle (what "following the command" means for a trot: the intra-stride
 sway of a trot is not a tracking error); ``max_tracking_rms_instantaneous`` is the RMS of the raw
-per-tick e, reported alongside. Keys: falls, max_tracking_rms, cases, ...
+per-tick e, reported alongside. ``--policy`` takes what ``evaluate --policy`` takes (a learned model,
+``ip-wide:0.12``, ...): a foothold policy must not cost undisturbed walking. Keys: falls,
+max_tracking_rms, cases, mean_cost_per_5s (eq. (9) over the window, per 5 s), ...
 """
 from __future__ import annotations
 
@@ -20,15 +22,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per case (default 60)")
     parser.add_argument("--settle", type=float, default=2.0, help="seconds excluded at the start (default 2)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    parser.add_argument("--policy", default="ip",
+                        help="foothold policy, as for 'evaluate --policy' (default: ip, the IP rule)")
 
 
-def _run_case(args: tuple[float, float, float, float]) -> dict:
+def _run_case(args: tuple[float, float, float, float, str]) -> dict:
     import numpy as np
 
+    from elm_footstep.evaluation import make_policy
     from sim_bridge import Case, Simulation
 
-    vx, wz, duration, settle = args
-    sim = Simulation()
+    vx, wz, duration, settle, policy = args
+    sim = Simulation(policy=make_policy(policy))
     res = sim.run(Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle), log_every_ticks=1)
     log = res.log
     t = log["time_s"]
@@ -48,7 +53,8 @@ def _run_case(args: tuple[float, float, float, float]) -> dict:
     dist = float(np.hypot(*(pos[-1, :2] - pos[np.argmax(sel), :2])))
     return {"vx": vx, "wz": wz, "fell": res.failed, "reason": res.failure_reason, "rms": rms_cycle,
             "rms_inst": rms_inst, "height": float(pos[sel, 2].mean()) if sel.any() else float("nan"),
-            "distance": dist, "rtf": res.sim_time_s / res.wall_time_s, "events": res.events}
+            "distance": dist, "rtf": res.sim_time_s / res.wall_time_s, "events": res.events,
+            "cost_per_5s": res.cost * 5.0 / max(duration - settle, 1e-9)}
 
 
 def run(args: argparse.Namespace) -> int:
@@ -57,15 +63,24 @@ def run(args: argparse.Namespace) -> int:
 
     from elm_footstep.report import format_table, write_json
 
-    jobs = [(vx, wz, args.duration, args.settle) for vx, wz in CASES]
+    from elm_footstep.evaluation import make_policy
+
+    try:
+        make_policy(args.policy)  # a bad spec or model file is named before any worker starts
+    except (ValueError, OSError) as exc:
+        print(f"bench trot: --policy: {exc}")
+        return 2
+    jobs = [(vx, wz, args.duration, args.settle, args.policy) for vx, wz in CASES]
     workers = args.workers or os.cpu_count() or 1
     with ProcessPoolExecutor(max_workers=workers) as pool:
         rows = list(pool.map(_run_case, jobs))
     table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",
               f"{r['rms']:.3f}", f"{r['rms_inst']:.3f}", f"{r['height']:.3f}", f"{r['distance']:.1f}",
-              str(r["events"]["late_touchdown"]), str(r["events"]["slipping"])) for r in rows]
+              str(r["events"]["late_touchdown"]), str(r["events"]["slipping"]), f"{r['cost_per_5s']:.0f}")
+             for r in rows]
+    print(f"policy: {args.policy}")
     print(format_table(table, ("v_x m/s", "w_z rad/s", "result", "rms cycle m/s", "rms inst m/s", "height m",
-                               "distance m", "late TD", "slips")))
+                               "distance m", "late TD", "slips", "cost / 5 s")))
     falls = sum(r["fell"] for r in rows)
     figures = {
         "falls": falls,
@@ -75,6 +90,8 @@ def run(args: argparse.Namespace) -> int:
         "duration_s": args.duration,
         "settle_s": args.settle,
         "min_mean_height_m": min(r["height"] for r in rows),
+        "mean_cost_per_5s": sum(r["cost_per_5s"] for r in rows) / len(rows),
+        "policy": args.policy,
     }
     for r in rows:
         tag = f"vx{r['vx']:.1f}_wz{r['wz']:+.1f}"
@@ -82,5 +99,6 @@ def run(args: argparse.Namespace) -> int:
         figures[f"rms_inst_{tag}"] = r["rms_inst"]
     write_json(args.json, figures)
     print(f"falls = {falls}, max_tracking_rms = {figures['max_tracking_rms']:.3f} m/s "
-          f"(instantaneous {figures['max_tracking_rms_instantaneous']:.3f})")
+          f"(instantaneous {figures['max_tracking_rms_instantaneous']:.3f}), "
+          f"mean cost {figures['mean_cost_per_5s']:.0f} per 5 s")
     return 0

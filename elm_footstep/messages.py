@@ -19,8 +19,9 @@ Topics and conventions (REP 103/105, SI units):
 """
 from __future__ import annotations
 
+import functools
 import math
-from typing import Any, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -140,6 +141,21 @@ def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME, msg: An
     for pose, (x, y) in zip(msg.poses, np.asarray(xy, dtype=float).reshape(4, 2).tolist()):
         pose.position.x, pose.position.y = x, y
     return msg
+
+
+def raw_decoder(msg_class: type) -> Callable[[bytes], Any]:
+    """Decoder of raw (serialised, CDR) payloads of ``msg_class`` into objects with the message's
+    fields as attributes: what the nodes' 400 Hz subscriptions use (``raw=True``), because rclpy's own
+    conversion of a received message into Python objects is the slowest step of the state → foothold
+    round trip (about 50 µs for an Odometry or a PoseArray on a 2-core Xeon, against 7-13 µs here;
+    ``elm_footstep.bags.cdr``, the codec generated from the message definition that the bags use).
+    Every reader of these messages (``features.state_from_messages``, :func:`footholds_from_msg`)
+    takes either. A malformed payload raises ``ValueError`` (``CodecError``) naming what is wrong."""
+    from elm_footstep.bags.cdr import codec_for
+    from elm_footstep.bags.msgtypes import message_definition, type_name_of
+
+    name = type_name_of(msg_class)
+    return functools.partial(codec_for(name, message_definition(name)).decode, ros=False)
 
 
 def footholds_from_msg(msg: Any) -> tuple[np.ndarray, float]:

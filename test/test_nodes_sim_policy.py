@@ -123,15 +123,33 @@ def test_policy_rejects_nan_states_and_reports_them(ros):
         ctx.spin(0.2)
     ctx.spin(0.5)
     assert got == []  # no foothold from any of them
-    good = 1000
-    while not got:
-        assert time.monotonic() < deadline + 10, "no foothold from a good state"
-        good += 1
-        o, g = state(good, 0.3)
-        po.publish(o)
-        pg.publish(g)
+
+    def answers_good_states(first_sec: int, deadline_s: float) -> None:
+        n, sec = len(got), first_sec
+        while len(got) == n:
+            assert time.monotonic() < deadline_s, "no foothold from a good state"
+            sec += 1
+            o, g = state(sec, 0.3)
+            po.publish(o)
+            pg.publish(g)
+            ctx.spin(0.2)
+        assert got[-1].header.stamp.sec > first_sec and len(got[-1].poses) == 4
+
+    answers_good_states(1000, deadline + 10)
+
+    # payloads that are no message at all (the node decodes raw CDR itself): rejected, counted, and
+    # the node goes on answering
+    from rclpy.serialization import serialize_message
+
+    before = rejected()
+    o, g = state(5000, 0.3)
+    cut_odom, junk_gait = serialize_message(o)[:40], b"\x00\x01\x00\x00" + b"\xff" * 12
+    while rejected() < before + 2:
+        assert time.monotonic() < deadline + 25, "the policy node never reported the undecodable payloads"
+        po.publish(cut_odom)
+        pg.publish(junk_gait)
         ctx.spin(0.2)
-    assert got[0].header.stamp.sec > 1000 and len(got[0].poses) == 4
+    answers_good_states(6000, deadline + 35)
 
 
 def _run_node(module: str, *args: str, tmp_path) -> subprocess.CompletedProcess:

@@ -146,12 +146,16 @@ def _make_node() -> Any:
                                                        QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
             self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers/policy", 10)
             self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-            self.create_subscription(Odometry, "odom", self._on_odom, qos)
-            self.create_subscription(JointState, "gait_state", self._on_gait, qos)
+            # raw payloads, decoded by the package's CDR codec (M.raw_decoder: 4-7x faster than rclpy's)
+            self._halves = StateHalves()
+            for msg_type, topic, add in ((Odometry, "odom", self._halves.add_odom),
+                                         (JointState, "gait_state", self._halves.add_gait)):
+                decode = M.raw_decoder(msg_type)
+                self.create_subscription(msg_type, topic, lambda data, d=decode, a=add, t=topic: self._on_half(data, d, a, t),
+                                         qos, raw=True)
             cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
             self.create_subscription(cmd_type, "cmd_vel", self._on_cmd, 10)
             self._diag_types = (DiagnosticArray, DiagnosticStatus, KeyValue)
-            self._halves = StateHalves()
             self._command = VelocityCommand()  # the controller's limits and rate limits
             self._command_t: float | None = None  # state stamp the command was last advanced to
             self._cmd_wall = -1e9
@@ -192,15 +196,20 @@ def _make_node() -> Any:
             self._command_t = t_s
             return c.current[0], c.current[1], c.current[2]
 
-        def _on_odom(self, msg: Any) -> None:
-            state = self._halves.add_odom(msg)
+        def _on_half(self, data: bytes, decode: Any, add: Any, topic: str) -> None:
+            """One half of a state (raw ``odom`` or ``gait_state``): decoded, paired, answered when complete."""
+            try:
+                msg = decode(data)
+            except ValueError as exc:
+                self._reject(f"{topic} payload undecodable: {exc}")
+                return
+            state = add(msg)
             if state is not None:
                 self._answer(*state)
 
-        def _on_gait(self, msg: Any) -> None:
-            state = self._halves.add_gait(msg)
-            if state is not None:
-                self._answer(*state)
+        def _reject(self, reason: Any) -> None:
+            self.rejected += 1
+            self.get_logger().warning(f"state rejected, no foothold: {reason}", throttle_duration_sec=2.0)
 
         def _answer(self, odom: Any, gait: Any) -> None:
             t0 = time.perf_counter()
@@ -212,8 +221,7 @@ def _make_node() -> Any:
                 if not np.all(np.isfinite(self._xy)):
                     raise self._StateError("the policy produced a non-finite foothold")
             except self._StateError as exc:
-                self.rejected += 1
-                self.get_logger().warning(f"state rejected, no foothold: {exc}", throttle_duration_sec=2.0)
+                self._reject(exc)
                 return
             self._msg = self._M.footholds(self._xy, st.time_s, msg=self._msg)  # one object, refilled
             self.pub_footholds.publish(self._msg)

@@ -105,7 +105,9 @@ def _make_node() -> Any:
             self._applied.header.frame_id = "heading"
             cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
             self.create_subscription(cmd_type, "cmd_vel", self._on_cmd_vel, 10)
-            self.create_subscription(PoseArray, "footholds", self._on_footholds, qos)
+            # raw payloads, decoded by the package's CDR codec (M.raw_decoder: 4x faster than rclpy's)
+            self._decode_footholds = M.raw_decoder(PoseArray)
+            self.create_subscription(PoseArray, "footholds", self._on_footholds, qos, raw=True)
             self.create_subscription(Vector3Stamped, "impulse", self._on_impulse, 10)
             self.create_subscription(Vector3Stamped, "throw_ball", self._on_ball, 10)
             self._M = M
@@ -137,9 +139,10 @@ def _make_node() -> Any:
             except ValueError as exc:
                 self.get_logger().warning(f"cmd_vel rejected: {exc}", throttle_duration_sec=2.0)
 
-        def _on_footholds(self, msg: Any) -> None:
+        def _on_footholds(self, data: bytes) -> None:
             now = time.perf_counter()
             try:
+                msg = self._decode_footholds(data)
                 xy, stamp = self._M.footholds_from_msg(msg)
                 with self.lock:
                     self.live.set_footholds(xy, stamp)

@@ -57,7 +57,8 @@ def _ip_rule(gain: float, clamp_m: float) -> InvertedPendulumPolicy:
 _IP_SPECS: dict[str, tuple[tuple[int, ...], str, Any]] = {
     "ip": ((2,), "ip:GAIN:CLAMP_M, e.g. ip:1.1:0.25 (the default rule)", _ip_rule),
     "ip-random": ((1,), "ip-random:SIGMA_M, e.g. ip-random:0.03", lambda sigma: RandomCorrectionIPPolicy(sigma_m=sigma)),
-    "ip-wide": ((1,), "ip-wide:OUTWARD_M, e.g. ip-wide:0.05", StanceOffsetPolicy),
+    "ip-wide": ((1, 3), "ip-wide:OUTWARD_M or ip-wide:OUTWARD_M:GAIN:CLAMP_M, e.g. ip-wide:0.05",
+                lambda outward, *rule: StanceOffsetPolicy(outward, base=_ip_rule(*rule) if rule else None)),
     "ip-estimated": ((0, 2), "ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15",
                      lambda delay_ms=20.0, error_mps=0.1: EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0,
                                                                                  error_mps=error_mps)),
@@ -68,7 +69,7 @@ def make_policy(spec: str) -> FootholdPolicy:
     """The foothold policy named by ``spec``: ``"ip"`` = the IP rule (the controller's default),
     ``"ip:GAIN:CLAMP_M"`` = the IP rule with another feedback gain k_fb and clamp (a baseline study),
     ``"ip-random:SIGMA_M"`` = the IP rule plus a random correction per swing (the null model of a
-    learned correction, :class:`sim_bridge.footholds.RandomCorrectionIPPolicy`), ``"ip-wide:OUTWARD_M"`` =
+    learned correction, :class:`sim_bridge.footholds.RandomCorrectionIPPolicy`), ``"ip-wide:OUTWARD_M[:GAIN:CLAMP_M]"`` =
     the IP rule with every foothold moved outward (a wider stance, :class:`~sim_bridge.footholds.StanceOffsetPolicy`),
     ``"ip-estimated:DELAY_MS:ERROR_MPS"`` = the IP rule on a delayed, erroneous velocity estimate
     (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), or the path of an

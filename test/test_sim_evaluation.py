@@ -76,7 +76,9 @@ def test_make_policy_ip_with_gain_and_clamp():
 
     wide = make_policy("ip-wide:0.05")
     assert isinstance(wide, StanceOffsetPolicy) and wide.outward_m == 0.05
-    for bad in ("ip-wide:x", "ip-wide:1.0", "ip-wide:"):
+    wide_rule = make_policy("ip-wide:0.1:1.3:0.3")  # on an IP rule of another gain and clamp
+    assert wide_rule.outward_m == 0.1 and wide_rule.base.feedback_gain == 1.3 and wide_rule.base.clamp_m == 0.3
+    for bad in ("ip-wide:x", "ip-wide:1.0", "ip-wide:", "ip-wide:0.1:1.3", "ip-wide:0.1:1.3:-1"):
         with pytest.raises(ValueError, match="ip-wide:OUTWARD_M"):
             make_policy(bad)
 

@@ -14,7 +14,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="ip",
                         help="foothold policy: 'ip' (the inverted-pendulum rule), 'ip:GAIN:CLAMP_M' (the rule with another "
                              "k_fb and clamp), 'ip-random:SIGMA_M' (plus a random correction per swing: a null model), "
-                             "'ip-wide:OUTWARD_M' (every foothold moved outward: a wider stance), "
+                             "'ip-wide:OUTWARD_M[:GAIN:CLAMP_M]' (every foothold moved outward: a wider stance; "
+                             "optionally on the rule of that k_fb and clamp), "
                              "'ip-estimated:DELAY_MS:ERROR_MPS' (the rule on an imperfect velocity "
                              "estimate) or a model file (.xml / .slfn)")
     parser.add_argument("--baseline", default=None,

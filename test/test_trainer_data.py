@@ -248,3 +248,21 @@ def test_a_campaign_can_refine_a_learned_policy(tmp_path):
             replace(tiny, base_outward_m=bad)
     with pytest.raises(FileNotFoundError, match="no campaign bags"):
         train(tiny, tmp_path / "camp", extra_campaigns=[tmp_path / "nowhere"], workers=1)
+
+
+def test_the_base_policy_is_named_and_read_back_from_a_campaign_manifest(tmp_path):
+    import json
+    from dataclasses import replace
+
+    from elm_footstep.trainer.pipeline import _campaign_base, base_description
+
+    tiny = load_preset("tiny")
+    assert base_description(tiny) == "the IP rule"
+    wide = replace(tiny, base_outward_m=0.12)
+    assert base_description(wide) == "the IP rule with every foothold 0.12 m outward"
+    assert base_description(replace(tiny, base_model="m.slfn")) == "the learned policy m.slfn"
+    (tmp_path / "campaign.json").write_text(json.dumps({"preset": wide.as_dict(), "seed": 1}))
+    assert _campaign_base(tmp_path) == base_description(wide)
+    assert _campaign_base(tmp_path / "nowhere") is None  # no manifest: nothing to compare
+    (tmp_path / "campaign.json").write_text("{not json")
+    assert _campaign_base(tmp_path) is None

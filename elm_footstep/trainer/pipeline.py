@@ -7,6 +7,7 @@ case), ``bags/case_NNNNN/`` (rosbag2 MCAP bags), ``model.xml`` / ``model.slfn`` 
 """
 from __future__ import annotations
 
+import json
 import logging
 import os
 import time
@@ -15,7 +16,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .campaign import BAGS_DIR, CampaignSummary, atomic_write_json, make_executor, run_campaign
+from .campaign import BAGS_DIR, MANIFEST, CampaignSummary, atomic_write_json, make_executor, run_campaign
 from .dataset import build_dataset
 from .fit import fit_model
 from .presets import TrainerPreset
@@ -47,6 +48,24 @@ def quick_evaluation(model_path: Path, n: int, seed: int = 0, impulse_scale: flo
     return out
 
 
+def base_description(preset: TrainerPreset) -> str:
+    """The policy a campaign's corrections were optimised around, in words (the model card's ``base_policy``)."""
+    what = f"the learned policy {preset.base_model}" if preset.base_model else "the IP rule"
+    if preset.base_outward_m:
+        what += f" with every foothold {preset.base_outward_m:g} m outward"
+    return what
+
+
+def _campaign_base(campaign_dir: Path) -> str | None:
+    """:func:`base_description` of an earlier campaign, from its manifest (None when unreadable)."""
+    try:
+        values = json.loads((campaign_dir / MANIFEST).read_text())["preset"]
+        return base_description(TrainerPreset.from_mapping(values.get("name", "custom"),
+                                                           {k: v for k, v in values.items() if k != "name"}))
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, workers: int = 0,
           scheduler: str = "", command: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
           mp_context: Any = None, extra_campaigns: Sequence[str | os.PathLike[str]] = ()) -> dict[str, Any]:
@@ -66,6 +85,12 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
                                "scheduler": scheduler or "local", "workers": workers or (os.cpu_count() or 1)}
     summary.update({f"campaign_{k}": v for k, v in camp.figures().items()})
     t_data = time.perf_counter()
+    base = base_description(preset)
+    for d in map(Path, extra_campaigns):
+        other = _campaign_base(d)
+        if other is not None and other != base:
+            logger.warning("%s was optimised around %s, this campaign around %s: the swings the corrections "
+                           "did not touch follow different footholds in the two", d, other, base)
     bags = []
     for d in (root, *map(Path, extra_campaigns)):
         if not (d / BAGS_DIR).is_dir():
@@ -82,7 +107,8 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary["dataset_damaged"] = "; ".join(f"{p.name}: {why}" for p, why in data.damaged)
     card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
                         + "".join(f" + bags of {Path(d).resolve()}" for d in extra_campaigns),
-            "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid"}
+            "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid",
+            "base_policy": base}
     fit = fit_model(data, preset, root, seed, card_extra=card)
     summary.update({"fit_s": fit.fit_s, "test_rmse_mm": fit.test_rmse_mm, "test_mean_error_mm": fit.test_mean_error_mm,
                     "train_rmse_mm": fit.train_rmse_mm, "model_kernels": fit.n_kernels,

@@ -6,5 +6,5 @@
     cmd_vel_timeout_s: 0.5
     state_timeout_s: 0.5
     marker_rate_hz: 20.0
-    state_queue_depth: 5        # keep-last depth of odom/gait_state: fresh states over a backlog
+    state_queue_depth: 40       # keep-last depth of odom/gait_state (100 ms at 400 Hz): a stall shorter than that loses no state
     diagnostics_period_s: 1.0

@@ -4,7 +4,8 @@ Two bare rclpy processes exchange the same messages as the sim bridge and the po
 same QoS (reliable) and the same threading: ``ping`` publishes a ``nav_msgs/Odometry`` from a
 400 Hz loop thread while its main thread spins the executor; ``pong`` answers each one at once with
 a ``geometry_msgs/PoseArray`` of four poses carrying the same stamp. No simulation, no features, no
-model: what remains is the cost of two publications, two deliveries and two Python callbacks.
+model: what remains is the cost of two publications, two deliveries and two Python callbacks. Each
+round trip is timed as the sim bridge times its states: from the return of the publication.
 
     python -m elm_footstep.bench.echo_peer pong
     python -m elm_footstep.bench.echo_peer ping SECONDS OUT.json
@@ -81,13 +82,17 @@ def main(argv: Sequence[str] | None = None) -> int:
                     time.sleep(wait)
                 key = k * 2_500_000
                 msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(key, 1_000_000_000)
-                with lock:
+                with lock:  # entered before the publication, so that no answer can come before it
                     sent[key] = time.perf_counter()
                     while len(sent) > 200:
                         sent.pop(next(iter(sent)))
                         if state["first"]:
                             state["lost"] += 1
                 pub.publish(msg)
+                out_t = time.perf_counter()  # timed from here, as the sim bridge times a state
+                with lock:
+                    if key in sent:
+                        sent[key] = out_t
             time.sleep(0.5)
             done.set()
         thread = threading.Thread(target=loop, daemon=True)

@@ -2,8 +2,10 @@
 
 Starts the sim bridge and the policy node as separate processes on a private ROS domain, lets the
 robot trot at 0.4 m/s for ``--seconds`` of real time, and reads the sim bridge's own measurement:
-for every state it publishes after a 5 s warm-up (discovery), the wall time until the foothold
-message stamped with that state comes back. ``lost`` counts states never answered.
+for every state it publishes after a 5 s warm-up (discovery), the wall time from the moment the
+state is out (the publication of its last message, ``odom``, has returned; ``gait_state`` goes
+first) until the foothold message stamped with that state comes back. ``lost`` counts states never
+answered.
 
 The peer, measured first in the same run (``--peer-seconds``): two bare rclpy processes exchanging the
 same message types at 400 Hz with the same QoS and threading (:mod:`elm_footstep.bench.echo_peer`),

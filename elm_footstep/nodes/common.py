@@ -8,6 +8,7 @@ names the file and the parameter (rcl's own parser error is not that clear).
 """
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import sys
@@ -372,6 +373,12 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
             return EXIT_STARTUP
         executor = SingleThreadedExecutor()
         executor.add_node(node)
+        # Everything built so far (rclpy, numpy, the model, the message classes: ~10^5 objects) lives as
+        # long as the node: out of the collector's way, so that a full collection no longer walks it.
+        # Such a collection paused the policy node for tens of ms at 400 Hz, long enough to overflow its
+        # state queue (bench latency: the same 5-14 consecutive states lost in every run).
+        gc.collect()
+        gc.freeze()
         finished = getattr(node, "finished", None)
         foreground = getattr(node, "foreground", None)
         try:

@@ -34,8 +34,9 @@ PARAMS = (
     Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (wall s) counts as a zero command (as the sim bridge does)"),
     Param("state_timeout_s", 0.5, "no state for this long (wall s): report it stale"),
     Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz (0 = off)"),
-    Param("state_queue_depth", 5, "states queued per topic (reliable, keep last): a node that falls behind "
-                                  "answers fresh states instead of a backlog (5 = 12.5 ms at 400 Hz)"),
+    Param("state_queue_depth", 40, "states queued per topic (reliable, keep last; 40 = 100 ms at 400 Hz): a stall "
+                                   "of the process shorter than that loses no state (its backlog is answered in a "
+                                   "few ms); a longer one answers the newest states instead of the whole backlog"),
     Param("diagnostics_period_s", 1.0, "period of the latency report on /diagnostics and the log, s"),
 )
 

@@ -253,17 +253,25 @@ def _make_node() -> Any:
             self.pub_joints.publish(reuse["joints"])
             reuse["imu"] = M.imu(snap, self.p.base_frame, reuse.get("imu"))
             self.pub_imu.publish(reuse["imu"])
+            # the state's two halves: gait_state first, odom last; a state is out when its last half is,
+            # and its round trip is timed from there (the policy node pairs the halves in either order)
+            reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
+            self.pub_gait.publish(reuse["gait"])
             reuse["odom"] = M.odometry(snap, self.p.odom_frame, self.p.base_frame, reuse.get("odom"))
-            self.pub_odom.publish(reuse["odom"])
-            if snap.time_s >= self.p.round_trip_from_s:  # before: a warm-up, not timed
-                with self.lock:
+            timed = snap.time_s >= self.p.round_trip_from_s  # before: a warm-up, not timed
+            if timed:
+                with self.lock:  # entered before the publication, so that no answer can come before it
                     self._sent[key] = time.perf_counter()
                     while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
                         self._sent.popitem(last=False)
                         if self._first_answer:
                             self.lost += 1
-            reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
-            self.pub_gait.publish(reuse["gait"])
+            self.pub_odom.publish(reuse["odom"])
+            if timed:
+                out = time.perf_counter()
+                with self.lock:
+                    if key in self._sent:  # not answered yet (else timed from just before the publication)
+                        self._sent[key] = out
             if snap.ball_position_world is not None and snap.ball_position_world[2] < 20.0:
                 self.pub_ball.publish(M.ball_pose(snap.ball_position_world, snap.time_s, self.p.odom_frame))
 

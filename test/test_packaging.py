@@ -109,8 +109,10 @@ def test_pip_install_puts_executables_on_path_and_in_the_ament_index(tmp_path):
     prefix = tmp_path / "prefix"
     build_src = tmp_path / "src"
     shutil.copytree(REPO, build_src, ignore=IGNORE)
-    pip = subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "--no-build-isolation", "-q",
-                          "--prefix", str(prefix), str(build_src)], capture_output=True, text=True, timeout=600)
+    # --ignore-installed: without it pip uninstalls the copy of the environment running the tests first
+    pip = subprocess.run([sys.executable, "-m", "pip", "install", "--ignore-installed", "--no-deps",
+                          "--no-build-isolation", "-q", "--prefix", str(prefix), str(build_src)],
+                         capture_output=True, text=True, timeout=600)
     assert pip.returncode == 0, pip.stderr
     site = Path(sysconfig.get_path("purelib", vars={"base": str(prefix), "platbase": str(prefix)}))
     env = clean_env(PATH=f"{prefix / 'bin'}{os.pathsep}{os.environ['PATH']}", PYTHONPATH=str(site),

@@ -105,8 +105,9 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     summary["dataset_test_bag_names"] = "; ".join(p.name if p.parent.parent == root else str(p)
                                                   for p in data.test_bags)
     summary["dataset_damaged"] = "; ".join(f"{p.name}: {why}" for p, why in data.damaged)
-    card = {"campaign": f"{root.resolve()} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
-                        + "".join(f" + bags of {Path(d).resolve()}" for d in extra_campaigns),
+    # the directories as the command named them (the card travels with the model, the machine does not)
+    card = {"campaign": f"{root} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
+                        + "".join(f" + bags of {Path(d)}" for d in extra_campaigns),
             "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid",
             "base_policy": base}
     fit = fit_model(data, preset, root, seed, card_extra=card)

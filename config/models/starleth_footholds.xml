@@ -17,13 +17,14 @@
     <entry key="test_rmse_mm">10.501</entry>
     <entry key="test_mean_error_mm">4.310</entry>
     <entry key="train_rmse_mm">20.226</entry>
-    <entry key="fit_s">21.96</entry>
+    <entry key="fit_s">24.40</entry>
     <entry key="target">ip_correction</entry>
     <entry key="target_meaning">the correction added to the IP rule's foothold on the same state (heading frame, m; left-leg frame)</entry>
     <entry key="symmetry">right legs mirrored onto the left (y -&gt; -y); fore and hind shared</entry>
-    <entry key="campaign">/work/runs/wide5 (preset medium_wide, seed 5, 320 cases)</entry>
-    <entry key="command">elm-footstep train --preset medium_wide --out /work/runs/wide5 --seed 5</entry>
+    <entry key="campaign">runs/wide5 (preset medium_wide, seed 5, 320 cases)</entry>
+    <entry key="command">elm-footstep train --preset medium_wide --out runs/wide5 --seed 5</entry>
     <entry key="pool_linear_sigmoid">12 linear + 8000 sigmoid</entry>
+    <entry key="base_policy">the IP rule with every foothold 0.12 m outward</entry>
   </card>
   <inputs>
     <input name="base_vx_body_mps" unit="m/s" mean="0.2829265" scale="0.7777614"/>

@@ -21,5 +21,8 @@ def test_policy_killed_while_trotting_falls_back_to_ip_and_resumes(tmp_path):
     assert 0 < f["fallback_delay_s"] <= f["foothold_timeout_s"] + 0.4, out.explain()
     assert f["falls_total"] == 0, out.explain()
     assert f["distance_m"] >= 0.7 * 0.4 * 10.0, out.explain()
-    assert f["footholds_after_kill"] <= 50, out.explain()  # only what was in flight at the kill
+    # nothing arrives from the dead node once what was in flight at the kill has (its count is read from
+    # diagnostics a second after the kill; footholds_after_kill also holds those of up to a second before it)
+    assert f["footholds_late"] == 0, out.explain()
+    assert f["footholds_after_kill"] <= 450, out.explain()
     assert out.ok, out.explain()

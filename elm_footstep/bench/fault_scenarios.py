@@ -163,6 +163,10 @@ def policy_killed(workdir: Path, speed_mps: float = 0.4, trot_s: float = 10.0) -
         received = g.value("sim_bridge", "footholds_received")
         t_kill, (x0, y0) = g.sim_time, g.position()
         g.procs[1].kill()
+        # the count of received footholds once what was in flight at the kill has arrived (the sim
+        # bridge's diagnostics come once a second, so ``received`` above may be up to a second old)
+        g.until(lambda: g.value("sim_bridge", "sim_time_s", 0) >= t_kill + 1.0, 60, "diagnostics after the kill")
+        settled = g.value("sim_bridge", "footholds_received")
         g.until_sim_time(t_kill + trot_s, 20 * trot_s + 30)
         g.until(lambda: g.value("sim_bridge", "sim_time_s", 0) >= t_kill + trot_s, 30, "diagnostics after the trot")
         x1, y1 = g.position()
@@ -170,7 +174,8 @@ def policy_killed(workdir: Path, speed_mps: float = 0.4, trot_s: float = 10.0) -
                    fallback_delay_s=g.value("sim_bridge", "last_fallback_delay_s"),
                    source_after_kill=g.diag["sim_bridge"]["foothold_source"],
                    distance_m=math.hypot(x1 - x0, y1 - y0),
-                   footholds_after_kill=g.value("sim_bridge", "footholds_received") - received)
+                   footholds_after_kill=g.value("sim_bridge", "footholds_received") - received,
+                   footholds_late=g.value("sim_bridge", "footholds_received") - settled)
         t_restart = g.sim_time
         received = g.value("sim_bridge", "footholds_received")
         g.start("policy")

@@ -26,8 +26,7 @@ import numpy as np
 
 from sim_bridge.footholds import FEATURE_NAMES, N_FEATURES, FootholdState
 from sim_bridge.gait import GaitParameters, GaitPattern
-from sim_bridge.robot import RIGHT_LEGS  # the model is fitted in the left legs' frame, mirrored for these
-from sim_bridge.robot import LEGS
+from sim_bridge.robot import LEGS, RIGHT_LEGS  # the model is fitted in the left legs' frame, mirrored for RIGHT_LEGS
 
 FEATURE_UNITS: tuple[str, ...] = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "m", "rad", "rad", "m/s", "rad/s", "")
 ACTION_NAMES: tuple[str, ...] = ("foothold_x_heading_m", "foothold_y_heading_m")

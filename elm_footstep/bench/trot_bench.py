@@ -61,9 +61,8 @@ def run(args: argparse.Namespace) -> int:
     import os
     from concurrent.futures import ProcessPoolExecutor
 
-    from elm_footstep.report import format_table, write_json
-
     from elm_footstep.evaluation import make_policy
+    from elm_footstep.report import format_table, write_json
 
     try:
         make_policy(args.policy)  # a bad spec or model file is named before any worker starts

@@ -41,7 +41,8 @@ def _preset_params() -> tuple[Param, ...]:
 
 
 PARAMS = (
-    Param("preset", "tiny", "campaign preset: tiny, small, medium, small_refine or paper"),
+    Param("preset", "tiny", "campaign preset of config/trainer.yaml, e.g. tiny (tests), small, medium_wide "
+                            "(the shipped model), paper; an unknown name is answered with the list"),
     Param("out", "", "campaign directory (required; an existing campaign there is resumed)"),
     Param("workers", 0, "local worker processes (0 = all cores)"),
     Param("scheduler", "", "Dask scheduler tcp://HOST:PORT ('' = a local process pool)"),

@@ -8,3 +8,4 @@
     marker_rate_hz: 20.0
     state_queue_depth: 40       # keep-last depth of odom/gait_state (100 ms at 400 Hz): a stall shorter than that loses no state
     diagnostics_period_s: 1.0
+    executor: events            # events (rclpy EventsExecutor: about half the round-trip latency) | single (SingleThreadedExecutor)

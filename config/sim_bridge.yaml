@@ -17,3 +17,4 @@
     base_frame: base
     round_trip_from_s: 0.0      # s of sim time not timed (warm-up) in the round-trip figures
     stats_file: ""
+    executor: events            # events (rclpy EventsExecutor) | single (SingleThreadedExecutor)

@@ -22,14 +22,17 @@ def _diag_values(msg, name: str) -> dict[str, str] | None:
 
 
 
-def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(ros):
+@pytest.mark.parametrize("executor", ["events", "single"])
+def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(ros, executor):
+    """With either executor of the two nodes (parameter ``executor``; ``events`` is the default)."""
     from diagnostic_msgs.msg import DiagnosticArray
-    from geometry_msgs.msg import PoseArray, Twist, Vector3Stamped
+    from geometry_msgs.msg import PoseArray, Twist, TwistStamped, Vector3Stamped
     from nav_msgs.msg import Odometry
 
     ctx, start, _ = ros
-    sim = start("elm_footstep.nodes.sim", "-p", "rate_factor:=1.5", "-p", "reset_on_fall:=false")
-    start("elm_footstep.nodes.policy")
+    sim = start("elm_footstep.nodes.sim", "-p", "rate_factor:=1.5", "-p", "reset_on_fall:=false",
+                "-p", f"executor:={executor}")
+    start("elm_footstep.nodes.policy", "-p", f"executor:={executor}")
     node = ctx.node
     cmd = node.create_publisher(Twist, "cmd_vel", 10)
     imp = node.create_publisher(Vector3Stamped, "impulse", 10)
@@ -47,6 +50,18 @@ def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(
 
     twist = Twist()
     twist.linear.x = 0.4
+    # the window opens once the controller follows the full command (cmd_vel/applied: bounded and
+    # rate-limited) and the torso has had a second to speed up: 10 s of it are 4 m commanded
+    applied: list = []
+    node.create_subscription(TwistStamped, "cmd_vel/applied", applied.append, 10)
+
+    def command_and_spin() -> None:
+        cmd.publish(twist)
+        ctx.spin(0.05)
+    wait_for(lambda: applied and applied[-1].twist.linear.x >= 0.4 - 1e-9, 30, "the full command", command_and_spin)
+    t_settled = t(odom[-1]) + 1.0
+    while t(odom[-1]) < t_settled:
+        command_and_spin()
     t_start = t(odom[-1])
     x_start = odom[-1].pose.pose.position.x
     pushed = False
@@ -62,6 +77,7 @@ def test_trots_after_cmd_vel_with_footholds_from_the_policy_and_survives_a_push(
         assert sim.proc.poll() is None, sim.output()
     distance = odom[-1].pose.pose.position.x - x_start
     assert distance >= 0.8 * 0.4 * 10.0, f"covered {distance:.2f} m in 10 s at 0.4 m/s"
+    print(f"[{executor}] covered {distance:.2f} m in 10 s at 0.4 m/s")
     wait_for(lambda: "sim_bridge" in diags and "policy" in diags, 10, "diagnostics", ctx.spin)
     wait_for(lambda: int(diags["sim_bridge"]["impulses"]) == 1, 10, "the push to be counted", ctx.spin)
     ctx.spin(2.0)
@@ -166,6 +182,13 @@ def test_missing_or_malformed_model_fails_at_start_up(tmp_path):
     bad.write_text("<slfn format='elm_footstep.slfn' version='1'>")
     run = _run_node("elm_footstep.nodes.policy", "--ros-args", "-p", f"model:={bad}", tmp_path=tmp_path)
     assert run.returncode != 0 and str(bad) in run.stderr and "malformed XML" in run.stderr
+
+
+@pytest.mark.parametrize("module", ["elm_footstep.nodes.policy", "elm_footstep.nodes.sim"])
+def test_unknown_executor_fails_at_start_up(tmp_path, module):
+    run = _run_node(module, "--ros-args", "-p", "executor:=multi", "-p", "model:=ip", tmp_path=tmp_path)
+    assert run.returncode != 0
+    assert "parameter 'executor' must be one of events, single, got 'multi'" in run.stderr, run.stderr
 
 
 def test_sim_bridge_rejects_bad_parameters_at_start_up(tmp_path):

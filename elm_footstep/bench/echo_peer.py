@@ -5,10 +5,12 @@ same QoS (reliable) and the same threading: ``ping`` publishes a ``nav_msgs/Odom
 400 Hz loop thread while its main thread spins the executor; ``pong`` answers each one at once with
 a ``geometry_msgs/PoseArray`` of four poses carrying the same stamp. No simulation, no features, no
 model: what remains is the cost of two publications, two deliveries and two Python callbacks. Each
-round trip is timed as the sim bridge times its states: from the return of the publication.
+round trip is timed as the sim bridge times its states: from the return of the publication. Both
+processes spin the executor the nodes do (``EXECUTOR``: ``events``, the default, or ``single``; see
+:func:`elm_footstep.nodes.common.make_executor`).
 
-    python -m elm_footstep.bench.echo_peer pong
-    python -m elm_footstep.bench.echo_peer ping SECONDS OUT.json
+    python -m elm_footstep.bench.echo_peer pong [EXECUTOR]
+    python -m elm_footstep.bench.echo_peer ping SECONDS OUT.json [EXECUTOR]
 """
 from __future__ import annotations
 
@@ -21,8 +23,9 @@ from typing import Sequence
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    if not argv or argv[0] not in ("ping", "pong") or (argv[0] == "ping" and len(argv) != 3):
-        sys.stderr.write("usage: echo_peer pong | echo_peer ping SECONDS OUT.json\n")
+    n_args = {"pong": (1, 2), "ping": (3, 4)}
+    if not argv or argv[0] not in n_args or len(argv) not in n_args[argv[0]]:
+        sys.stderr.write("usage: echo_peer pong [EXECUTOR] | echo_peer ping SECONDS OUT.json [EXECUTOR]\n")
         return 2
     import rclpy
     from geometry_msgs.msg import Pose, PoseArray
@@ -30,12 +33,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     from rclpy.executors import ExternalShutdownException
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-    from elm_footstep.nodes.common import Window
+    from elm_footstep.nodes.common import EXECUTOR_PARAM, Window, make_executor, spin_executor
 
     rclpy.init()
     qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
     role = argv[0]
     node = rclpy.create_node(f"latency_echo_{role}")
+    node.declare_parameter("executor", argv[-1] if len(argv) in (2, 4) else EXECUTOR_PARAM.default)
+    executor = make_executor(node)
+    executor.add_node(node)
     try:
         if role == "pong":
             pub = node.create_publisher(PoseArray, "echo/footholds", qos)
@@ -46,7 +52,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 answer.header.stamp = msg.header.stamp
                 pub.publish(answer)
             node.create_subscription(Odometry, "echo/odom", on_state, qos)
-            rclpy.spin(node)
+            spin_executor(executor)
             return 0
 
         seconds, out = float(argv[1]), argv[2]
@@ -98,7 +104,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         thread = threading.Thread(target=loop, daemon=True)
         thread.start()
         while not done.is_set():
-            rclpy.spin_once(node, timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
         with lock:
             p50, p99 = rtts.percentiles(50, 99)
             figures = {"p50_ms": p50 * 1e3, "p99_ms": p99 * 1e3, "answered": len(rtts),
@@ -109,6 +115,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         return 0
     finally:
+        executor.shutdown(timeout_sec=2.0)
         node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()

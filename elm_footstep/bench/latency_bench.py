@@ -8,7 +8,7 @@ first) until the foothold message stamped with that state comes back. ``lost`` c
 answered.
 
 The peer, measured first in the same run (``--peer-seconds``): two bare rclpy processes exchanging the
-same message types at 400 Hz with the same QoS and threading (:mod:`elm_footstep.bench.echo_peer`),
+same message types at 400 Hz with the same QoS, threading and executor (``--executor``) (:mod:`elm_footstep.bench.echo_peer`),
 i.e. the round trip with no simulation, feature map or model in it: the floor of rclpy + DDS on this
 machine, against which the product's figure is read.
 """
@@ -20,6 +20,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..nodes.common import EXECUTOR_PARAM, EXECUTORS
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", metavar="PATH", help="write the figures as one flat JSON object")
@@ -27,18 +29,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--model", default="", help="policy node's model parameter (default: its default)")
     parser.add_argument("--peer-seconds", type=float, default=20.0,
                         help="duration of the bare rclpy echo peer, s (0 = skip it)")
+    parser.add_argument("--executor", choices=EXECUTORS, default=EXECUTOR_PARAM.default,
+                        help="rclpy executor of both nodes and of the peer (the nodes' 'executor' parameter)")
 
 
-def _peer(env: dict[str, str], tmp_path: Path, seconds: float) -> dict[str, float]:
+def _peer(env: dict[str, str], tmp_path: Path, seconds: float, executor: str) -> dict[str, float]:
     """Round trip of the bare rclpy echo (see the module docstring)."""
     import subprocess
     import sys
 
     out = tmp_path / "peer.json"
     peer = [sys.executable, "-m", "elm_footstep.bench.echo_peer"]
-    pong = subprocess.Popen(peer + ["pong"], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    pong = subprocess.Popen(peer + ["pong", executor], env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        subprocess.run(peer + ["ping", str(seconds), str(out)], env=env, timeout=seconds + 90, check=True,
+        subprocess.run(peer + ["ping", str(seconds), str(out), executor], env=env, timeout=seconds + 90, check=True,
                        stdout=subprocess.DEVNULL)
     finally:
         pong.terminate()
@@ -58,11 +62,13 @@ def run(args: argparse.Namespace) -> int:
         peer = None
         if args.peer_seconds > 0:
             print(f"[bench latency] peer: bare rclpy echo for {args.peer_seconds:.0f} s ...", flush=True)
-            peer = _peer(env, tmp_path, args.peer_seconds)
-        policy = NodeProcess("policy", ["-p", f"model:={args.model}"] if args.model else [], env, tmp_path)
+            peer = _peer(env, tmp_path, args.peer_seconds, args.executor)
+        executor = ["-p", f"executor:={args.executor}"]
+        policy = NodeProcess("policy", executor + (["-p", f"model:={args.model}"] if args.model else []), env, tmp_path)
         time.sleep(1.0)
         sim = NodeProcess("sim_bridge", ["-p", f"duration_s:={warmup_s + args.seconds}", "-p", "rate_factor:=1.0",
-                                         "-p", f"stats_file:={stats}", "-p", f"round_trip_from_s:={warmup_s}", "-p", "cmd_vel_timeout_s:=0.0"],
+                                         "-p", f"stats_file:={stats}", "-p", f"round_trip_from_s:={warmup_s}",
+                                         "-p", "cmd_vel_timeout_s:=0.0", *executor],
                           env, tmp_path)
         print(f"[bench latency] sim bridge + policy node over DDS for {warmup_s + args.seconds:.0f} s ...", flush=True)
         code = sim.wait(warmup_s + args.seconds + 60.0)
@@ -75,7 +81,8 @@ def run(args: argparse.Namespace) -> int:
             raise SystemExit("[bench latency] the sim bridge wrote no statistics (see its log above)")
         fig = json.loads(stats.read_text())
     figures = {"p50_ms": fig["p50_ms"], "p99_ms": fig["p99_ms"], "lost": fig["lost"],
-               "answered": fig["answered"], "falls": fig["falls"], "seconds": warmup_s + args.seconds}
+               "answered": fig["answered"], "falls": fig["falls"], "seconds": warmup_s + args.seconds,
+               "executor": args.executor}
     if peer is not None:
         figures.update({f"peer_{k}": v for k, v in peer.items()})
         figures["peer_seconds"] = args.peer_seconds

@@ -233,6 +233,37 @@ def declare_parameters(node: Any, params: Sequence[Param]) -> SimpleNamespace:
     return SimpleNamespace(**values)
 
 
+EXECUTORS = ("events", "single")
+
+#: The executor parameter of the 400 Hz nodes (the sim bridge and the policy node).
+EXECUTOR_PARAM = Param(
+    "executor", "events",
+    "rclpy executor: 'events' (rclpy.experimental.EventsExecutor: callbacks dispatched from C++, the "
+    "state -> foothold round trip at about half the latency of 'single') or 'single' "
+    "(SingleThreadedExecutor, rclpy's default)")
+
+
+def make_executor(node: Any) -> Any:
+    """The executor that spins ``node``: its ``executor`` parameter when it declares one
+    (:data:`EXECUTOR_PARAM`), else rclpy's SingleThreadedExecutor. StartupError for an unknown name.
+
+    The EventsExecutor of the PyPI wheels (rclpy 7.1.5) busy-waits in ``spin()`` (a full core with
+    nothing to do); :func:`spin_executor` therefore spins it with ``spin_once(timeout)``, which sleeps."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    name = node.get_parameter("executor").value if node.has_parameter("executor") else "single"
+    if name not in EXECUTORS:
+        raise StartupError(f"parameter 'executor' must be one of {', '.join(EXECUTORS)}, got {name!r}")
+    if name == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+        except ImportError:
+            node.get_logger().warning("this rclpy has no EventsExecutor: using SingleThreadedExecutor")
+        else:
+            return EventsExecutor()
+    return SingleThreadedExecutor()
+
+
 def wall_timer(node: Any, period_s: float, callback: Callable[[], Any]) -> Any:
     """A timer on the steady (wall) clock: it keeps running with ``use_sim_time`` when no /clock
     comes (ROS-time timers then never fire), for watchdogs, discovery and housekeeping."""
@@ -345,7 +376,7 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     import threading
 
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from rclpy.signals import SignalHandlerOptions
 
     # A graceful node takes SIGINT/SIGTERM from here on, also while it is being built: a signal that
@@ -367,11 +398,11 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     try:
         try:
             node = spec.factory()
+            executor = make_executor(node)
         except StartupError as exc:
             sys.stderr.write(f"{spec.executable}: {exc}\n")
             startup_failed = True
             return EXIT_STARTUP
-        executor = SingleThreadedExecutor()
         executor.add_node(node)
         # Everything built so far (rclpy, numpy, the model, the message classes: ~10^5 objects) lives as
         # long as the node: out of the collector's way, so that a full collection no longer walks it.
@@ -399,7 +430,7 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
                 while rclpy.ok() and not finished.done():
                     executor.spin_once(timeout_sec=0.1)
             else:
-                executor.spin()
+                spin_executor(executor)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         except StartupError as exc:
@@ -430,9 +461,19 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
                 os._exit(EXIT_STARTUP)
 
 
+def spin_executor(executor: Any) -> None:
+    """``executor.spin()``, except for the EventsExecutor (see :func:`make_executor`)."""
+    from rclpy.executors import Executor
+    if isinstance(executor, Executor):
+        executor.spin()
+        return
+    while executor.context.ok():
+        executor.spin_once(timeout_sec=0.1)
+
+
 def _spin_quietly(executor: Any) -> None:
     from rclpy.executors import ExternalShutdownException
     try:
-        executor.spin()
+        spin_executor(executor)
     except (ExternalShutdownException, KeyboardInterrupt):
         pass

@@ -25,7 +25,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, Window, declare_parameters, run_node, wall_timer
+from elm_footstep.nodes.common import (EXECUTOR_PARAM, NodeSpec, Param, StartupError, Window, declare_parameters,
+                                       run_node, wall_timer)
 
 PARAMS = (
     Param("model", "", "SLFN model file (.xml or .slfn); empty = the shipped model if any, else the IP rule; "
@@ -38,6 +39,7 @@ PARAMS = (
                                    "of the process shorter than that loses no state (its backlog is answered in a "
                                    "few ms); a longer one answers the newest states instead of the whole backlog"),
     Param("diagnostics_period_s", 1.0, "period of the latency report on /diagnostics and the log, s"),
+    EXECUTOR_PARAM,
 )
 
 SHIPPED_MODEL = "config/models/starleth_footholds.slfn"

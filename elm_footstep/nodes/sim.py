@@ -22,8 +22,8 @@ import threading
 import time
 from typing import Any, Sequence
 
-from elm_footstep.nodes.common import (NodeSpec, Param, StartupError, Window, declare_parameters, input_file,
-                                       output_file, run_node)
+from elm_footstep.nodes.common import (EXECUTOR_PARAM, NodeSpec, Param, StartupError, Window, declare_parameters,
+                                       input_file, output_file, run_node)
 
 PARAMS = (
     Param("rate_factor", 1.0, "simulated seconds per wall-clock second (0 = as fast as possible)"),
@@ -44,6 +44,7 @@ PARAMS = (
     Param("round_trip_from_s", 0.0, "time state -> foothold round trips (and count lost states) from this simulated "
           "time on: a warm-up for discovery (0 = from the start)"),
     Param("stats_file", "", "on exit, write the run's figures (falls, distance, round trip) here as JSON"),
+    EXECUTOR_PARAM,
 )
 
 ROUND_TRIP_WINDOW = 200_000  # round trips kept for the statistics (over 8 min at 400 Hz)

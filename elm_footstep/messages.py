@@ -143,6 +143,47 @@ def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME, msg: An
     return msg
 
 
+class FootholdsPayload:
+    """The serialised (CDR) ``footholds`` PoseArray of :func:`footholds`, refilled in place: what the
+    policy node publishes (``Publisher.publish`` takes bytes), because rclpy's conversion of a Python
+    PoseArray for publication costs about 20 µs more than publishing its bytes (2-core Xeon).
+
+    The layout is not written out here: it is taken from rclpy's own serialisation of a template
+    made by :func:`footholds` (the offsets of a distinctive stamp and of distinctive positions), so
+    ``payload(xy, t_s)`` is byte for byte ``serialize_message(footholds(xy, t_s, frame_id))``.
+    """
+
+    _SEC, _NSEC = 0x5A5A5A5A, 0x3C3C3C3C  # a stamp no serialisation of the rest can contain
+
+    def __init__(self, frame_id: str = HEADING_FRAME) -> None:
+        import struct
+
+        from rclpy.serialization import serialize_message
+
+        marks = 1.0e300 + np.arange(8.0) * 1e290  # distinctive doubles, one per position component
+        template = footholds(marks.reshape(4, 2), 0.0, frame_id)
+        template.header.stamp.sec, template.header.stamp.nanosec = self._SEC, self._NSEC
+        buf = bytearray(serialize_message(template))
+        stamp_at = buf.find(struct.pack("<iI", self._SEC, self._NSEC))
+        at = [buf.find(struct.pack("<d", m)) for m in marks]
+        if buf[:2] != b"\x00\x01" or stamp_at < 0 or min(at) < 0:
+            raise RuntimeError("unexpected serialisation of geometry_msgs/PoseArray (not little-endian CDR)")
+        stride = at[2] - at[0]
+        if any(at[2 * i] != at[0] + i * stride or at[2 * i + 1] != at[2 * i] + 8 for i in range(4)):
+            raise RuntimeError("unexpected layout of the serialised PoseArray")
+        self._buf = buf
+        self._stamp = struct.Struct("<iI")
+        self._stamp_at = stamp_at
+        self._xy = np.ndarray((4, 2), dtype="<f8", buffer=buf, offset=at[0], strides=(stride, 8))
+
+    def payload(self, xy: np.ndarray, t_s: float) -> bytes:
+        """The serialised PoseArray of footholds ``xy`` (4, 2) stamped ``t_s``."""
+        stamp = time_msg(t_s)
+        self._stamp.pack_into(self._buf, self._stamp_at, stamp.sec, stamp.nanosec)
+        self._xy[:] = xy
+        return bytes(self._buf)
+
+
 def raw_decoder(msg_class: type) -> Callable[[bytes], Any]:
     """Decoder of raw (serialised, CDR) payloads of ``msg_class`` into objects with the message's
     fields as attributes: what the nodes' 400 Hz subscriptions use (``raw=True``), because rclpy's own

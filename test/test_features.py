@@ -169,3 +169,21 @@ def test_footholds_message_round_trip_and_validation():
     msg = M.footholds(xy, 1.0, frame_id="map")
     with pytest.raises(ValueError, match="frame"):
         M.footholds_from_msg(msg)
+
+
+def test_serialised_footholds_are_rclpys_serialisation_of_the_message():
+    """The policy node publishes FootholdsPayload bytes: they must be what rclpy makes of footholds()."""
+    from geometry_msgs.msg import PoseArray
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    rng = np.random.default_rng(3)
+    writer = M.FootholdsPayload()
+    for t_s in (0.0, 0.0025, 3.25, 1e5 + 0.9999999996, *rng.uniform(0, 1e4, 50)):
+        xy = rng.normal(scale=0.2, size=(4, 2))
+        data = writer.payload(xy, t_s)
+        assert data == serialize_message(M.footholds(xy, t_s))
+        back, stamp = M.footholds_from_msg(deserialize_message(data, PoseArray))
+        np.testing.assert_array_equal(back, xy)
+        assert stamp == pytest.approx(t_s, abs=1e-9)
+    other = M.FootholdsPayload(frame_id="a_longer_frame_name")
+    assert other.payload(xy, 2.0) == serialize_message(M.footholds(xy, 2.0, frame_id="a_longer_frame_name"))

@@ -165,7 +165,7 @@ def _make_node() -> Any:
             self.commands_rejected = 0
             self.stale_events = 0
             self._state = FootholdState()
-            self._msg = None
+            self._footholds = M.FootholdsPayload()  # published serialised: cheaper than a PoseArray object
             self._xy = np.zeros((4, 2))
             self._latency_us = Window(10_000)
             self.published = 0
@@ -226,8 +226,7 @@ def _make_node() -> Any:
             except self._StateError as exc:
                 self._reject(exc)
                 return
-            self._msg = self._M.footholds(self._xy, st.time_s, msg=self._msg)  # one object, refilled
-            self.pub_footholds.publish(self._msg)
+            self.pub_footholds.publish(self._footholds.payload(self._xy, st.time_s))
             self._latency_us.append((time.perf_counter() - t0) * 1e6)
             self.published += 1
             self._last_state_wall = now

@@ -124,18 +124,17 @@ def ball_pose(position_world: np.ndarray, t_s: float, frame_id: str = "odom") ->
     return msg
 
 
-def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME, msg: Any = None) -> Any:
+def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME) -> Any:
     """PoseArray of the four footholds (4, 2) relative to the hips, heading frame, leg order LF, RF, LH, RH.
 
-    ``msg``: a PoseArray made by this function earlier, refilled in place.
+    The policy node publishes the same message serialised (:class:`FootholdsPayload`).
     """
-    if msg is None or len(msg.poses) != 4:
-        from geometry_msgs.msg import Pose, PoseArray
+    from geometry_msgs.msg import Pose, PoseArray
 
-        msg = PoseArray()
-        msg.poses = [Pose() for _ in range(4)]
-        for pose in msg.poses:
-            pose.orientation.w = 1.0
+    msg = PoseArray()
+    msg.poses = [Pose() for _ in range(4)]
+    for pose in msg.poses:
+        pose.orientation.w = 1.0
     msg.header.stamp = time_msg(t_s)
     msg.header.frame_id = frame_id
     for pose, (x, y) in zip(msg.poses, np.asarray(xy, dtype=float).reshape(4, 2).tolist()):

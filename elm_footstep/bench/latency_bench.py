@@ -8,8 +8,8 @@ first) until the foothold message stamped with that state comes back. ``lost`` c
 answered.
 
 The peer, measured first in the same run (``--peer-seconds``): two bare rclpy processes exchanging the
-same message types at 400 Hz with the same QoS, threading and executor (``--executor``) (:mod:`elm_footstep.bench.echo_peer`),
-i.e. the round trip with no simulation, feature map or model in it: the floor of rclpy + DDS on this
+same message types at 400 Hz with the same QoS, threading and executor (``--executor``)
+(:mod:`elm_footstep.bench.echo_peer`), i.e. the round trip with no simulation, feature map or model in it: the floor of rclpy + DDS on this
 machine, against which the product's figure is read.
 """
 from __future__ import annotations

@@ -5,7 +5,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | small_refine | paper
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | small_refine | paper
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tcp://HOST:PORT; "" = local process pool
@@ -99,6 +99,52 @@
       #   0.16: 4,117 (14.0 %)
       medium_wide:
         base_outward_m: 0.12
+        n_cases: 320
+        impulse_scale: 3.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        duration_s: 5.0
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # `medium_wide` around a tuned base rule: the IP rule's forward / lateral gains and the stance's
+      # outward and fore / hind forward offsets (sim_bridge.StanceOffsetPolicy on the IP rule). An
+      # exploratory CMA-ES over such a rule (mean eq. (9) cost of 128 cases of seed 21) pointed to lower
+      # gains and a longer stance; the numbers come from this grid on two other training seeds (300 cases
+      # each, impulses x3; failures / mean cost of successes / mean cost of all cases):
+      #   elm-footstep evaluate --policy ip-stance:OUT:FWD_FORE:FWD_HIND:K_X:K_Y --impulses 300 --seed S --impulse-scale 3
+      #   ip-stance:                   seed 22              seed 23
+      #   0.12:0:0:1.1:1.1 (medium_wide) 10.3 % 2706 3696   13.3 % 2639 3979
+      #   0.12:0.015:-0.025:1.0:0.95     10.7 % 2528 3599   11.7 % 2542 3724
+      #   0.14:0.015:-0.025:1.0:0.95      8.7 % 2526 3422   12.7 % 2457 3761
+      #   0.14:0.015:-0.025:0.9:0.85      9.0 % 2503 3407   11.7 % 2439 3654
+      #   0.14:0.03:-0.05:1.0:0.95        8.7 % 2600 3460    8.3 % 2560 3410
+      #   0.16:0.015:-0.025:1.0:0.95      6.7 % 2518 3195   10.3 % 2470 3540
+      #   0.16:0.015:-0.025:0.9:0.85      7.7 % 2461 3245    9.3 % 2458 3427
+      #   0.16:0.025:-0.035:0.9:0.85      7.0 % 2487 3184   10.3 % 2446 3508
+      #   0.18:0.015:-0.025:0.9:0.85      4.3 % 2474 2899    9.3 % 2441 3405   <- this preset
+      #   0.18:0.015:-0.025:0.8:0.75      5.3 % 2476 3002   10.3 % 2406 3515
+      #   0.18:0.03:-0.05:0.9:0.85        6.0 % 2501 3098    6.3 % 2543 3186
+      #   0.20:0.015:-0.025:0.9:0.85      3.7 % 2490 2859    6.7 % 2458 3160
+      # (on seed 23 also 0.12:0.03:-0.05:1.0:0.95 9.7 % 2614, 0.12:0.015:-0.025:0.9:0.85 12.7 % 2498,
+      # 0.12:0.015:-0.025:1.1:1.1 10.0 % 2655). 0.18 m: cheaper successes than 0.20 m on both seeds, away
+      # from the 0.2 m bound of base_outward_m; `--policy ip-base:medium_tuned` evaluates exactly this base.
+      medium_tuned:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
         n_cases: 320
         impulse_scale: 3.0
         sigma_cold_m: 0.04

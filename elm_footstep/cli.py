@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "table1": ("elm_footstep.commands.table1", "the simple task of Section III: time-optimal BVP, OP-ELM vs MDP, Table I, Fig. 1"),
     "evaluate": ("elm_footstep.commands.evaluate", "the paper's impulse protocol: failure rate, cost, Fig. 5"),
     "render": ("elm_footstep.commands.render", "render a disturbed rollout (push + ball) to MP4, PNG and plots"),
+    "tune-base": ("elm_footstep.commands.tune_base", "search the base foothold rule (stance offsets, IP gains) over a population of pushes"),
     "train": ("elm_footstep.commands.train", "offline trainer: disturbed trajectory optimisations -> bags -> OP-ELM foothold model"),
 }
 

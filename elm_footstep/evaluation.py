@@ -59,6 +59,11 @@ _IP_SPECS: dict[str, tuple[tuple[int, ...], str, Any]] = {
     "ip-random": ((1,), "ip-random:SIGMA_M, e.g. ip-random:0.03", lambda sigma: RandomCorrectionIPPolicy(sigma_m=sigma)),
     "ip-wide": ((1, 3), "ip-wide:OUTWARD_M or ip-wide:OUTWARD_M:GAIN:CLAMP_M, e.g. ip-wide:0.05",
                 lambda outward, *rule: StanceOffsetPolicy(outward, base=_ip_rule(*rule) if rule else None)),
+    "ip-stance": ((5,), "ip-stance:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y, e.g. "
+                  "ip-stance:0.18:0.015:-0.025:0.9:0.85",
+                  lambda outward, front, hind, kx, ky: StanceOffsetPolicy(
+                      outward, base=InvertedPendulumPolicy(feedback_gain=kx, lateral_gain=ky),
+                      forward_front_m=front, forward_hind_m=hind)),
     "ip-estimated": ((0, 2), "ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15",
                      lambda delay_ms=20.0, error_mps=0.1: EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0,
                                                                                  error_mps=error_mps)),
@@ -71,9 +76,13 @@ def make_policy(spec: str) -> FootholdPolicy:
     ``"ip-random:SIGMA_M"`` = the IP rule plus a random correction per swing (the null model of a
     learned correction, :class:`sim_bridge.footholds.RandomCorrectionIPPolicy`), ``"ip-wide:OUTWARD_M[:GAIN:CLAMP_M]"`` =
     the IP rule with every foothold moved outward (a wider stance, :class:`~sim_bridge.footholds.StanceOffsetPolicy`),
+    ``"ip-stance:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y"`` = the same with the fore and
+    hind footholds also moved forward and the rule's forward / lateral feedback gains set (a tuned base),
     ``"ip-estimated:DELAY_MS:ERROR_MPS"`` = the IP rule on a delayed, erroneous velocity estimate
-    (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), or the path of an
-    SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
+    (:class:`sim_bridge.footholds.EstimatedStateIPPolicy`; the calibration study), ``"ip-base:PRESET"``
+    = the base policy a trainer preset's campaign optimises its corrections around (its gains and
+    stance offsets, ``config/trainer.yaml``; :func:`elm_footstep.trainer.campaign.base_policy`), or the
+    path of an SLFN model file (``.xml`` / ``.slfn``) = the learned policy.
 
     This is the one place a command-line policy name is resolved.
     """
@@ -81,6 +90,13 @@ def make_policy(spec: str) -> FootholdPolicy:
     if name.lower() in ("ip", "inverted-pendulum", "inverted_pendulum"):
         return InvertedPendulumPolicy()
     head, *args = name.split(":")
+    if head.lower() == "ip-base":
+        if len(args) != 1 or not args[0]:
+            raise ValueError(f"bad policy {spec!r}: use ip-base:PRESET, e.g. ip-base:medium_wide")
+        from .trainer.campaign import base_policy
+        from .trainer.presets import load_preset
+
+        return base_policy(load_preset(args[0]))  # an unknown preset: ValueError naming the known ones
     family = _IP_SPECS.get(head.lower())
     if family is not None:
         counts, usage, build = family

@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .robot import RIGHT_LEGS
+from .robot import FRONT_LEGS, RIGHT_LEGS
 
 #: The paper's state X in R^12 (Hwangbo et al., Sec. IV-C), in this order, for one leg.
 FEATURE_NAMES: tuple[str, ...] = (
@@ -194,10 +194,19 @@ class InvertedPendulumPolicy(FootholdPolicy):
         a = R_yaw^T [ v_des_heading * T_stance / 2  +  k_fb * (v_ref - v_des) * sqrt(h / g) ]
     then each component is clamped to +-``clamp_m``. loco's feed-forward term uses the heading
     command only; the lateral command enters it the same way here (identical for v_y = 0).
+    ``lateral_gain`` (None = ``feedback_gain``, loco's single gain) is k_fb of the heading frame's y
+    component alone: a tuned base rule may step sideways with another gain than forwards.
     """
 
     feedback_gain: float = 1.1  # k_fb (WalkingTrotSim.xml; 1.2 in the 2012 original)
     clamp_m: float = 0.25  # +-0.5 leg length (STARLETH.md §2)
+    lateral_gain: float | None = None  # k_fb of the y component (None: feedback_gain)
+
+    def __post_init__(self) -> None:
+        for name in ("feedback_gain", "clamp_m", "lateral_gain"):
+            v = getattr(self, name)
+            if v is not None and not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))
@@ -225,10 +234,11 @@ class InvertedPendulumPolicy(FootholdPolicy):
         h = max(hip_z - state.terrain_height_m, 0.0)
         t_pend = math.sqrt(h / state.gravity_mps2)
         half_stance = 0.5 * state.stance_duration_s
-        k = self.feedback_gain
         cvx, cvy = state.command_vx_mps, state.command_vy_mps
-        ax = cvx * half_stance + k * (vhx - cvx) * t_pend
-        ay = cvy * half_stance + k * (vhy - cvy) * t_pend
+        kx = self.feedback_gain
+        ky = kx if self.lateral_gain is None else self.lateral_gain
+        ax = cvx * half_stance + kx * (vhx - cvx) * t_pend
+        ay = cvy * half_stance + ky * (vhy - cvy) * t_pend
         c = self.clamp_m
         return min(max(ax, -c), c), min(max(ay, -c), c)
 
@@ -325,14 +335,21 @@ def _base_caller(wrapper: Any):
 
 class StanceOffsetPolicy(FootholdPolicy):
     """A base policy (default: the IP rule) with every foothold moved ``outward_m`` away from the body's
-    midline (+y for the left legs LF, LH; -y for the right legs RF, RH), clamped to ``clamp_m``: a wider
-    stance. A study of the baseline: the IP rule steps under the hips."""
+    midline (+y for the left legs LF, LH; -y for the right legs RF, RH) and, along the heading,
+    ``forward_front_m`` for the fore legs (LF, RF) and ``forward_hind_m`` for the hind legs (LH, RH),
+    clamped to ``clamp_m``: a wider (and longer, or shifted) stance. A study of the baseline: the IP rule
+    steps under the hips."""
 
-    def __init__(self, outward_m: float, base: FootholdPolicy | None = None, clamp_m: float = 0.40) -> None:
-        if not (math.isfinite(outward_m) and abs(outward_m) <= clamp_m):
-            raise ValueError(f"outward_m must be finite and within +-{clamp_m} m, got {outward_m}")
+    def __init__(self, outward_m: float, base: FootholdPolicy | None = None, clamp_m: float = 0.40,
+                 forward_front_m: float = 0.0, forward_hind_m: float = 0.0) -> None:
+        for name, v in (("outward_m", outward_m), ("forward_front_m", forward_front_m),
+                        ("forward_hind_m", forward_hind_m)):
+            if not (math.isfinite(v) and abs(v) <= clamp_m):
+                raise ValueError(f"{name} must be finite and within +-{clamp_m} m, got {v}")
         self.base = base if base is not None else InvertedPendulumPolicy()
         self.outward_m = float(outward_m)
+        self.forward_front_m = float(forward_front_m)
+        self.forward_hind_m = float(forward_hind_m)
         self.clamp_m = float(clamp_m)
         self._base_xy = None
         self._base_xy_of = None
@@ -347,6 +364,7 @@ class StanceOffsetPolicy(FootholdPolicy):
         base = _base_caller(self)
         ax, ay = base(state, leg)
         ay += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
+        ax += self.forward_front_m if leg in FRONT_LEGS else self.forward_hind_m
         c = self.clamp_m
         return min(max(ax, -c), c), min(max(ay, -c), c)
 

@@ -16,6 +16,8 @@ import numpy as np
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
 #: Indices (in LEGS order) of the right legs, RF and RH: the mirror images of the left ones in y.
 RIGHT_LEGS: tuple[int, ...] = tuple(i for i, name in enumerate(LEGS) if name[0] == "R")
+#: Indices of the fore legs, LF and RF (the hind legs are LH and RH).
+FRONT_LEGS: tuple[int, ...] = tuple(i for i, name in enumerate(LEGS) if name[1] == "F")
 JOINTS_PER_LEG: tuple[str, ...] = ("HAA", "HFE", "KFE")
 JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINTS_PER_LEG)
 #: +1 for front legs (knee points backward: KFE <= 0), -1 for hind legs (knee forward: KFE >= 0).

@@ -81,6 +81,32 @@ def test_make_policy_ip_with_gain_and_clamp():
     for bad in ("ip-wide:x", "ip-wide:1.0", "ip-wide:", "ip-wide:0.1:1.3", "ip-wide:0.1:1.3:-1"):
         with pytest.raises(ValueError, match="ip-wide:OUTWARD_M"):
             make_policy(bad)
+    tuned = make_policy("ip-stance:0.18:0.015:-0.025:0.9:0.85")  # a tuned base: longer stance, other gains
+    assert isinstance(tuned, StanceOffsetPolicy) and isinstance(tuned.base, InvertedPendulumPolicy)
+    assert (tuned.outward_m, tuned.forward_front_m, tuned.forward_hind_m) == (0.18, 0.015, -0.025)
+    assert (tuned.base.feedback_gain, tuned.base.lateral_gain) == (0.9, 0.85)
+    for bad in ("ip-stance:0.18", "ip-stance:0.18:0:0:1:x", "ip-stance:0.18:0.5:0:1:1", "ip-stance:0.1:0:0:-1:1"):
+        with pytest.raises(ValueError, match="ip-stance:OUTWARD_M"):
+            make_policy(bad)
+
+
+def test_make_policy_ip_base_is_the_trainer_presets_base():
+    """``ip-base:PRESET`` evaluates exactly the policy the preset's campaign optimises around."""
+    from sim_bridge import InvertedPendulumPolicy, StanceOffsetPolicy
+
+    from elm_footstep.trainer import load_preset
+
+    tuned = make_policy("ip-base:medium_tuned")
+    p = load_preset("medium_tuned")
+    assert isinstance(tuned, StanceOffsetPolicy) and tuned.outward_m == p.base_outward_m
+    assert (tuned.forward_front_m, tuned.forward_hind_m) == p.base_forward_m
+    assert (tuned.base.feedback_gain, tuned.base.lateral_gain) == p.base_gain
+    assert isinstance(make_policy("ip-base:tiny"), InvertedPendulumPolicy)  # no base settings: the IP rule
+    with pytest.raises(ValueError, match="unknown preset 'nope'"):
+        make_policy("ip-base:nope")
+    for bad in ("ip-base", "ip-base:", "ip-base:tiny:x"):
+        with pytest.raises(ValueError, match="ip-base:PRESET"):
+            make_policy(bad)
 
 
 def _rows(failed, costs, policy="p"):

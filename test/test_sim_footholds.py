@@ -141,6 +141,44 @@ def test_random_correction_ip_rule():
         RandomCorrectionIPPolicy(sigma_m=-0.01)
 
 
+def test_ip_rule_lateral_gain_and_stance_forward_offsets():
+    """lateral_gain changes only the y component of the IP rule; the stance's forward offsets move the fore
+    legs' and the hind legs' footholds along the heading, on top of the outward offset."""
+    from sim_bridge import InvertedPendulumPolicy, StanceOffsetPolicy
+    from sim_bridge.live import LiveSimulation
+
+    live = LiveSimulation(command_timeout_s=0.0)
+    live.set_command(0.3, 0.0, 0.1)
+    live.sim.robot.data.qvel[1] += 0.4  # a sideways velocity error, so both feedback terms act
+    for _ in range(500):
+        live.step()
+    st = live.sim.controller.state
+    ip = InvertedPendulumPolicy()
+    assert InvertedPendulumPolicy(lateral_gain=1.1).foothold(st, 0).tolist() == ip.foothold(st, 0).tolist()
+    same_gains = InvertedPendulumPolicy(feedback_gain=0.9, lateral_gain=0.9)
+    np.testing.assert_allclose(same_gains.foothold(st, 2), InvertedPendulumPolicy(feedback_gain=0.9).foothold(st, 2))
+    lat = InvertedPendulumPolicy(lateral_gain=0.5)
+    for leg in range(4):
+        a, b = ip.foothold(st, leg), lat.foothold(st, leg)
+        assert a[0] == b[0]  # forward: k_fb 1.1 in both
+        t_pend = np.sqrt((st.hip_position_world[leg, 2] - st.terrain_height_m) / st.gravity_mps2)
+        v_ref_y = (b[1] - st.command_vy_mps * 0.5 * st.stance_duration_s) / (0.5 * t_pend)  # (v_ref - v_des)_y
+        np.testing.assert_allclose(a[1], st.command_vy_mps * 0.5 * st.stance_duration_s + 1.1 * v_ref_y * t_pend,
+                                   atol=1e-12)
+        assert abs(a[1] - b[1]) > 1e-4  # the lateral error is there, and the gain acts on it
+    long_stance = StanceOffsetPolicy(0.1, base=lat, forward_front_m=0.02, forward_hind_m=-0.03)
+    for leg, side, fwd in ((0, 1.0, 0.02), (1, -1.0, 0.02), (2, 1.0, -0.03), (3, -1.0, -0.03)):  # LF, RF, LH, RH
+        want = np.clip(lat.foothold(st, leg) + [fwd, side * 0.1], -0.40, 0.40)
+        np.testing.assert_allclose(long_stance.foothold(st, leg), want, atol=1e-12)
+        assert long_stance.foothold_xy(st, leg) == tuple(long_stance.foothold(st, leg))
+    for bad in (float("nan"), 0.5, -0.41):
+        with pytest.raises(ValueError, match="forward_hind_m"):
+            StanceOffsetPolicy(0.1, forward_hind_m=bad)
+    for bad in (float("nan"), -0.1, float("inf")):
+        with pytest.raises(ValueError, match="lateral_gain"):
+            InvertedPendulumPolicy(lateral_gain=bad)
+
+
 def test_stance_offset_policy_widens_the_stance_symmetrically():
     """Left legs' footholds move +y, right legs' -y, by the offset, on top of the IP rule; then clamped."""
     from sim_bridge import InvertedPendulumPolicy, Simulation, StanceOffsetPolicy

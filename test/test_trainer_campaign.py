@@ -97,6 +97,12 @@ def test_train_refuses_another_campaign_in_the_same_directory(tmp_path):
         _check_manifest(tmp_path, replace(tiny, max_evals=tiny.max_evals + 1), 1)
     # dataset / fit settings may change: the same bags are refitted
     _check_manifest(tmp_path, replace(tiny, n_kernels=7, target="foothold", sparsify_threshold=0.9), 1)
+    # a manifest written before a field existed holds that field's default: the campaign resumes
+    older = {k: v for k, v in tiny.as_dict().items() if k not in ("base_forward_m", "base_gain")}
+    (tmp_path / MANIFEST).write_text(json.dumps({"preset": older, "seed": 1}))
+    _check_manifest(tmp_path, tiny, 1)
+    with pytest.raises(ValueError, match="another campaign"):
+        _check_manifest(tmp_path, replace(tiny, base_gain=(0.9, 0.9)), 1)
     run = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "train", "--preset", "nope", "--out",
                           str(tmp_path / "x")], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2 and "unknown preset" in run.stderr

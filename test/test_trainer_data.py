@@ -243,6 +243,22 @@ def test_a_campaign_can_refine_a_learned_policy(tmp_path):
     wide_learned = base_policy(replace(tiny, base_model=str(path), base_outward_m=0.05))
     assert isinstance(wide_learned.base, SLFNFootholdPolicy)
     assert load_preset("medium_wide").base_outward_m == 0.12
+    tuned = base_policy(replace(tiny, base_outward_m=0.1, base_forward_m=(0.02, -0.03), base_gain=(0.9, 0.8)))
+    assert isinstance(tuned, StanceOffsetPolicy) and (tuned.forward_front_m, tuned.forward_hind_m) == (0.02, -0.03)
+    assert (tuned.base.feedback_gain, tuned.base.lateral_gain) == (0.9, 0.8)
+    longer = base_policy(replace(tiny, base_forward_m=(0.02, 0.0)))  # an offset alone also wraps the rule
+    assert isinstance(longer, StanceOffsetPolicy) and longer.outward_m == 0.0
+    assert tiny.base_gain == (InvertedPendulumPolicy.feedback_gain,) * 2  # the rule's own gain by default
+    with pytest.raises(ValueError, match="base_forward_m"):
+        replace(tiny, base_forward_m=(0.3, 0.0))
+    with pytest.raises(ValueError, match="base_gain"):
+        replace(tiny, base_gain=(-1.0, 1.0))
+    with pytest.raises(ValueError, match="base_gain applies to the IP rule"):
+        replace(tiny, base_model=str(path), base_gain=(0.9, 0.9))
+    from elm_footstep.trainer.presets import TrainerPreset
+
+    read = TrainerPreset.from_mapping("t", {"base_forward_m": [0.015, -0.025], "base_gain": [0.9, 0.85]})
+    assert read.base_forward_m == (0.015, -0.025) and read.base_gain == (0.9, 0.85)
     for bad in (0.3, float("nan")):
         with pytest.raises(ValueError, match="base_outward_m"):
             replace(tiny, base_outward_m=bad)
@@ -261,6 +277,9 @@ def test_the_base_policy_is_named_and_read_back_from_a_campaign_manifest(tmp_pat
     wide = replace(tiny, base_outward_m=0.12)
     assert base_description(wide) == "the IP rule with every foothold 0.12 m outward"
     assert base_description(replace(tiny, base_model="m.slfn")) == "the learned policy m.slfn"
+    tuned = replace(tiny, base_outward_m=0.18, base_forward_m=(0.015, -0.025), base_gain=(0.9, 0.85))
+    assert base_description(tuned) == ("the IP rule with k_fb 0.9 forward and 0.85 lateral with every foothold "
+                                       "0.18 m outward and 0.015 m (fore legs) and -0.025 m (hind legs) forward")
     (tmp_path / "campaign.json").write_text(json.dumps({"preset": wide.as_dict(), "seed": 1}))
     assert _campaign_base(tmp_path) == base_description(wide)
     assert _campaign_base(tmp_path / "nowhere") is None  # no manifest: nothing to compare

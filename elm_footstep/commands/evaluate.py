@@ -16,6 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "k_fb and clamp), 'ip-random:SIGMA_M' (plus a random correction per swing: a null model), "
                              "'ip-wide:OUTWARD_M[:GAIN:CLAMP_M]' (every foothold moved outward: a wider stance; "
                              "optionally on the rule of that k_fb and clamp), "
+                             "'ip-stance:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y' (also the fore and "
+                             "hind footholds moved forward, on the rule of those forward and lateral k_fb), "
+                             "'ip-base:PRESET' (the base policy of a trainer preset, config/trainer.yaml), "
                              "'ip-estimated:DELAY_MS:ERROR_MPS' (the rule on an imperfect velocity "
                              "estimate) or a model file (.xml / .slfn)")
     parser.add_argument("--baseline", default=None,

@@ -165,20 +165,23 @@ def _simulation() -> Simulation:
 
 
 def base_policy(preset: TrainerPreset) -> Any:
-    """The policy whose footholds a case's corrections are added to: the IP rule, or the learned policy
-    of ``preset.base_model`` (a campaign around a learned policy: its states are the ones that policy
-    visits, the next model is fitted to them -- one DAgger-style round); either with its footholds moved
-    ``preset.base_outward_m`` outward (a wider stance). Cached per worker."""
-    key = ("base", preset.base_model, preset.base_outward_m)
+    """The policy whose footholds a case's corrections are added to: the IP rule (with the preset's
+    ``base_gain``), or the learned policy of ``preset.base_model`` (a campaign around a learned policy:
+    its states are the ones that policy visits, the next model is fitted to them -- one DAgger-style
+    round); either with its footholds moved ``preset.base_outward_m`` outward (a wider stance) and
+    ``preset.base_forward_m`` forward. Cached per worker."""
+    key = ("base", preset.base_model, preset.base_outward_m, preset.base_forward_m, preset.base_gain)
     if key not in _SIM:
         if preset.base_model:
             from elm_footstep.policy import load_policy
 
             pol = load_policy(preset.base_model)
         else:
-            pol = InvertedPendulumPolicy()
-        if preset.base_outward_m:
-            pol = StanceOffsetPolicy(preset.base_outward_m, base=pol)
+            kx, ky = preset.base_gain
+            pol = InvertedPendulumPolicy(feedback_gain=kx, lateral_gain=ky)
+        front, hind = preset.base_forward_m
+        if preset.base_outward_m or front or hind:
+            pol = StanceOffsetPolicy(preset.base_outward_m, base=pol, forward_front_m=front, forward_hind_m=hind)
         _SIM[key] = pol
     return _SIM[key]
 
@@ -469,6 +472,8 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
         raise ValueError(f"{path} is not readable ({exc}); move the directory away to start afresh") from None
     # the dataset and fit fields may differ: the same bags are refitted
     old_campaign = {k: v for k, v in (old.get("preset") or {}).items() if k not in FIT_FIELDS}
+    # a field added since the manifest was written holds its default there
+    old_campaign = {**{k: v for k, v in TrainerPreset().campaign_dict().items() if k != "name"}, **old_campaign}
     if old_campaign != preset.campaign_dict() or old.get("seed") != seed:
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")

@@ -50,9 +50,20 @@ def quick_evaluation(model_path: Path, n: int, seed: int = 0, impulse_scale: flo
 
 def base_description(preset: TrainerPreset) -> str:
     """The policy a campaign's corrections were optimised around, in words (the model card's ``base_policy``)."""
-    what = f"the learned policy {preset.base_model}" if preset.base_model else "the IP rule"
+    if preset.base_model:
+        what = f"the learned policy {preset.base_model}"
+    elif preset.base_gain != TrainerPreset.base_gain:
+        what = f"the IP rule with k_fb {preset.base_gain[0]:g} forward and {preset.base_gain[1]:g} lateral"
+    else:
+        what = "the IP rule"
+    front, hind = preset.base_forward_m
+    moves = []
     if preset.base_outward_m:
-        what += f" with every foothold {preset.base_outward_m:g} m outward"
+        moves.append(f"{preset.base_outward_m:g} m outward")
+    if front or hind:
+        moves.append(f"{front:g} m (fore legs) and {hind:g} m (hind legs) forward")
+    if moves:
+        what += " with every foothold " + " and ".join(moves)
     return what
 
 

@@ -15,7 +15,9 @@ from typing import Any, Mapping
 
 import yaml
 
-PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "small_refine", "paper")
+from sim_bridge import InvertedPendulumPolicy
+
+PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "small_refine", "paper")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "test_fraction", "use_failed_cases", "target", "n_sigmoid",
@@ -50,6 +52,12 @@ class TrainerPreset:
     #: sim_bridge.StanceOffsetPolicy); the corrections are optimised on top and the dataset's
     #: ip_correction targets then carry the offset too, so the model learns it (0 = off)
     base_outward_m: float = 0.0
+    #: every base foothold moved this far forward along the heading: (fore legs, hind legs), m; with a
+    #: positive fore and a negative hind value, a longer stance (sim_bridge.StanceOffsetPolicy)
+    base_forward_m: tuple[float, float] = (0.0, 0.0)
+    #: the IP rule's feedback gains k_fb (forward, lateral) when the base is the IP rule
+    #: (sim_bridge.InvertedPendulumPolicy's feedback_gain and lateral_gain); the rule's own by default
+    base_gain: tuple[float, float] = (InvertedPendulumPolicy.feedback_gain, InvertedPendulumPolicy.feedback_gain)
     #: after CMA-ES, zero each correction vector / halve them all while the objective rises by at most
     #: this fraction (trainer.campaign.prune; 0 = off): the dataset then holds only corrections that pay
     prune_tolerance: float = 0.0
@@ -109,6 +117,13 @@ class TrainerPreset:
             raise ValueError(f"preset {self.name!r}: correction_penalty must be >= 0")
         if not (math.isfinite(self.base_outward_m) and abs(self.base_outward_m) <= 0.2):
             raise ValueError(f"preset {self.name!r}: base_outward_m must lie in [-0.2, 0.2] m, got {self.base_outward_m!r}")
+        for v in self.base_forward_m:
+            if abs(v) > 0.2:
+                raise ValueError(f"preset {self.name!r}: base_forward_m must lie in [-0.2, 0.2] m, got {self.base_forward_m!r}")
+        if not all(0.0 <= v <= 3.0 for v in self.base_gain):
+            raise ValueError(f"preset {self.name!r}: base_gain must lie in [0, 3], got {self.base_gain!r}")
+        if self.base_model and self.base_gain != TrainerPreset.base_gain:
+            raise ValueError(f"preset {self.name!r}: base_gain applies to the IP rule; it cannot be set with base_model")
         if self.eval_cases < 0:
             raise ValueError(f"preset {self.name!r}: eval_cases must be >= 0")
         for name in ("ix_range_nsec", "iy_range_nsec", "vx_range_mps", "wz_range_radps"):

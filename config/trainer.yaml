@@ -145,6 +145,9 @@
         base_outward_m: 0.18
         base_forward_m: [0.015, -0.025]
         base_gain: [0.9, 0.85]
+        # the model learns the corrections on top of this base, and the policy adds the base back (the
+        # fore / hind offsets are no function of the features; as ip_correction: 20.6 mm test error)
+        target: base_correction
         n_cases: 320
         impulse_scale: 3.0
         sigma_cold_m: 0.04

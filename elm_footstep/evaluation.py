@@ -39,7 +39,8 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from sim_bridge import (Case, EstimatedStateIPPolicy, FootholdPolicy, Impulse, InvertedPendulumPolicy,
-                        RandomCorrectionIPPolicy, SimConfig, Simulation, StanceOffsetPolicy)
+                        RandomCorrectionIPPolicy, SimConfig, Simulation, StanceOffsetPolicy,
+                        stance_rule)
 from sim_bridge.gait import GaitPattern
 from sim_bridge.simulation import PhysicsVariant
 
@@ -61,9 +62,7 @@ _IP_SPECS: dict[str, tuple[tuple[int, ...], str, Any]] = {
                 lambda outward, *rule: StanceOffsetPolicy(outward, base=_ip_rule(*rule) if rule else None)),
     "ip-stance": ((5,), "ip-stance:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y, e.g. "
                   "ip-stance:0.18:0.015:-0.025:0.9:0.85",
-                  lambda outward, front, hind, kx, ky: StanceOffsetPolicy(
-                      outward, base=InvertedPendulumPolicy(feedback_gain=kx, lateral_gain=ky),
-                      forward_front_m=front, forward_hind_m=hind)),
+                  stance_rule),
     "ip-estimated": ((0, 2), "ip-estimated:DELAY_MS:ERROR_MPS, e.g. ip-estimated:40:0.15",
                      lambda delay_ms=20.0, error_mps=0.1: EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0,
                                                                                  error_mps=error_mps)),

@@ -11,7 +11,8 @@ import os
 
 import numpy as np
 
-from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, InvertedPendulumPolicy
+from sim_bridge.footholds import (N_FEATURES, STANCE_RULE_PARAMETERS, FootholdPolicy, FootholdState,
+                                  InvertedPendulumPolicy, stance_rule)
 
 from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, mirror_action, mirror_features
 from .opelm import SLFN, load_model
@@ -22,7 +23,36 @@ TARGETS = {
     "foothold": "the foothold itself (heading frame, relative to the hip, m; left-leg frame)",
     "ip_correction": "the correction added to the IP rule's foothold on the same state (heading frame, m; "
                      "left-leg frame)",
+    "base_correction": "the correction added to the foothold of the card's base_rule (a tuned IP rule and "
+                       "stance) on the same state (heading frame, m; left-leg frame)",
 }
+
+#: How a card names a base rule: ``ip-stance:`` and the numbers of sim_bridge.stance_rule, the policy name
+#: ``elm-footstep evaluate --policy`` takes for the same rule.
+BASE_RULE_PREFIX = "ip-stance:"
+
+
+def base_rule_spec(numbers) -> str:
+    """The card's name of the stance rule of ``numbers`` (STANCE_RULE_PARAMETERS order)."""
+    values = [float(v) for v in numbers]
+    if len(values) != len(STANCE_RULE_PARAMETERS):
+        raise ValueError(f"a base rule has {len(STANCE_RULE_PARAMETERS)} numbers "
+                         f"({', '.join(STANCE_RULE_PARAMETERS)}), got {len(values)}")
+    return BASE_RULE_PREFIX + ":".join(repr(v) for v in values)
+
+
+def base_rule(spec: str) -> FootholdPolicy:
+    """The rule a card's ``base_rule`` names (ValueError saying what is wrong with it)."""
+    if not isinstance(spec, str) or not spec.startswith(BASE_RULE_PREFIX):
+        raise ValueError(f"base_rule must read {BASE_RULE_PREFIX}" + ":".join(n.upper() for n in STANCE_RULE_PARAMETERS)
+                         + f", got {spec!r}")
+    try:
+        values = [float(v) for v in spec[len(BASE_RULE_PREFIX):].split(":")]
+    except ValueError:
+        raise ValueError(f"base_rule {spec!r}: not numbers") from None
+    if len(values) != len(STANCE_RULE_PARAMETERS):
+        raise ValueError(f"base_rule {spec!r}: expected {len(STANCE_RULE_PARAMETERS)} numbers, got {len(values)}")
+    return stance_rule(*values)  # its range checks raise ValueError too
 
 
 class SLFNFootholdPolicy(FootholdPolicy):
@@ -31,7 +61,8 @@ class SLFNFootholdPolicy(FootholdPolicy):
     The model's card says what it outputs (``target``, written by the trainer): ``foothold`` (the
     paper's direct state → foothold mapping; the default for models without the entry) or
     ``ip_correction`` (the correction to the IP rule's foothold on the same state, which this policy
-    computes exactly and adds).
+    computes exactly and adds) or ``base_correction`` (the same for the rule the card's ``base_rule``
+    names, :func:`base_rule`).
     """
 
     #: The largest foothold component the training data can hold: the IP rule's clamp (0.25 m) plus the
@@ -48,7 +79,12 @@ class SLFNFootholdPolicy(FootholdPolicy):
             raise ValueError(f"the model's card names target {target!r}; this policy knows {', '.join(TARGETS)}")
         self.model = model
         self.target = target
-        self._ip = InvertedPendulumPolicy() if target == "ip_correction" else None
+        if target == "base_correction":
+            if "base_rule" not in model.card:
+                raise ValueError("the model's card says target base_correction but names no base_rule")
+            self._base: FootholdPolicy | None = base_rule(model.card["base_rule"])
+        else:
+            self._base = InvertedPendulumPolicy() if target == "ip_correction" else None
         self.clamp_m = float(clamp_m)  # a learned foothold stays within what the training data can hold
         self._x = np.empty(N_FEATURES)
         self._X4 = np.empty((4, N_FEATURES))
@@ -56,8 +92,8 @@ class SLFNFootholdPolicy(FootholdPolicy):
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         x = mirror_features(state.features(leg, out=self._x), leg)
         a = mirror_action(self.model.predict_one(x), leg)
-        if self._ip is not None:
-            a = a + self._ip.foothold(state, leg)
+        if self._base is not None:
+            a = a + self._base.foothold(state, leg)
         return np.clip(a, -self.clamp_m, self.clamp_m)
 
     def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
@@ -69,14 +105,21 @@ class SLFNFootholdPolicy(FootholdPolicy):
         X *= MIRROR_FEATURES_4
         a = self.model.predict_rows(X)
         a[:, 1] *= MIRROR_ACTION_Y_4
-        if self._ip is not None:
+        if self._base is not None:
             for leg in range(4):
-                ax, ay = self._ip.foothold_xy(state, leg)
+                ax, ay = self._base.foothold_xy(state, leg)
                 a[leg, 0] += ax
                 a[leg, 1] += ay
         return np.clip(a, -self.clamp_m, self.clamp_m, out=out)
 
 
 def load_policy(path: str | os.PathLike[str]) -> SLFNFootholdPolicy:
-    """A learned policy from a model file (XML or binary); ModelFileError names the file when it is bad."""
-    return SLFNFootholdPolicy(load_model(path))
+    """A learned policy from a model file (XML or binary); ModelFileError names the file when it is bad
+    (unreadable, or a model or card this policy cannot use)."""
+    from .opelm import ModelFileError
+
+    model = load_model(path)
+    try:
+        return SLFNFootholdPolicy(model)
+    except ValueError as exc:
+        raise ModelFileError(path, str(exc)) from None

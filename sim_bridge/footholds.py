@@ -369,6 +369,19 @@ class StanceOffsetPolicy(FootholdPolicy):
         return min(max(ax, -c), c), min(max(ay, -c), c)
 
 
+#: The numbers of a stance rule (:func:`stance_rule`), in order.
+STANCE_RULE_PARAMETERS: tuple[str, ...] = ("outward_m", "forward_front_m", "forward_hind_m", "gain_x", "gain_y")
+
+
+def stance_rule(outward_m: float, forward_front_m: float, forward_hind_m: float, gain_x: float,
+                gain_y: float) -> StanceOffsetPolicy:
+    """The IP rule with forward / lateral feedback gains ``gain_x`` / ``gain_y`` and its footholds moved
+    ``outward_m`` outward and ``forward_front_m`` / ``forward_hind_m`` forward (fore / hind legs): the
+    family a base rule is tuned in. (0, 0, 0, 1.1, 1.1) gives the IP rule's footholds."""
+    return StanceOffsetPolicy(outward_m, base=InvertedPendulumPolicy(feedback_gain=gain_x, lateral_gain=gain_y),
+                              forward_front_m=forward_front_m, forward_hind_m=forward_hind_m)
+
+
 class CorrectedPolicy(FootholdPolicy):
     """A base policy plus one correction vector per swing event: what the trajectory optimiser tunes.
 

@@ -132,6 +132,47 @@ def test_slfn_policy_adds_the_ip_rule_to_a_correction_model(trotting):
         SLFNFootholdPolicy(model)
 
 
+def test_slfn_policy_adds_the_cards_base_rule_to_a_base_correction_model(trotting, tmp_path):
+    """target = base_correction: the policy adds the footholds of the rule the card's base_rule names
+    (fore and hind legs offset apart, which one shared model could not output); a card without a usable
+    base_rule is refused, and load_policy names the file."""
+    from sim_bridge import stance_rule
+
+    from elm_footstep.opelm import ModelFileError, save_model
+    from elm_footstep.policy import base_rule, base_rule_spec, load_policy
+
+    d = 12
+    bias = np.array([0.02, 0.03])
+    model = SLFN(KernelSet(np.arange(d), np.zeros((0, d)), np.zeros(0), np.zeros((0, d)), np.zeros(0)),
+                 np.zeros((d, 2)), np.zeros(2), np.zeros(d), np.ones(d), bias, np.ones(2))
+    st = trotting.sim.controller.state
+    numbers = (0.18, 0.015, -0.025, 0.9, 0.85)
+    spec = base_rule_spec(numbers)
+    assert spec == "ip-stance:0.18:0.015:-0.025:0.9:0.85"
+    rule = stance_rule(*numbers)
+    model.card = {"target": "base_correction", "base_rule": spec}
+    pol = SLFNFootholdPolicy(model)
+    for leg, sign in ((0, 1), (1, -1), (2, 1), (3, -1)):
+        np.testing.assert_allclose(pol.foothold(st, leg), rule.foothold(st, leg) + bias * [1, sign], atol=1e-6)
+    four = pol.footholds(st)
+    np.testing.assert_allclose(four, [pol.foothold(st, leg) for leg in range(4)], atol=1e-6)
+    assert four[0, 0] - InvertedPendulumPolicy(0.9).foothold(st, 0)[0] > four[2, 0] - InvertedPendulumPolicy(0.9).foothold(st, 2)[0]
+    for card, fault in (({"target": "base_correction"}, "names no base_rule"),
+                        ({"target": "base_correction", "base_rule": "ip:1.1:0.25"}, "base_rule must read ip-stance:"),
+                        ({"target": "base_correction", "base_rule": "ip-stance:0.1:0:0:1"}, "expected 5 numbers"),
+                        ({"target": "base_correction", "base_rule": "ip-stance:0.1:0:0:1:x"}, "not numbers"),
+                        ({"target": "base_correction", "base_rule": "ip-stance:0.9:0:0:1:1"}, "outward_m")):
+        model.card = card
+        with pytest.raises(ValueError, match=fault):
+            SLFNFootholdPolicy(model)
+    path = save_model(model, tmp_path / "bad_base.slfn")
+    with pytest.raises(ModelFileError, match="bad_base.slfn: .*outward_m"):
+        load_policy(path)
+    with pytest.raises(ValueError, match="5 numbers"):
+        base_rule_spec((0.1, 0.0))
+    assert isinstance(base_rule("ip-stance:0:0:0:1.1:1.1").base, InvertedPendulumPolicy)
+
+
 def test_four_legs_at_once_equal_leg_by_leg(trotting):
     """``footholds`` (the policy node's path: one model evaluation for the four legs) gives what
     ``foothold`` gives leg by leg, for the shipped correction model, a direct model and the IP rule."""

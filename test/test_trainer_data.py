@@ -198,6 +198,41 @@ def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
     assert kept.target == "ip_correction" and np.abs(kept.a_train).max() < 1e-9
 
 
+def test_base_correction_targets_are_the_footholds_minus_the_base_rules(sim, tmp_path):
+    """A bag recorded under a base rule (fore and hind legs offset apart): its base_correction targets are
+    zero (the rule recomputed from the messages is the recorded foothold), its ip_correction targets are
+    not; the dataset needs the rule's name and writes it for the card."""
+    from sim_bridge import stance_rule
+
+    from elm_footstep.policy import base_rule
+
+    spec = "ip-stance:0.1:0.03:-0.04:0.9:0.8"
+    paths = []
+    for k in range(3):
+        p = tmp_path / f"case_{k:05d}"
+        case = _short_case(ix=3.0 * k)
+        with BagWriter(p) as bag:
+            rec = record_rollout(sim, case, stance_rule(0.1, 0.03, -0.04, 0.9, 0.8), bag)
+            write_solution(bag, np.zeros((0, 2)), 0, {"window_start_s": case.window_start_s, "failed": False},
+                           int(rec.end_time_s * 1e9))
+        paths.append(p)
+    t = bag_tuples(paths[0], base_rule=base_rule(spec))
+    np.testing.assert_allclose(t.targets("base_correction"), 0.0, atol=1e-9)
+    ip_corr = t.targets("ip_correction")
+    fore, hind = np.isin(t.leg, (0, 1)), np.isin(t.leg, (2, 3))
+    assert ip_corr[fore, 0].mean() - ip_corr[hind, 0].mean() > 0.05  # 3 cm + 4 cm apart, and other gains
+    with pytest.raises(ValueError, match="needs the base rule"):
+        bag_tuples(paths[0]).targets("base_correction")
+    ds = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, target="base_correction",
+                       base_rule_spec=spec)
+    assert ds.base_rule == spec and np.abs(ds.a_train).max() < 1e-9 and np.abs(ds.a_test).max() < 1e-9
+    with pytest.raises(ValueError, match="needs base_rule_spec"):
+        build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, target="base_correction")
+    with pytest.raises(ValueError, match="base_correction needs a base rule"):
+        TrainerPreset(target="base_correction", base_model="m.slfn")
+    assert load_preset("medium_tuned").target == "base_correction"
+
+
 def test_prune_keeps_only_the_corrections_that_pay():
     from elm_footstep.trainer.campaign import prune
 

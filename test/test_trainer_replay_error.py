@@ -29,7 +29,11 @@ def test_replayed_held_out_bag_reproduces_the_offline_error(ros, tmp_path):
     bag = held_out[0]
     model_path = camp / "model.slfn"
     model = load_model(model_path)
-    offline = bag_tuples(bag)  # window tuples, right legs mirrored onto the left
+    from elm_footstep.policy import base_rule
+
+    # window tuples, right legs mirrored onto the left (with the base rule's footholds if the model learned
+    # the corrections to one)
+    offline = bag_tuples(bag, base_rule=base_rule(model.card["base_rule"]) if "base_rule" in model.card else None)
     assert len(offline.X) > 50
 
     ctx, start, _env = ros
@@ -60,6 +64,8 @@ def test_replayed_held_out_bag_reproduces_the_offline_error(ros, tmp_path):
     predicted = model.predict(offline.X[idx])
     if model.card.get("target") == "ip_correction":  # the model learned the correction to the IP rule
         predicted = predicted + offline.a_ip[idx]
+    elif model.card.get("target") == "base_correction":  # ... to the card's base rule
+        predicted = predicted + offline.a_base[idx]
     err_offline = float(np.sqrt(np.mean(foothold_errors_mm(predicted, target) ** 2)))
     report = {"bag": bag.name, "tuples": int(idx.size), "online_rmse_mm": err_online, "offline_rmse_mm": err_offline}
     (tmp_path / "errors.json").write_text(json.dumps(report))

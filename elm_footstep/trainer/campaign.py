@@ -31,7 +31,8 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation, StanceOffsetPolicy
+from sim_bridge import (Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation, StanceOffsetPolicy,
+                        stance_rule)
 from sim_bridge.gait import GaitPattern
 
 from .presets import FIT_FIELDS, TrainerPreset
@@ -176,12 +177,14 @@ def base_policy(preset: TrainerPreset) -> Any:
             from elm_footstep.policy import load_policy
 
             pol = load_policy(preset.base_model)
+            front, hind = preset.base_forward_m
+            if preset.base_outward_m or front or hind:
+                pol = StanceOffsetPolicy(preset.base_outward_m, base=pol, forward_front_m=front, forward_hind_m=hind)
+        elif preset.base_rule_numbers() != (0.0, 0.0, 0.0, InvertedPendulumPolicy.feedback_gain,
+                                            InvertedPendulumPolicy.feedback_gain):
+            pol = stance_rule(*preset.base_rule_numbers())
         else:
-            kx, ky = preset.base_gain
-            pol = InvertedPendulumPolicy(feedback_gain=kx, lateral_gain=ky)
-        front, hind = preset.base_forward_m
-        if preset.base_outward_m or front or hind:
-            pol = StanceOffsetPolicy(preset.base_outward_m, base=pol, forward_front_m=front, forward_hind_m=hind)
+            pol = InvertedPendulumPolicy()
         _SIM[key] = pol
     return _SIM[key]
 

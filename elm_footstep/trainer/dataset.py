@@ -33,7 +33,7 @@ import numpy as np
 
 from elm_footstep.features import StateError, mirror_action, mirror_features, state_from_messages
 from elm_footstep.policy import TARGETS
-from sim_bridge.footholds import N_FEATURES, FootholdState, InvertedPendulumPolicy
+from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, InvertedPendulumPolicy
 
 from .recording import TOPIC_CASE, TOPIC_CMD, TOPIC_FOOTHOLDS, TOPIC_GAIT, TOPIC_ODOM, case_summary_from_status
 
@@ -52,22 +52,30 @@ class BagTuples:
     damage: Exception | None = None  # BagDamagedError: where the bag's damaged part starts (None: intact)
     case_failed: bool = False  # /trainer/case says the optimised rollout fell anyway
     a_ip: np.ndarray | None = None  # (n, 2) the IP rule's foothold on the same (mirrored) states
+    a_base: np.ndarray | None = None  # (n, 2) the base rule's (bag_tuples' base_rule), when one was given
 
     def targets(self, target: str) -> np.ndarray:
-        """What a model learns: ``"foothold"`` (the optimised foothold, the paper's choice) or
-        ``"ip_correction"`` (the optimised foothold minus the IP rule's on the same state)."""
+        """What a model learns: ``"foothold"`` (the optimised foothold, the paper's choice),
+        ``"ip_correction"`` (the optimised foothold minus the IP rule's on the same state) or
+        ``"base_correction"`` (minus the base rule's that :func:`bag_tuples` was given)."""
         if target == "foothold":
             return self.a
         if target == "ip_correction":
             return self.a - self.a_ip
+        if target == "base_correction":
+            if self.a_base is None:
+                raise ValueError(f"{self.path}: target base_correction needs the base rule's footholds (base_rule)")
+            return self.a - self.a_base
         raise ValueError(f"unknown target {target!r}: use one of {', '.join(TARGETS)}")
 
 
-def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: bool = True) -> BagTuples:
+def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: bool = True,
+               base_rule: FootholdPolicy | None = None) -> BagTuples:
     """All swing-leg tuples of one bag.
 
     ``strict``: a damaged bag raises ``BagDamagedError``; else its tuples before the damage are
-    returned with the error in ``damage``. ``BagError`` when the path is no bag.
+    returned with the error in ``damage``. ``BagError`` when the path is no bag. ``base_rule``: also
+    its footholds on the same states (``a_base``, for the ``base_correction`` target).
     """
     from elm_footstep.bags import BagReader
     from elm_footstep.messages import footholds_from_msg
@@ -90,6 +98,7 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     rows_x: list[np.ndarray] = []
     rows_a: list[np.ndarray] = []
     rows_ip: list[np.ndarray] = []
+    rows_base: list[np.ndarray] = []
     ip = InvertedPendulumPolicy()
     legs: list[int] = []
     stamps: list[int] = []
@@ -111,6 +120,8 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
             rows_x.append(mirror_features(st.features(leg, out=x), leg).copy())
             rows_a.append(mirror_action(f[leg], leg))
             rows_ip.append(mirror_action(ip.foothold(st, leg), leg))
+            if base_rule is not None:
+                rows_base.append(mirror_action(base_rule.foothold(st, leg), leg))
             legs.append(leg)
             stamps.append(stamp)
 
@@ -138,7 +149,8 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     X = np.array(rows_x).reshape(-1, N_FEATURES)
     a = np.array(rows_a).reshape(-1, 2)
     return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64), reader.damage,
-                     case_failed, np.array(rows_ip).reshape(-1, 2))
+                     case_failed, np.array(rows_ip).reshape(-1, 2),
+                     np.array(rows_base).reshape(-1, 2) if base_rule is not None else None)
 
 
 def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
@@ -198,6 +210,7 @@ class Dataset:
     damaged: list[tuple[Path, str]] = field(default_factory=list)  # used up to the damage, which the text names
     failed_cases: list[Path] = field(default_factory=list)  # optimised rollouts that fell: not imitated
     target: str = "foothold"  # what a_train / a_test hold (BagTuples.targets)
+    base_rule: str = ""  # the base rule of a base_correction target (elm_footstep.policy.base_rule)
 
     def figures(self) -> dict[str, float]:
         return {"train_tuples": float(len(self.X_train)), "raw_train_tuples": float(self.raw_train_tuples),
@@ -220,22 +233,29 @@ def split_bags(bags: Sequence[Path], test_fraction: float, seed: int) -> tuple[l
 
 
 def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
-                  seed: int, use_failed_cases: bool = False, target: str = "foothold") -> Dataset:
+                  seed: int, use_failed_cases: bool = False, target: str = "foothold",
+                  base_rule_spec: str = "") -> Dataset:
     """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify.
 
     A bag whose optimised rollout still fell (``failed`` in ``/trainer/case``) is left out unless
     ``use_failed_cases``: its footholds did not keep the robot up, and its states after the impulse
     (tumbling, tipping) are ones no foothold helps in, so imitating them only spends the model's
-    kernels on noise. ``target``: what ``a_train`` / ``a_test`` hold (:meth:`BagTuples.targets`).
+    kernels on noise. ``target``: what ``a_train`` / ``a_test`` hold (:meth:`BagTuples.targets`);
+    ``base_rule_spec``: the base rule of ``base_correction`` (:func:`elm_footstep.policy.base_rule`).
     """
     from elm_footstep.bags import BagError
+    from elm_footstep.policy import base_rule
+
+    if target == "base_correction" and not base_rule_spec:
+        raise ValueError("target base_correction needs base_rule_spec (the campaign's base rule)")
+    rule = base_rule(base_rule_spec) if target == "base_correction" else None
 
     tuples: dict[Path, BagTuples] = {}
     skipped: list[tuple[Path, str]] = []
     damaged: list[tuple[Path, str]] = []
     for b in sorted(Path(p) for p in bags):
         try:
-            tuples[b] = t = bag_tuples(b, strict=False)
+            tuples[b] = t = bag_tuples(b, strict=False, base_rule=rule)
         except (BagError, OSError, ValueError) as exc:
             logger.warning("skipping bag %s: %s", b, exc)
             skipped.append((b, str(exc)))
@@ -266,4 +286,4 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
                 "%d test tuples from %d held-out bags", len(usable), len(damaged), len(skipped), len(X_tr), keep.size, threshold,
                 len(X_te), len(test))
     return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged, failed,
-                   target)
+                   target, base_rule_spec if rule is not None else "")

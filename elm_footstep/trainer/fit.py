@@ -70,6 +70,8 @@ def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLik
         "fit_s": f"{fit_s:.2f}", "target": dataset.target,
         "target_meaning": TARGETS[dataset.target], "symmetry": "right legs mirrored onto the left (y -> -y); fore and hind shared",
     })
+    if dataset.base_rule:
+        card["base_rule"] = dataset.base_rule  # the policy adds this rule's footholds back
     card.update({str(k): str(v) for k, v in (card_extra or {}).items()})
     model.card = card
     out = Path(out_dir)

@@ -20,6 +20,7 @@ from .campaign import BAGS_DIR, MANIFEST, CampaignSummary, atomic_write_json, ma
 from .dataset import build_dataset
 from .fit import fit_model
 from .presets import TrainerPreset
+from ..policy import base_rule_spec
 
 logger = logging.getLogger(__name__)
 
@@ -108,7 +109,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
             raise FileNotFoundError(f"{d} holds no campaign bags ({d / BAGS_DIR} is missing)")
         bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
-                         preset.target)
+                         preset.target, base_rule_spec(preset.base_rule_numbers()) if preset.target == "base_correction" else "")
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)

@@ -82,7 +82,10 @@ class TrainerPreset:
     sparsify_threshold: float = 0.25  # minimum Mahalanobis distance between kept states
     use_failed_cases: bool = False  # also imitate optimisations that fell anyway (trainer.dataset.build_dataset)
     #: what the model learns: "ip_correction" (optimised foothold minus the IP rule's on the same state;
-    #: the policy adds the IP rule back, computed exactly) or "foothold" (the paper's direct mapping)
+    #: the policy adds the IP rule back, computed exactly), "base_correction" (minus the campaign's base
+    #: rule's: base_outward_m, base_forward_m, base_gain; the model card names the rule and the policy adds
+    #: it back -- the fore / hind forward offsets are no function of the 12 features, fore and hind legs
+    #: sharing one model, so they cannot be learned) or "foothold" (the paper's direct mapping)
     target: str = "ip_correction"
     test_fraction: float = 0.2  # whole bags held out for the test set
     # ---- OP-ELM
@@ -124,6 +127,8 @@ class TrainerPreset:
             raise ValueError(f"preset {self.name!r}: base_gain must lie in [0, 3], got {self.base_gain!r}")
         if self.base_model and self.base_gain != TrainerPreset.base_gain:
             raise ValueError(f"preset {self.name!r}: base_gain applies to the IP rule; it cannot be set with base_model")
+        if self.target == "base_correction" and self.base_model:
+            raise ValueError(f"preset {self.name!r}: target base_correction needs a base rule, not base_model")
         if self.eval_cases < 0:
             raise ValueError(f"preset {self.name!r}: eval_cases must be >= 0")
         for name in ("ix_range_nsec", "iy_range_nsec", "vx_range_mps", "wz_range_radps"):
@@ -136,6 +141,12 @@ class TrainerPreset:
             raise ValueError(f"preset {self.name!r}: target must be one of {', '.join(TARGETS)}, got {self.target!r}")
         if self.bag_compression not in ("none", "zstd", "lz4"):
             raise ValueError(f"preset {self.name!r}: bag_compression must be none, zstd or lz4")
+
+    def base_rule_numbers(self) -> tuple[float, ...]:
+        """The base as the numbers of :func:`sim_bridge.stance_rule` (STANCE_RULE_PARAMETERS order);
+        meaningless with ``base_model``."""
+        return (float(self.base_outward_m), float(self.base_forward_m[0]), float(self.base_forward_m[1]),
+                float(self.base_gain[0]), float(self.base_gain[1]))
 
     @property
     def dimension(self) -> int:

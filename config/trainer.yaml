@@ -141,6 +141,9 @@
       # (on seed 23 also 0.12:0.03:-0.05:1.0:0.95 9.7 % 2614, 0.12:0.015:-0.025:0.9:0.85 12.7 % 2498,
       # 0.12:0.015:-0.025:1.1:1.1 10.0 % 2655). 0.18 m: cheaper successes than 0.20 m on both seeds, away
       # from the 0.2 m bound of base_outward_m; `--policy ip-base:medium_tuned` evaluates exactly this base.
+      # The shipped search, `elm-footstep tune-base --cases 128 --seed 21 --generations 9 --validate-cases 300
+      # --validate-seed 22` (1,138 s on 2 cores), goes the same way: CMA-ES's mean ip-stance:0.2:0.048:-0.052:0.93:1.26
+      # gives on seed 22 2.3 % 2765 2996 (this preset's rule: 4.3 % 2474 2899): fewer falls, dearer successes.
       medium_tuned:
         base_outward_m: 0.18
         base_forward_m: [0.015, -0.025]

@@ -36,7 +36,7 @@ def base_rule_spec(numbers) -> str:
     """The card's name of the stance rule of ``numbers`` (STANCE_RULE_PARAMETERS order)."""
     values = [float(v) for v in numbers]
     if len(values) != len(STANCE_RULE_PARAMETERS):
-        raise ValueError(f"a base rule has {len(STANCE_RULE_PARAMETERS)} numbers "
+        raise ValueError(f"a base rule: expected {len(STANCE_RULE_PARAMETERS)} numbers "
                          f"({', '.join(STANCE_RULE_PARAMETERS)}), got {len(values)}")
     return BASE_RULE_PREFIX + ":".join(repr(v) for v in values)
 

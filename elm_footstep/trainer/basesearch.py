@@ -27,12 +27,14 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from sim_bridge import Case, SimConfig, Simulation
+from sim_bridge.footholds import STANCE_RULE_PARAMETERS
 
 from ..evaluation import ProtocolParameters, make_policy, sample_cases
+from ..policy import base_rule_spec
 
 logger = logging.getLogger(__name__)
 
-PARAMETERS: tuple[str, ...] = ("outward_m", "forward_front_m", "forward_hind_m", "gain_x", "gain_y")
+PARAMETERS: tuple[str, ...] = STANCE_RULE_PARAMETERS
 #: where the search starts: the IP rule with the 12 cm wider stance of the ``medium_wide`` preset
 START: tuple[float, ...] = (0.12, 0.0, 0.0, 1.1, 1.1)
 #: one unit of CMA-ES's normalised coordinates, per parameter (the initial step is ``sigma`` of these)
@@ -42,10 +44,9 @@ UPPER: tuple[float, ...] = (0.2, 0.1, 0.1, 2.0, 2.0)
 
 
 def stance_spec(x: Sequence[float]) -> str:
-    """The ``ip-stance:...`` policy name of parameter vector ``x`` (PARAMETERS order)."""
-    if len(x) != len(PARAMETERS):
-        raise ValueError(f"expected {len(PARAMETERS)} numbers ({', '.join(PARAMETERS)}), got {len(x)}")
-    return "ip-stance:" + ":".join(f"{float(v):.4g}" for v in x)
+    """The ``ip-stance:...`` policy name of parameter vector ``x`` (PARAMETERS order), rounded to 4
+    significant digits: the rule that is scored is the one the name gives."""
+    return base_rule_spec(float(f"{float(v):.4g}") for v in x)
 
 
 def preset_lines(x: Sequence[float]) -> str:

@@ -180,8 +180,7 @@ def base_policy(preset: TrainerPreset) -> Any:
             front, hind = preset.base_forward_m
             if preset.base_outward_m or front or hind:
                 pol = StanceOffsetPolicy(preset.base_outward_m, base=pol, forward_front_m=front, forward_hind_m=hind)
-        elif preset.base_rule_numbers() != (0.0, 0.0, 0.0, InvertedPendulumPolicy.feedback_gain,
-                                            InvertedPendulumPolicy.feedback_gain):
+        elif preset.base_rule_numbers() != TrainerPreset().base_rule_numbers():  # not the plain IP rule
             pol = stance_rule(*preset.base_rule_numbers())
         else:
             pol = InvertedPendulumPolicy()

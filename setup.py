@@ -43,7 +43,6 @@ setup(
         "PyYAML",
         "defusedxml",
         "threadpoolctl",
-        "osqp",
         "quadprog",
         "cma",
         "dask",
@@ -59,7 +58,7 @@ setup(
     ],
     extras_require={
         "test": ["pytest", "hypothesis", "scikit-learn", "rosbags", "colcon-common-extensions", "setuptools"],
-        "bench": ["hpelm"],
+        "bench": ["hpelm", "osqp"],
     },
     zip_safe=True,
     maintainer="elm_footstep maintainers",

@@ -2,6 +2,7 @@
 #   ros2 run elm_footstep trainer --ros-args --params-file config/trainer.yaml -p preset:=tiny -p out:=/tmp/campaign
 #   elm-footstep train --preset tiny --out /tmp/campaign        (the CLI reads the same presets)
 # Every preset key is a field of elm_footstep.trainer.presets.TrainerPreset (units in the names,
+# its protocol block one of elm_footstep.protocol.ProtocolParameters: the cases it draws;
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
@@ -23,7 +24,8 @@
       tiny:
         n_cases: 4
         use_failed_cases: true  # tests: a micro campaign may have a single optimisation that stayed up
-        duration_s: 2.0
+        protocol:
+          duration_s: 2.0
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 1.0
@@ -43,7 +45,9 @@
       # 0.05 reached lower costs on 2 of them
       small:
         n_cases: 128
-        impulse_scale: 3.0
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
         # 200 per m^2 left CMA-ES's sampling noise in the solutions (43 mm RMS corrections, 14 of 96
@@ -53,7 +57,6 @@
         # 4 vectors (the pair swinging at the push and the next pair) instead of 6 -- with 6 and no
         # pruning the fitted model was no better than the IP rule even on its own training cases
         prune_tolerance: 0.01
-        duration_s: 5.0
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5
@@ -71,12 +74,13 @@
       # the earlier ones (--with-bags), make the model that ships (config/models/starleth_footholds.md)
       medium:
         n_cases: 320
-        impulse_scale: 3.0
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
         correction_penalty: 20000.0
         prune_tolerance: 0.01
-        duration_s: 5.0
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5
@@ -100,12 +104,13 @@
       medium_wide:
         base_outward_m: 0.12
         n_cases: 320
-        impulse_scale: 3.0
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
         correction_penalty: 20000.0
         prune_tolerance: 0.01
-        duration_s: 5.0
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5
@@ -152,12 +157,13 @@
         # fore / hind offsets are no function of the features; as ip_correction: 20.6 mm test error)
         target: base_correction
         n_cases: 320
-        impulse_scale: 3.0
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
         correction_penalty: 20000.0
         prune_tolerance: 0.01
-        duration_s: 5.0
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5
@@ -179,12 +185,13 @@
       small_refine:
         base_model: runs/small/model.slfn
         n_cases: 128
-        impulse_scale: 3.0
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
         correction_penalty: 20000.0
         prune_tolerance: 0.01
-        duration_s: 5.0
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5
@@ -201,10 +208,11 @@
       # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000
       paper:
         n_cases: 880
-        impulse_scale: 3.0
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
-        duration_s: 5.0
         n_events: 8
         events_before_impact: 2
         opt_duration_s: 5.0

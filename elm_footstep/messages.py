@@ -28,7 +28,6 @@ import numpy as np
 from sim_bridge.robot import LEGS
 
 HEADING_FRAME = "heading"
-FOOTHOLD_ORDER = LEGS
 
 
 def time_msg(t_s: float) -> Any:

@@ -1,21 +1,18 @@
 """The learned foothold policy: an SLFN model behind the controller's foothold-policy interface.
 
-``SLFNFootholdPolicy(model).foothold(state, leg)`` computes the paper's 12 features of ``leg`` from
+``SLFNFootholdPolicy(model, base).foothold(state, leg)`` computes the paper's 12 features of ``leg`` from
 the state (:meth:`sim_bridge.footholds.FootholdState.features`), mirrors the right legs onto the
 left (``elm_footstep.features``), evaluates the SLFN and mirrors the foothold back. The same object
 serves the simulated controller (evaluation, trainer) and the policy node (state from messages).
 """
 from __future__ import annotations
 
-import os
-
 import numpy as np
 
-from sim_bridge.footholds import (N_FEATURES, STANCE_RULE_PARAMETERS, FootholdPolicy, FootholdState,
-                                  InvertedPendulumPolicy, stance_rule)
+from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
 
 from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, mirror_action, mirror_features
-from .opelm import SLFN, load_model
+from .opelm import SLFN
 
 
 #: What a foothold model outputs (its card's ``target``, written by the trainer) and what that means.
@@ -27,33 +24,6 @@ TARGETS = {
                        "stance) on the same state (heading frame, m; left-leg frame)",
 }
 
-#: How a card names a base rule: ``ip-stance:`` and the numbers of sim_bridge.stance_rule, the policy name
-#: ``elm-footstep evaluate --policy`` takes for the same rule.
-BASE_RULE_PREFIX = "ip-stance:"
-
-
-def base_rule_spec(numbers) -> str:
-    """The card's name of the stance rule of ``numbers`` (STANCE_RULE_PARAMETERS order)."""
-    values = [float(v) for v in numbers]
-    if len(values) != len(STANCE_RULE_PARAMETERS):
-        raise ValueError(f"a base rule: expected {len(STANCE_RULE_PARAMETERS)} numbers "
-                         f"({', '.join(STANCE_RULE_PARAMETERS)}), got {len(values)}")
-    return BASE_RULE_PREFIX + ":".join(repr(v) for v in values)
-
-
-def base_rule(spec: str) -> FootholdPolicy:
-    """The rule a card's ``base_rule`` names (ValueError saying what is wrong with it)."""
-    if not isinstance(spec, str) or not spec.startswith(BASE_RULE_PREFIX):
-        raise ValueError(f"base_rule must read {BASE_RULE_PREFIX}" + ":".join(n.upper() for n in STANCE_RULE_PARAMETERS)
-                         + f", got {spec!r}")
-    try:
-        values = [float(v) for v in spec[len(BASE_RULE_PREFIX):].split(":")]
-    except ValueError:
-        raise ValueError(f"base_rule {spec!r}: not numbers") from None
-    if len(values) != len(STANCE_RULE_PARAMETERS):
-        raise ValueError(f"base_rule {spec!r}: expected {len(STANCE_RULE_PARAMETERS)} numbers, got {len(values)}")
-    return stance_rule(*values)  # its range checks raise ValueError too
-
 
 class SLFNFootholdPolicy(FootholdPolicy):
     """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading frame, m).
@@ -62,7 +32,8 @@ class SLFNFootholdPolicy(FootholdPolicy):
     paper's direct state → foothold mapping; the default for models without the entry) or
     ``ip_correction`` (the correction to the IP rule's foothold on the same state, which this policy
     computes exactly and adds) or ``base_correction`` (the same for the rule the card's ``base_rule``
-    names, :func:`base_rule`).
+    names). ``base`` is the policy the outputs are added to (None for ``foothold``);
+    :func:`elm_footstep.policies.load_policy` reads a model file and its card's base.
     """
 
     #: The largest foothold component the training data can hold: the IP rule's clamp (0.25 m) plus the
@@ -70,21 +41,20 @@ class SLFNFootholdPolicy(FootholdPolicy):
     #: optimised footholds of the hardest pushes, which are what the policy is trained to reproduce.
     DEFAULT_CLAMP_M = 0.40
 
-    def __init__(self, model: SLFN, clamp_m: float = DEFAULT_CLAMP_M) -> None:
+    def __init__(self, model: SLFN, base: FootholdPolicy | None = None, clamp_m: float = DEFAULT_CLAMP_M) -> None:
         if model.n_inputs != N_FEATURES or model.n_outputs != 2:
             raise ValueError(f"a foothold model maps {N_FEATURES} features to 2 outputs; this one maps "
                              f"{model.n_inputs} to {model.n_outputs}")
         target = model.card.get("target", "foothold")
         if target not in TARGETS:
             raise ValueError(f"the model's card names target {target!r}; this policy knows {', '.join(TARGETS)}")
+        if (target == "foothold") != (base is None):
+            raise ValueError(f"a model of target {target!r} needs " + ("no base policy" if target == "foothold" else
+                             "the policy its outputs are added to (elm_footstep.policies.load_policy reads it from "
+                             "the card)"))
         self.model = model
         self.target = target
-        if target == "base_correction":
-            if "base_rule" not in model.card:
-                raise ValueError("the model's card says target base_correction but names no base_rule")
-            self._base: FootholdPolicy | None = base_rule(model.card["base_rule"])
-        else:
-            self._base = InvertedPendulumPolicy() if target == "ip_correction" else None
+        self._base = base
         self.clamp_m = float(clamp_m)  # a learned foothold stays within what the training data can hold
         self._x = np.empty(N_FEATURES)
         self._X4 = np.empty((4, N_FEATURES))
@@ -111,15 +81,3 @@ class SLFNFootholdPolicy(FootholdPolicy):
                 a[leg, 0] += ax
                 a[leg, 1] += ay
         return np.clip(a, -self.clamp_m, self.clamp_m, out=out)
-
-
-def load_policy(path: str | os.PathLike[str]) -> SLFNFootholdPolicy:
-    """A learned policy from a model file (XML or binary); ModelFileError names the file when it is bad
-    (unreadable, or a model or card this policy cannot use)."""
-    from .opelm import ModelFileError
-
-    model = load_model(path)
-    try:
-        return SLFNFootholdPolicy(model)
-    except ValueError as exc:
-        raise ModelFileError(path, str(exc)) from None

@@ -183,8 +183,7 @@ class LiveSimulation:
             self._impulses = [a for a in self._impulses if not a.done]
         failure: str | None
         try:
-            sim.step()
-            failure = sim.check_failure()
+            failure = sim.tick()
         except (ValueError, ArithmeticError) as exc:
             logger.warning("simulation diverged at t = %.3f s: %s", now, exc)
             failure = "diverged"

@@ -15,7 +15,7 @@ import logging
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import mujoco
 import numpy as np
@@ -158,8 +158,8 @@ class Simulation:
         if bad != list(range(bad[0], bad[0] + len(bad))):
             raise RuntimeError("expected contiguous MuJoCo BAD* warning codes")
         self._bad_warning_view = warnings[bad[0]:bad[-1] + 1]
-        self._qpos_z_view = d.qpos[2:3]
-        self._root_v_view = d.qvel[0:3]
+        self._qpos_z_view = self.robot.base_position[2:3]
+        self._root_v_view = self.robot.base_linear_velocity_world
         self._torso_touch_view = d.sensordata[self.robot.torso_touch_adr:self.robot.torso_touch_adr + 1]
         self._xmat_base_view = d.xmat[self.robot.base_body]
         self._upright_tilt = self._upright_r22 = math.nan  # see check_failure
@@ -197,6 +197,15 @@ class Simulation:
         mujoco.mj_step2(m, d)
         for _ in range(self.substeps - 1):
             mujoco.mj_step(m, d)
+
+    def tick(self) -> str | None:
+        """One control tick as every loop runs it (:meth:`run`, the live simulation, recording through
+        ``run``'s ``on_tick``): controller and physics (:meth:`step`), then the failure test; returns the
+        failure reason or None. Disturbances for the tick are applied by the caller before it.
+        ``ValueError`` / ``ArithmeticError`` from NaN or inf inside the controller or the QP propagate: the
+        caller counts them as a divergence."""
+        self.step()
+        return self.check_failure()
 
     def check_failure(self) -> str | None:
         """The failure reason after a tick, or None."""
@@ -238,8 +247,13 @@ class Simulation:
         return False
 
     def run(self, case: Case, record_footholds: bool = False, log_every_ticks: int = 0,
-            record_every_ticks: int = 4) -> RolloutResult:
-        """Run ``case`` from the standing keyframe; see :class:`RolloutResult`."""
+            record_every_ticks: int = 4, on_tick: Callable[[int, str | None], Any] | None = None) -> RolloutResult:
+        """Run ``case`` from the standing keyframe; see :class:`RolloutResult`.
+
+        ``on_tick(tick, failure)``, when given, is called after every completed tick (the state the
+        controller acted on is then :func:`sim_bridge.live.tick_state`'s), including the tick that
+        fails; not after a tick that diverged inside the controller.
+        """
         t_wall = time.perf_counter()
         ctrl = self.controller
         self.reset(case.command, case.initial_cycle_phase)
@@ -271,12 +285,11 @@ class Simulation:
             if ball_tick is not None and tick == ball_tick:
                 self.ball.throw(case.ball)
             try:
-                self.step()
+                failure = self.tick()
             except (ValueError, ArithmeticError) as exc:  # NaN/inf inside the controller or the QP
                 logger.debug("rollout diverged at t=%.4f s: %s", t, exc)
                 failure, failure_time = "diverged", t
                 break
-            failure = self.check_failure()
             if tick == window_tick:
                 first_window_event = ctrl.next_swing_event
             if tick >= window_tick:
@@ -286,6 +299,8 @@ class Simulation:
                          twist, twist[5], st.base_height_m, st.roll_rad, st.pitch_rad, ctrl_cmd.target)
             if log is not None and tick % log_every_ticks == 0:
                 log.append(t)
+            if on_tick is not None:
+                on_tick(tick, failure)
             if failure is not None:
                 failure_time = t + dt
                 break
@@ -323,7 +338,7 @@ class _Log:
         st = c.state
         rw = self.rows
         rw["time_s"].append(t)
-        rw["base_position"].append(d.qpos[0:3].copy())
+        rw["base_position"].append(r.base_position.copy())
         rw["rpy"].append((st.roll_rad, st.pitch_rad, st.yaw_rad))
         rw["base_linear_velocity_body"].append(st.base_linear_velocity_body.copy())
         rw["base_angular_velocity_body"].append(st.base_angular_velocity_body.copy())
@@ -342,24 +357,12 @@ class _Log:
         return {k: np.asarray(v) for k, v in self.rows.items()}
 
 
-_SIMULATIONS: dict[tuple[int, bool], Simulation] = {}
-
-
 def rollout(case: Case, policy: FootholdPolicy | None = None, config: SimConfig | None = None,
             record_footholds: bool = False, log_every_ticks: int = 0) -> RolloutResult:
-    """Run one case with ``policy`` (default: the IP rule).
+    """Run one case with ``policy`` (default: the IP rule) on a new :class:`Simulation`.
 
-    Keeps one Simulation per (config object, ball or not) in the process, so repeated calls do not
-    reload the model; pass the same ``config`` object to reuse it.
+    The one-call form: it loads the model every time (~10 ms). To run many cases, keep a
+    ``Simulation`` and call its :meth:`Simulation.run`.
     """
-    from .footholds import InvertedPendulumPolicy
-
-    key = (id(config), case.ball is not None)
-    sim = _SIMULATIONS.get(key)
-    if sim is None or (config is not None and sim.config is not config):
-        sim = Simulation(config, with_ball=case.ball is not None)
-        if len(_SIMULATIONS) > 4:
-            _SIMULATIONS.clear()
-        _SIMULATIONS[key] = sim
-    sim.policy = policy if policy is not None else InvertedPendulumPolicy()
+    sim = Simulation(config, policy=policy, with_ball=case.ball is not None)
     return sim.run(case, record_footholds=record_footholds, log_every_ticks=log_every_ticks)

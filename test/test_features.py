@@ -10,6 +10,7 @@ from elm_footstep import messages as M
 from elm_footstep.features import (FEATURE_NAMES, StateError, mirror_action, mirror_features,
                                    state_from_messages)
 from elm_footstep.opelm import SLFN, KernelSet
+from elm_footstep.policies import policy_from_model
 from elm_footstep.policy import SLFNFootholdPolicy
 from sim_bridge.footholds import InvertedPendulumPolicy
 from sim_bridge.live import LiveSimulation
@@ -122,7 +123,7 @@ def test_slfn_policy_adds_the_ip_rule_to_a_correction_model(trotting):
     st = trotting.sim.controller.state
     ip = InvertedPendulumPolicy()
     model.card = {"target": "ip_correction"}
-    pol = SLFNFootholdPolicy(model)
+    pol = SLFNFootholdPolicy(model, ip)
     np.testing.assert_allclose(pol.foothold(st, 0), ip.foothold(st, 0) + bias, atol=1e-6)
     np.testing.assert_allclose(pol.foothold(st, 1), ip.foothold(st, 1) + bias * [1, -1], atol=1e-6)  # mirrored
     model.card = {}  # no entry: the paper's direct mapping
@@ -139,7 +140,7 @@ def test_slfn_policy_adds_the_cards_base_rule_to_a_base_correction_model(trottin
     from sim_bridge import stance_rule
 
     from elm_footstep.opelm import ModelFileError, save_model
-    from elm_footstep.policy import base_rule, base_rule_spec, load_policy
+    from elm_footstep.policies import load_policy, make_policy, stance_name
 
     d = 12
     bias = np.array([0.02, 0.03])
@@ -147,30 +148,32 @@ def test_slfn_policy_adds_the_cards_base_rule_to_a_base_correction_model(trottin
                  np.zeros((d, 2)), np.zeros(2), np.zeros(d), np.ones(d), bias, np.ones(2))
     st = trotting.sim.controller.state
     numbers = (0.18, 0.015, -0.025, 0.9, 0.85)
-    spec = base_rule_spec(numbers)
+    spec = stance_name(numbers)
     assert spec == "ip-stance:0.18:0.015:-0.025:0.9:0.85"
     rule = stance_rule(*numbers)
     model.card = {"target": "base_correction", "base_rule": spec}
-    pol = SLFNFootholdPolicy(model)
+    pol = policy_from_model(model)
     for leg, sign in ((0, 1), (1, -1), (2, 1), (3, -1)):
         np.testing.assert_allclose(pol.foothold(st, leg), rule.foothold(st, leg) + bias * [1, sign], atol=1e-6)
     four = pol.footholds(st)
     np.testing.assert_allclose(four, [pol.foothold(st, leg) for leg in range(4)], atol=1e-6)
     assert four[0, 0] - InvertedPendulumPolicy(0.9).foothold(st, 0)[0] > four[2, 0] - InvertedPendulumPolicy(0.9).foothold(st, 2)[0]
     for card, fault in (({"target": "base_correction"}, "names no base_rule"),
-                        ({"target": "base_correction", "base_rule": "ip:1.1:0.25"}, "base_rule must read ip-stance:"),
-                        ({"target": "base_correction", "base_rule": "ip-stance:0.1:0:0:1"}, "expected 5 numbers"),
-                        ({"target": "base_correction", "base_rule": "ip-stance:0.1:0:0:1:x"}, "not numbers"),
+                        ({"target": "base_correction", "base_rule": "ip-random:0.03"}, "an ip or ip-stance rule"),
+                        ({"target": "base_correction", "base_rule": "ip-stance:0.1:0:0:1"}, "4 arguments"),
+                        ({"target": "base_correction", "base_rule": "ip-stance:0.1:0:0:1:x"}, "could not convert"),
                         ({"target": "base_correction", "base_rule": "ip-stance:0.9:0:0:1:1"}, "outward_m")):
         model.card = card
         with pytest.raises(ValueError, match=fault):
-            SLFNFootholdPolicy(model)
+            policy_from_model(model)
+        with pytest.raises(ValueError, match="needs the policy its outputs are added to"):
+            SLFNFootholdPolicy(model)  # a correction model alone
     path = save_model(model, tmp_path / "bad_base.slfn")
     with pytest.raises(ModelFileError, match="bad_base.slfn: .*outward_m"):
         load_policy(path)
     with pytest.raises(ValueError, match="5 numbers"):
-        base_rule_spec((0.1, 0.0))
-    assert isinstance(base_rule("ip-stance:0:0:0:1.1:1.1").base, InvertedPendulumPolicy)
+        stance_name((0.1, 0.0))
+    assert isinstance(make_policy("ip-stance:0:0:0:1.1:1.1").base, InvertedPendulumPolicy)
 
 
 def test_four_legs_at_once_equal_leg_by_leg(trotting):
@@ -183,7 +186,7 @@ def test_four_legs_at_once_equal_leg_by_leg(trotting):
     shipped = load_model(shipped_model())
     direct = load_model(shipped_model())
     direct.card = {}
-    for pol in (SLFNFootholdPolicy(shipped), SLFNFootholdPolicy(direct), InvertedPendulumPolicy()):
+    for pol in (policy_from_model(shipped), SLFNFootholdPolicy(direct), InvertedPendulumPolicy()):
         out = np.full((4, 2), np.nan)
         got = pol.footholds(st, out=out)
         assert got is out

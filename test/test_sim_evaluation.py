@@ -1,7 +1,9 @@
 """The impulse protocol: deterministic case sampling, Wilson interval, policy resolution, a tiny run."""
 import pytest
 
-from elm_footstep.evaluation import (ProtocolParameters, make_policy, run_cases, sample_cases, summarise,
+from elm_footstep.policies import make_policy
+from elm_footstep.protocol import ProtocolParameters, sample_cases
+from elm_footstep.evaluation import (run_cases, summarise,
                                      wilson_interval)
 from sim_bridge import InvertedPendulumPolicy
 

@@ -10,7 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from elm_footstep.evaluation import ProtocolParameters, evaluate, make_policy
+from elm_footstep.evaluation import evaluate
+from elm_footstep.policies import make_policy
+from elm_footstep.protocol import ProtocolParameters
 from elm_footstep.trainer.basesearch import PARAMETERS, START, preset_lines, search, stance_spec, validate
 from elm_footstep.trainer.presets import TrainerPreset
 

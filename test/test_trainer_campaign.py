@@ -73,7 +73,7 @@ def test_tiny_preset_killed_resumed_end_to_end(tmp_path):
 
     # the model: both files, same model, a card, and usable as a foothold policy
     from elm_footstep.opelm import load_model
-    from elm_footstep.policy import load_policy
+    from elm_footstep.policies import load_policy
     xml, binary = load_model(out / "model.xml"), load_model(out / "model.slfn")
     assert xml.n_kernels == binary.n_kernels == summary["model_kernels"] > 0
     for key in ("campaign", "command", "data_train_tuples", "pool", "test_rmse_mm"):

@@ -8,6 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from elm_footstep.protocol import ProtocolParameters
+
 from sim_bridge import Case, CorrectedPolicy, Impulse, InvertedPendulumPolicy, Simulation
 
 from elm_footstep.bags import BagWriter
@@ -158,7 +160,7 @@ def test_waves_grow_with_the_impulse_and_warm_starts_use_neighbours():
 def test_presets_load_and_bad_ones_are_refused(tmp_path):
     for name in ("tiny", "small", "paper"):
         p = load_preset(name)
-        assert p.name == name and p.opt_duration_s <= p.duration_s
+        assert p.name == name and p.opt_duration_s <= p.protocol.duration_s
     assert load_preset("paper").n_cases == 880 and load_preset("paper").n_sigmoid == 30000
     assert load_preset("paper").n_kernels == 1000
     with pytest.raises(ValueError, match="unknown preset"):
@@ -168,7 +170,14 @@ def test_presets_load_and_bad_ones_are_refused(tmp_path):
     with pytest.raises(ValueError, match="n_casez"):
         load_preset("x", bad)
     with pytest.raises(ValueError, match="opt_duration_s"):
-        TrainerPreset(duration_s=1.0, opt_duration_s=2.0)
+        TrainerPreset(protocol=ProtocolParameters(duration_s=1.0), opt_duration_s=2.0)
+    # the preset holds its protocol: the file's block, the flat form of the trainer node's parameters
+    small = load_preset("small")
+    assert small.protocol == ProtocolParameters(impulse_scale=3.0)
+    assert small.flat()["protocol.impulse_scale"] == 3.0
+    assert TrainerPreset.from_mapping("small", small.flat()) == small
+    with pytest.raises(ValueError, match="protocol: unknown key 'impulse_scael'"):
+        TrainerPreset.from_mapping("x", {"protocol": {"impulse_scael": 3.0}})
 
 
 def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
@@ -204,7 +213,7 @@ def test_base_correction_targets_are_the_footholds_minus_the_base_rules(sim, tmp
     not; the dataset needs the rule's name and writes it for the card."""
     from sim_bridge import stance_rule
 
-    from elm_footstep.policy import base_rule
+    from elm_footstep.policies import make_policy
 
     spec = "ip-stance:0.1:0.03:-0.04:0.9:0.8"
     paths = []
@@ -216,7 +225,7 @@ def test_base_correction_targets_are_the_footholds_minus_the_base_rules(sim, tmp
             write_solution(bag, np.zeros((0, 2)), 0, {"window_start_s": case.window_start_s, "failed": False},
                            int(rec.end_time_s * 1e9))
         paths.append(p)
-    t = bag_tuples(paths[0], base_rule=base_rule(spec))
+    t = bag_tuples(paths[0], base_rule=make_policy(spec))
     np.testing.assert_allclose(t.targets("base_correction"), 0.0, atol=1e-9)
     ip_corr = t.targets("ip_correction")
     fore, hind = np.isin(t.leg, (0, 1)), np.isin(t.leg, (2, 3))

@@ -29,11 +29,11 @@ def test_replayed_held_out_bag_reproduces_the_offline_error(ros, tmp_path):
     bag = held_out[0]
     model_path = camp / "model.slfn"
     model = load_model(model_path)
-    from elm_footstep.policy import base_rule
+    from elm_footstep.policies import card_base
 
     # window tuples, right legs mirrored onto the left (with the base rule's footholds if the model learned
     # the corrections to one)
-    offline = bag_tuples(bag, base_rule=base_rule(model.card["base_rule"]) if "base_rule" in model.card else None)
+    offline = bag_tuples(bag, base_rule=card_base(model.card) if "base_rule" in model.card else None)
     assert len(offline.X) > 50
 
     ctx, start, _env = ros

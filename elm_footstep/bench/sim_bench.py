@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
 
     from elm_footstep.report import format_table, write_json
     from sim_bridge import Case, Simulation
-    from sim_bridge.force_distribution import compare_solvers
+    from elm_footstep.bench.qp_solvers import compare_solvers
 
     sim = Simulation()
     case = Case(command=(0.4, 0.0, 0.0), warmup_s=1.0, duration_s=args.seconds)

@@ -33,14 +33,15 @@ def run(args: argparse.Namespace) -> int:
 
     from elm_footstep.report import write_json
     from elm_footstep.trainer import load_preset
-    from elm_footstep.trainer.campaign import CaseTask, _simulation, sample_campaign, solve_case, warm_start
+    from elm_footstep.trainer.campaign import CaseTask, sample_campaign, solve_case, warm_start
+    from elm_footstep.worker import current as current_worker
 
     log = logging.getLogger("elm_footstep.bench.train")
     if args.cases < 2:
         raise SystemExit("--cases must be >= 2 (warm starts need neighbours)")
     paper = load_preset("paper")
     preset = load_preset(args.preset)
-    sim = _simulation()
+    sim = current_worker().simulation()
 
     # 1. rollout rate at the paper preset's optimisation window (IP rule, one core)
     cases = [c.case for c in sample_campaign(replace(paper, n_cases=args.rollouts), args.seed)]
@@ -84,8 +85,8 @@ def run(args: argparse.Namespace) -> int:
     # 4. the paper preset: 880 cases x (rollouts per case) at the measured rate, + bags, + the fit
     evals_frac = float(np.median([r.evaluations / preset.max_evals for r in warm]))
     paper_evals_expected = max(paper.popsize, evals_frac * paper.max_evals)
-    paper_case_s_max = paper.max_evals * rollout_wall + record_s * paper.duration_s / preset.duration_s
-    paper_case_s = paper_evals_expected * rollout_wall + record_s * paper.duration_s / preset.duration_s
+    paper_case_s_max = paper.max_evals * rollout_wall + record_s * paper.protocol.duration_s / preset.protocol.duration_s
+    paper_case_s = paper_evals_expected * rollout_wall + record_s * paper.protocol.duration_s / preset.protocol.duration_s
     # MRSR scales with n x pool x kernels (one pass over H per few steps); the rest (pool, H, QR) with n x pool
     nm = (60000 / args.fit_tuples) * (30000 / args.fit_pool)
     paper_fit_s = mrsr_s * nm * (1000 / args.fit_kernels) + max(fit_s - mrsr_s, 0.0) * nm

@@ -18,18 +18,19 @@ CASES: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.2, 0.0), (0.4, 0.0), (0
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from elm_footstep.policies import help_text
+
     parser.add_argument("--json", help="write the figures to this JSON file")
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per case (default 60)")
     parser.add_argument("--settle", type=float, default=2.0, help="seconds excluded at the start (default 2)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    parser.add_argument("--policy", default="ip",
-                        help="foothold policy, as for 'evaluate --policy' (default: ip, the IP rule)")
+    parser.add_argument("--policy", default="ip", help=help_text() + " (default 'ip', the IP rule)")
 
 
 def _run_case(args: tuple[float, float, float, float, str]) -> dict:
     import numpy as np
 
-    from elm_footstep.evaluation import make_policy
+    from elm_footstep.policies import make_policy
     from sim_bridge import Case, Simulation
 
     vx, wz, duration, settle, policy = args
@@ -61,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     import os
     from concurrent.futures import ProcessPoolExecutor
 
-    from elm_footstep.evaluation import make_policy
+    from elm_footstep.policies import make_policy
     from elm_footstep.report import format_table, write_json
 
     try:

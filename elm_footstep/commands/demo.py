@@ -46,7 +46,8 @@ TOPICS = ["/clock:rosgraph_msgs/msg/Clock", "/joint_states:sensor_msgs/msg/Joint
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo; replaced)")
     parser.add_argument("--script", choices=sorted(SCRIPTS), default="full", help="command/disturbance script")
-    parser.add_argument("--model", default="", help="policy node's model (default: the shipped model, else the IP rule)")
+    parser.add_argument("--model", default="", help="the policy node's model parameter: any policy name 'evaluate --policy' takes, e.g. "
+                             "ip-base:medium_tuned, or a model file (default: the shipped model)")
     parser.add_argument("--rate", type=float, default=1.0, help="simulation rate factor (1 = real time)")
     parser.add_argument("--fps", type=int, default=25, help="video frame rate")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4 (plots and bag only)")

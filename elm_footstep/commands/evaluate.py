@@ -11,16 +11,11 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--policy", default="ip",
-                        help="foothold policy: 'ip' (the inverted-pendulum rule), 'ip:GAIN:CLAMP_M' (the rule with another "
-                             "k_fb and clamp), 'ip-random:SIGMA_M' (plus a random correction per swing: a null model), "
-                             "'ip-wide:OUTWARD_M[:GAIN:CLAMP_M]' (every foothold moved outward: a wider stance; "
-                             "optionally on the rule of that k_fb and clamp), "
-                             "'ip-stance:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y' (also the fore and "
-                             "hind footholds moved forward, on the rule of those forward and lateral k_fb), "
-                             "'ip-base:PRESET' (the base policy of a trainer preset, config/trainer.yaml), "
-                             "'ip-estimated:DELAY_MS:ERROR_MPS' (the rule on an imperfect velocity "
-                             "estimate) or a model file (.xml / .slfn)")
+    from elm_footstep.policies import help_text
+    from elm_footstep.protocol import ProtocolParameters
+
+    d = ProtocolParameters()  # the protocol's defaults are the command's
+    parser.add_argument("--policy", default="ip", help=help_text())
     parser.add_argument("--baseline", default=None,
                         help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "
                              "cost ratios, two-proportion and McNemar tests, Fig. 5 side by side; a cases.csv of an "
@@ -30,20 +25,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", help="write the summary figures to this JSON file")
     parser.add_argument("--out", default="out/evaluate", help="directory for fig5.png and cases.csv")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    parser.add_argument("--vx-range", type=float, nargs=2, default=(0.0, 0.6), metavar=("LOW", "HIGH"),
-                        help="command v_x range, m/s (default 0 0.6)")
-    parser.add_argument("--wz-range", type=float, nargs=2, default=(-0.3, 0.3), metavar=("LOW", "HIGH"),
-                        help="command omega_z range, rad/s (default -0.3 0.3)")
-    parser.add_argument("--ix-range", type=float, nargs=2, default=(-20.0, 20.0), metavar=("LOW", "HIGH"),
-                        help="impulse I_x range, kg m/s (default -20 20)")
-    parser.add_argument("--iy-range", type=float, nargs=2, default=(0.0, 15.0), metavar=("LOW", "HIGH"),
-                        help="impulse I_y range, kg m/s (default 0 15)")
-    parser.add_argument("--impulse-scale", type=float, default=1.0,
-                        help="multiply both impulse ranges (1 = the paper's protocol, default; 3 is the "
-                             "calibration for this model, see elm_footstep/evaluation.py)")
-    parser.add_argument("--impulse-duration", type=float, default=0.01,
-                        help="force window of an impulse, s (default 0.01)")
-    parser.add_argument("--duration", type=float, default=5.0, help="trotting after the impulse, s (default 5)")
+    for flag, name, unit, what in (("--vx-range", "vx_range_mps", "m/s", "command v_x"),
+                                   ("--wz-range", "wz_range_radps", "rad/s", "command omega_z"),
+                                   ("--ix-range", "ix_range_nsec", "kg m/s", "impulse I_x"),
+                                   ("--iy-range", "iy_range_nsec", "kg m/s", "impulse I_y")):
+        low, high = getattr(d, name)
+        parser.add_argument(flag, type=float, nargs=2, default=(low, high), metavar=("LOW", "HIGH"),
+                            help=f"{what} range, {unit} (default {low:g} {high:g})")
+    parser.add_argument("--impulse-scale", type=float, default=d.impulse_scale,
+                        help=f"multiply both impulse ranges (default {d.impulse_scale:g}: the paper's protocol; 3 is "
+                             "the calibration for this model, docs/calibration.md)")
+    parser.add_argument("--impulse-duration", type=float, default=d.impulse_duration_s,
+                        help=f"force window of an impulse, s (default {d.impulse_duration_s:g})")
+    parser.add_argument("--duration", type=float, default=d.duration_s,
+                        help=f"trotting after the impulse, s (default {d.duration_s:g})")
     parser.add_argument("--physics", choices=("nominal", "perturbed"), default="nominal",
                         help="physics set-up: nominal, or perturbed (step 1.25 ms, friction 0.65, softer "
                              "contacts, +10 %% torso mass unknown to the controller)")
@@ -53,16 +48,20 @@ def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from elm_footstep.evaluation import (ProtocolParameters, compare, evaluate, plot_fig5, plot_fig5_pair,
-                                         protocol_figures, read_cases_csv, summarise, write_cases_csv)
+    from elm_footstep.evaluation import (compare, evaluate, plot_fig5, plot_fig5_pair, read_cases_csv, summarise,
+                                         write_cases_csv)
+    from elm_footstep.policies import make_policy
+    from elm_footstep.protocol import ProtocolParameters
     from elm_footstep.report import format_table, write_json
     from sim_bridge import IMPULSE_METHOD
 
-    protocol = ProtocolParameters(vx_range_mps=tuple(args.vx_range), wz_range_radps=tuple(args.wz_range),
-                                  ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
-                                  impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
-                                  duration_s=args.duration)
-    from elm_footstep.evaluation import make_policy
+    try:
+        protocol = ProtocolParameters(vx_range_mps=tuple(args.vx_range), wz_range_radps=tuple(args.wz_range),
+                                      ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
+                                      impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
+                                      duration_s=args.duration)
+    except ValueError as exc:
+        raise SystemExit(f"evaluate: {exc}") from None
 
     for flag, spec in (("--policy", args.policy), ("--baseline", args.baseline)):
         if spec and not (flag == "--baseline" and spec.endswith(".csv")):
@@ -88,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     plot_fig5(result.rows, out / "fig5.png",
               title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} impulses")
     figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f,
-               "impulse_method": IMPULSE_METHOD, **protocol_figures(protocol)}
+               "impulse_method": IMPULSE_METHOD, **protocol.figures()}
     written = [out / "fig5.png", out / "cases.csv"]
     if args.baseline:
         if reused is not None:
@@ -112,7 +111,7 @@ def run(args: argparse.Namespace) -> int:
         written += [out / "fig5_compare.png", out / "baseline_cases.csv"]
     wall = time.perf_counter() - t0
     figures["wall_s"] = wall
-    protocol_keys = set(protocol_figures(protocol))
+    protocol_keys = set(protocol.figures())
     rows = [(k, f"{v:.4g}" if isinstance(v, float) else str(v)) for k, v in figures.items()
             if k not in protocol_keys]
     print(format_table(rows, ("figure", "value")))

@@ -14,7 +14,9 @@ import math
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/render", help="output directory (default out/render)")
-    parser.add_argument("--policy", default="ip", help="foothold policy (default 'ip')")
+    from elm_footstep.policies import help_text
+
+    parser.add_argument("--policy", default="ip", help=help_text() + " (default 'ip')")
     parser.add_argument("--vx", type=float, default=0.4, help="commanded v_x, m/s (default 0.4)")
     parser.add_argument("--wz", type=float, default=0.25, help="commanded omega_z, rad/s (default 0.25)")
     parser.add_argument("--push", type=float, nargs=2, default=(10.0, 10.0), metavar=("IX", "IY"),
@@ -98,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     import numpy as np
 
-    from elm_footstep.evaluation import make_policy
+    from elm_footstep.policies import make_policy
     from elm_footstep.report import write_json
     from sim_bridge import BallThrow, Case, Impulse, Simulation
 

@@ -105,7 +105,7 @@ def resolve_policy(spec: str) -> tuple[Any, str]:
     from sim_bridge.footholds import InvertedPendulumPolicy
 
     from elm_footstep.opelm import ModelFileError
-    from elm_footstep.policy import load_policy
+    from elm_footstep.policies import load_policy
 
     spec = spec.strip()
     if spec.lower() == "ip":

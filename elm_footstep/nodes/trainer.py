@@ -13,7 +13,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from dataclasses import fields
 from typing import Any, Sequence
 
 from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node
@@ -29,13 +28,8 @@ def _preset_params() -> tuple[Param, ...]:
             preset = load_preset(name)
         except (FileNotFoundError, ValueError):
             preset = TrainerPreset(name=name)
-        for f in fields(TrainerPreset):
-            if f.name == "name":
-                continue
-            value = getattr(preset, f.name)
-            if isinstance(value, tuple):
-                value = [float(v) for v in value]
-            out.append(Param(f"presets.{name}.{f.name}", value, f"preset {name}: {f.name} (see TrainerPreset)",
+        for key, value in preset.flat().items():
+            out.append(Param(f"presets.{name}.{key}", value, f"preset {name}: {key} (see TrainerPreset)",
                              element=float if isinstance(value, list) else None))
     return tuple(out)
 

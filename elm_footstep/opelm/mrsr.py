@@ -215,9 +215,3 @@ def mrsr(
         passes=passes,
         seconds=time.perf_counter() - t0,
     )
-
-
-def active_correlations(H: np.ndarray, T: np.ndarray, Y: np.ndarray, active: np.ndarray) -> np.ndarray:
-    """Σ_outputs |h_jᵀ(T − Y)| for the columns ``active`` (for checking the LARS tie)."""
-    R = np.asarray(T, dtype=np.float64) - Y
-    return np.abs(H[:, active].astype(np.float64).T @ R).sum(axis=1)

@@ -22,7 +22,6 @@ import numpy as np
 
 KIND_LINEAR, KIND_SIGMOID, KIND_GAUSSIAN = 0, 1, 2
 KIND_NAMES = {KIND_LINEAR: "linear", KIND_SIGMOID: "sigmoid", KIND_GAUSSIAN: "gaussian"}
-KIND_CODES = {name: code for code, name in KIND_NAMES.items()}
 
 
 @dataclass

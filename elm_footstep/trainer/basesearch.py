@@ -3,7 +3,7 @@
 A per-case trajectory optimisation tunes the footholds of the swings around one push; it cannot find
 what is a property of the whole gait, before the push as well (the stance width, the IP rule's gains).
 Those are searched here over a population of push cases: CMA-ES (the ``cma`` package) over the five
-numbers of the ``ip-stance`` rule (:func:`elm_footstep.evaluation.make_policy`: every foothold moved
+numbers of the ``ip-stance`` rule (:data:`elm_footstep.policies.FAMILIES`: every foothold moved
 ``outward_m`` outward and ``forward_front_m`` / ``forward_hind_m`` forward, on the IP rule with the
 forward and lateral feedback gains ``gain_x`` / ``gain_y``), minimising the mean eq. (9) cost of the
 cases, failures included (their failure cost), so a rule cannot look cheap by falling in the hard
@@ -26,11 +26,12 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, SimConfig, Simulation
+from sim_bridge import Case, SimConfig
 from sim_bridge.footholds import STANCE_RULE_PARAMETERS
 
-from ..evaluation import ProtocolParameters, make_policy, sample_cases
-from ..policy import base_rule_spec
+from ..policies import stance_name
+from ..protocol import ProtocolParameters, sample_cases
+from ..worker import current as current_worker, init_worker
 
 logger = logging.getLogger(__name__)
 
@@ -46,7 +47,7 @@ UPPER: tuple[float, ...] = (0.2, 0.1, 0.1, 2.0, 2.0)
 def stance_spec(x: Sequence[float]) -> str:
     """The ``ip-stance:...`` policy name of parameter vector ``x`` (PARAMETERS order), rounded to 4
     significant digits: the rule that is scored is the one the name gives."""
-    return base_rule_spec(float(f"{float(v):.4g}") for v in x)
+    return stance_name(float(f"{float(v):.4g}") for v in x)
 
 
 def preset_lines(x: Sequence[float]) -> str:
@@ -69,18 +70,9 @@ class Score:
                 "failure_rate": self.failure_rate, "mean_cost_success": self.mean_cost_success}
 
 
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(config: SimConfig) -> None:
-    _WORKER["sim"] = Simulation(config)
-
-
-def _run(arg: tuple[str, Case]) -> tuple[float, bool]:
-    spec, case = arg
-    sim: Simulation = _WORKER["sim"]
-    sim.policy = make_policy(spec)
-    r = sim.run(case)
+def _run(arg: tuple[str, SimConfig, Case]) -> tuple[float, bool]:
+    spec, config, case = arg
+    r = current_worker(config).run(case, spec)
     return float(r.cost), bool(r.failed)
 
 
@@ -90,14 +82,13 @@ class _Runner:
     def __init__(self, cases: Sequence[Case], workers: int, config: SimConfig) -> None:
         self.cases = list(cases)
         self.workers = workers
+        self.config = config
         self.pool = None
-        if workers == 1:
-            _init_worker(config)
-        else:
-            self.pool = ProcessPoolExecutor(max_workers=workers, initializer=_init_worker, initargs=(config,))
+        if workers > 1:
+            self.pool = ProcessPoolExecutor(max_workers=workers, initializer=init_worker, initargs=(config,))
 
     def score(self, xs: Sequence[Sequence[float]]) -> list[Score]:
-        args = [(stance_spec(x), c) for x in xs for c in self.cases]
+        args = [(stance_spec(x), self.config, c) for x in xs for c in self.cases]
         if self.pool is None:
             res = [_run(a) for a in args]
         else:

@@ -1,7 +1,7 @@
 """The optimisation campaign: impulse cases → CMA-ES on the IP footholds' corrections → one bag each.
 
-Cases are drawn with :func:`elm_footstep.evaluation.sample_cases` (the one case definition; the
-campaign seed differs from the evaluation's), sorted by growing impulse magnitude and cut into
+Cases are drawn with :func:`elm_footstep.protocol.sample_cases` from the preset's protocol (the one
+case definition; the campaign seed differs from the evaluation's), sorted by growing impulse magnitude and cut into
 *waves* of ``wave_size`` cases. Every case of a wave is one task to a ``concurrent.futures.Executor``
 (a local process pool, or Dask's ``Client.get_executor()``); a wave's cases warm-start from the
 solutions of already solved cases (the ``neighbours`` nearest in (I_x, I_y, gait phase, command)),
@@ -31,10 +31,12 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import (Case, CorrectedPolicy, InvertedPendulumPolicy, SimConfig, Simulation, StanceOffsetPolicy,
-                        stance_rule)
+from sim_bridge import Case, CorrectedPolicy, FootholdPolicy, Simulation
 from sim_bridge.gait import GaitPattern
 
+from ..policies import preset_base_name
+from ..protocol import sample_cases
+from ..worker import current as current_worker
 from .presets import FIT_FIELDS, TrainerPreset
 
 logger = logging.getLogger(__name__)
@@ -43,7 +45,7 @@ MANIFEST = "campaign.json"
 BAGS_DIR = "bags"
 RESULTS_DIR = "results"
 WORK_DIR = ".work"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: the preset holds its protocol (ProtocolParameters) as one block
 
 
 def case_name(index: int) -> str:
@@ -71,10 +73,11 @@ class CampaignCase:
     def key(self, preset: TrainerPreset) -> np.ndarray:
         """Normalised neighbour-search coordinates: impulse, phase on the unit circle, command."""
         imp = self.case.impulse
-        ix_w = preset.impulse_scale * max(abs(v) for v in preset.ix_range_nsec) or 1.0
-        iy_w = preset.impulse_scale * max(abs(v) for v in preset.iy_range_nsec) or 1.0
-        vx_w = (preset.vx_range_mps[1] - preset.vx_range_mps[0]) or 1.0
-        wz_w = (preset.wz_range_radps[1] - preset.wz_range_radps[0]) or 1.0
+        pr = preset.protocol
+        ix_w = pr.impulse_scale * max(abs(v) for v in pr.ix_range_nsec) or 1.0
+        iy_w = pr.impulse_scale * max(abs(v) for v in pr.iy_range_nsec) or 1.0
+        vx_w = (pr.vx_range_mps[1] - pr.vx_range_mps[0]) or 1.0
+        wz_w = (pr.wz_range_radps[1] - pr.wz_range_radps[0]) or 1.0
         ph = 2 * math.pi * self.phase_proxy()
         return np.array([imp.ix_nsec / ix_w, imp.iy_nsec / iy_w, 0.5 * math.cos(ph), 0.5 * math.sin(ph),
                          self.case.command[0] / vx_w, self.case.command[2] / wz_w])
@@ -82,12 +85,7 @@ class CampaignCase:
 
 def sample_campaign(preset: TrainerPreset, seed: int) -> list[CampaignCase]:
     """The preset's cases, deterministic in ``seed``, in sampling order (index = position)."""
-    from elm_footstep.evaluation import ProtocolParameters, sample_cases
-
-    protocol = ProtocolParameters(vx_range_mps=preset.vx_range_mps, wz_range_radps=preset.wz_range_radps,
-                                  ix_range_nsec=preset.ix_range_nsec, iy_range_nsec=preset.iy_range_nsec,
-                                  impulse_scale=preset.impulse_scale, warmup_s=preset.warmup_s, duration_s=preset.duration_s)
-    return [CampaignCase(i, c) for i, c in enumerate(sample_cases(preset.n_cases, seed, protocol))]
+    return [CampaignCase(i, c) for i, c in enumerate(sample_cases(preset.n_cases, seed, preset.protocol))]
 
 
 def make_waves(cases: Sequence[CampaignCase], wave_size: int) -> list[list[CampaignCase]]:
@@ -155,37 +153,12 @@ class CaseResult:
         return np.asarray(self.corrections, dtype=float).ravel()
 
 
-_SIM: dict[str, Any] = {}
-
-
-def _simulation() -> Simulation:
-    sim = _SIM.get("sim")
-    if sim is None:
-        sim = _SIM["sim"] = Simulation(SimConfig())
-    return sim
-
-
-def base_policy(preset: TrainerPreset) -> Any:
-    """The policy whose footholds a case's corrections are added to: the IP rule (with the preset's
-    ``base_gain``), or the learned policy of ``preset.base_model`` (a campaign around a learned policy:
-    its states are the ones that policy visits, the next model is fitted to them -- one DAgger-style
-    round); either with its footholds moved ``preset.base_outward_m`` outward (a wider stance) and
-    ``preset.base_forward_m`` forward. Cached per worker."""
-    key = ("base", preset.base_model, preset.base_outward_m, preset.base_forward_m, preset.base_gain)
-    if key not in _SIM:
-        if preset.base_model:
-            from elm_footstep.policy import load_policy
-
-            pol = load_policy(preset.base_model)
-            front, hind = preset.base_forward_m
-            if preset.base_outward_m or front or hind:
-                pol = StanceOffsetPolicy(preset.base_outward_m, base=pol, forward_front_m=front, forward_hind_m=hind)
-        elif preset.base_rule_numbers() != TrainerPreset().base_rule_numbers():  # not the plain IP rule
-            pol = stance_rule(*preset.base_rule_numbers())
-        else:
-            pol = InvertedPendulumPolicy()
-        _SIM[key] = pol
-    return _SIM[key]
+def base_policy(preset: TrainerPreset) -> FootholdPolicy:
+    """The policy whose footholds a case's corrections are added to (:func:`elm_footstep.policies.preset_base_name`:
+    the IP rule, a tuned stance rule, or the learned policy of ``preset.base_model`` -- a campaign around a
+    learned policy, whose states are the ones that policy visits: one DAgger-style round), built once per
+    worker process."""
+    return current_worker().policy(preset_base_name(preset))
 
 
 def evals_to_fraction(history: Sequence[float], fraction: float = 0.95) -> int:
@@ -284,8 +257,8 @@ def solve_case(task: CaseTask) -> CaseResult:
     t0 = time.perf_counter()
     parent = os.getppid()
     p = task.preset
-    sim = _simulation()
-    base_pol = base_policy(p)  # the IP rule unless the preset names a base model
+    sim = current_worker().simulation()
+    base_pol = base_policy(p)  # the IP rule unless the preset names another base
     case = task.case
     opt_case = replace(case, duration_s=p.opt_duration_s)
     rollouts = 0
@@ -318,8 +291,8 @@ def solve_case(task: CaseTask) -> CaseResult:
     if p.prune_tolerance > 0 and np.any(best_x != 0):
         best_x, best_f = prune(cost_of, best_x, best_f, p.prune_tolerance, history)
     policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
-    full_ip = run(case, base_pol) if p.opt_duration_s < p.duration_s else base
-    final = run(case, policy) if p.opt_duration_s < p.duration_s or np.any(best_x != 0) else full_ip
+    full_ip = run(case, base_pol) if p.opt_duration_s < p.protocol.duration_s else base
+    final = run(case, policy) if p.opt_duration_s < p.protocol.duration_s or np.any(best_x != 0) else full_ip
     if final.cost > full_ip.cost and np.any(best_x != 0):
         # better over the optimisation window but worse over the full one: keep the IP footholds, so the
         # dataset never learns a correction that does not pay

@@ -210,7 +210,7 @@ class Dataset:
     damaged: list[tuple[Path, str]] = field(default_factory=list)  # used up to the damage, which the text names
     failed_cases: list[Path] = field(default_factory=list)  # optimised rollouts that fell: not imitated
     target: str = "foothold"  # what a_train / a_test hold (BagTuples.targets)
-    base_rule: str = ""  # the base rule of a base_correction target (elm_footstep.policy.base_rule)
+    base_rule: str = ""  # the base rule of a base_correction target (a policy name, elm_footstep.policies)
 
     def figures(self) -> dict[str, float]:
         return {"train_tuples": float(len(self.X_train)), "raw_train_tuples": float(self.raw_train_tuples),
@@ -241,14 +241,14 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     ``use_failed_cases``: its footholds did not keep the robot up, and its states after the impulse
     (tumbling, tipping) are ones no foothold helps in, so imitating them only spends the model's
     kernels on noise. ``target``: what ``a_train`` / ``a_test`` hold (:meth:`BagTuples.targets`);
-    ``base_rule_spec``: the base rule of ``base_correction`` (:func:`elm_footstep.policy.base_rule`).
+    ``base_rule_spec``: the base rule of ``base_correction`` (a rule's name, :func:`elm_footstep.policies.card_base`).
     """
     from elm_footstep.bags import BagError
-    from elm_footstep.policy import base_rule
+    from elm_footstep.policies import card_base
 
     if target == "base_correction" and not base_rule_spec:
         raise ValueError("target base_correction needs base_rule_spec (the campaign's base rule)")
-    rule = base_rule(base_rule_spec) if target == "base_correction" else None
+    rule = card_base({"target": target, "base_rule": base_rule_spec}) if target == "base_correction" else None
 
     tuples: dict[Path, BagTuples] = {}
     skipped: list[tuple[Path, str]] = []

@@ -20,7 +20,7 @@ from .campaign import BAGS_DIR, MANIFEST, CampaignSummary, atomic_write_json, ma
 from .dataset import build_dataset
 from .fit import fit_model
 from .presets import TrainerPreset
-from ..policy import base_rule_spec
+from ..policies import stance_name
 
 logger = logging.getLogger(__name__)
 
@@ -28,8 +28,9 @@ logger = logging.getLogger(__name__)
 def quick_evaluation(model_path: Path, n: int, seed: int = 0, impulse_scale: float = 1.0) -> dict[str, float]:
     """Both policies (IP rule, the model through ``SLFNFootholdPolicy``) on the same ``n`` protocol cases
     (the paper's protocol with its impulses times ``impulse_scale``)."""
-    from elm_footstep.evaluation import ProtocolParameters, sample_cases, summarise
-    from elm_footstep.policy import load_policy
+    from elm_footstep.evaluation import summarise
+    from elm_footstep.policies import load_policy
+    from elm_footstep.protocol import ProtocolParameters, sample_cases
     from sim_bridge import InvertedPendulumPolicy, SimConfig, Simulation
 
     cases = sample_cases(n, seed, ProtocolParameters(impulse_scale=impulse_scale))
@@ -109,7 +110,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
             raise FileNotFoundError(f"{d} holds no campaign bags ({d / BAGS_DIR} is missing)")
         bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
-                         preset.target, base_rule_spec(preset.base_rule_numbers()) if preset.target == "base_correction" else "")
+                         preset.target, stance_name(preset.base_rule_numbers()) if preset.target == "base_correction" else "")
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)
@@ -128,7 +129,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
                     "model_xml": str(fit.xml_path), "model_binary": str(fit.binary_path),
                     "model_xml_bytes": fit.xml_path.stat().st_size})
     if preset.eval_cases > 0:
-        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases, impulse_scale=preset.impulse_scale))
+        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases, impulse_scale=preset.protocol.impulse_scale))
     summary["total_wall_s"] = time.perf_counter() - t0
     atomic_write_json(root / "summary.json", {k: (float(v) if isinstance(v, np.floating) else v)
                                               for k, v in summary.items()})

@@ -9,13 +9,15 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
 from sim_bridge import InvertedPendulumPolicy
+
+from ..protocol import ProtocolParameters
 
 PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "small_refine", "paper")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
@@ -29,17 +31,11 @@ class TrainerPreset:
     """Everything that defines a campaign besides its seed. Units in the names; impulses in kg m/s."""
 
     name: str = "custom"
-    # ---- cases (the paper's distribution; the command range is evaluation.ProtocolParameters')
+    # ---- cases: the disturbance protocol they are drawn from (the one evaluate uses; train on the
+    # distribution the policy is evaluated on: impulse_scale 3 is the calibrated protocol,
+    # docs/calibration.md); its duration_s is the recorded (and finally costed) window after the impulse
     n_cases: int = 880
-    ix_range_nsec: tuple[float, float] = (-20.0, 20.0)
-    iy_range_nsec: tuple[float, float] = (0.0, 15.0)
-    vx_range_mps: tuple[float, float] = (0.0, 0.6)
-    wz_range_radps: tuple[float, float] = (-0.3, 0.3)
-    #: multiplies both impulse ranges, as the evaluation protocol's ``impulse_scale`` does: train on the
-    #: distribution the policy is evaluated on (3 = this model's calibration, elm_footstep/evaluation.py)
-    impulse_scale: float = 1.0
-    warmup_s: float = 2.0
-    duration_s: float = 5.0  # the recorded (and finally costed) window after the impulse
+    protocol: ProtocolParameters = field(default_factory=ProtocolParameters)
     # ---- what is optimised
     n_events: int = 8  # correction vectors (2 numbers each): consecutive swing events
     events_before_impact: int = 2  # of which this many start before the impulse (the swings under way at impact)
@@ -61,7 +57,7 @@ class TrainerPreset:
     #: after CMA-ES, zero each correction vector / halve them all while the objective rises by at most
     #: this fraction (trainer.campaign.prune; 0 = off): the dataset then holds only corrections that pay
     prune_tolerance: float = 0.0
-    opt_duration_s: float = 5.0  # costed window during optimisation (<= duration_s; shorter = cheaper rollouts)
+    opt_duration_s: float = 5.0  # costed window during optimisation (<= protocol.duration_s; shorter = cheaper rollouts)
     # ---- CMA-ES
     popsize: int = 8
     max_evals: int = 200  # rollouts per case at most
@@ -105,13 +101,15 @@ class TrainerPreset:
             positive_int(name)
         if not (0 <= self.events_before_impact <= self.n_events):
             raise ValueError(f"preset {self.name!r}: events_before_impact must lie in 0..n_events")
-        for name in ("impulse_scale", "warmup_s", "duration_s", "opt_duration_s", "correction_bound_m", "sigma_cold_m",
+        if not isinstance(self.protocol, ProtocolParameters):
+            raise ValueError(f"preset {self.name!r}: protocol must be a ProtocolParameters")
+        for name in ("opt_duration_s", "correction_bound_m", "sigma_cold_m",
                      "sigma_warm_m", "cmd_vel_rate_hz", "sparsify_threshold", "sigmoid_gain"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"preset {self.name!r}: {name} must be a positive number, got {v!r}")
-        if self.opt_duration_s > self.duration_s + 1e-9:
-            raise ValueError(f"preset {self.name!r}: opt_duration_s must be <= duration_s")
+        if self.opt_duration_s > self.protocol.duration_s + 1e-9:
+            raise ValueError(f"preset {self.name!r}: opt_duration_s must be <= protocol.duration_s")
         if not (0.0 < self.test_fraction < 1.0):
             raise ValueError(f"preset {self.name!r}: test_fraction must lie in (0, 1)")
         if not (math.isfinite(self.prune_tolerance) and 0 <= self.prune_tolerance < 1):
@@ -131,10 +129,6 @@ class TrainerPreset:
             raise ValueError(f"preset {self.name!r}: target base_correction needs a base rule, not base_model")
         if self.eval_cases < 0:
             raise ValueError(f"preset {self.name!r}: eval_cases must be >= 0")
-        for name in ("ix_range_nsec", "iy_range_nsec", "vx_range_mps", "wz_range_radps"):
-            lo, hi = getattr(self, name)
-            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
-                raise ValueError(f"preset {self.name!r}: {name} must be (low, high) with low <= high")
         from elm_footstep.policy import TARGETS
 
         if self.target not in TARGETS:
@@ -158,18 +152,40 @@ class TrainerPreset:
         return {k: v for k, v in self.as_dict().items() if k not in FIT_FIELDS}
 
     def as_dict(self) -> dict[str, Any]:
-        d = asdict(self)
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            out[f.name] = v.as_dict() if isinstance(v, ProtocolParameters) else list(v) if isinstance(v, tuple) else v
+        return out
+
+    def flat(self) -> dict[str, Any]:
+        """Every field but the name as a flat mapping with dotted keys (``protocol.impulse_scale``): the
+        trainer node's ``presets.NAME.KEY`` parameters; :meth:`from_mapping` reads it back."""
+        out: dict[str, Any] = {}
+        for key, value in self.as_dict().items():
+            if key == "name":
+                continue
+            if isinstance(value, dict):
+                out.update({f"{key}.{k}": v for k, v in value.items()})
+            else:
+                out[key] = value
+        return out
 
     @classmethod
     def from_mapping(cls, name: str, values: Mapping[str, Any]) -> "TrainerPreset":
         known = {f.name: f for f in fields(cls)}
         kwargs: dict[str, Any] = {"name": name}
+        values = dict(values)
+        dotted = {k: values.pop(k) for k in [k for k in values if isinstance(k, str) and k.startswith("protocol.")]}
+        if dotted:  # the flat form (parameters protocol.KEY)
+            values["protocol"] = {**values.get("protocol", {}), **{k[len("protocol."):]: v for k, v in dotted.items()}}
         for key, value in values.items():
             if key not in known or key == "name":
                 raise ValueError(f"preset {name!r}: unknown key {key!r} (known: {', '.join(sorted(known))})")
             default = known[key].default
-            if isinstance(default, tuple):
+            if key == "protocol":
+                value = ProtocolParameters.from_mapping(value, f"preset {name!r}: protocol")
+            elif isinstance(default, tuple):
                 value = tuple(float(v) for v in value)
                 if len(value) != 2:
                     raise ValueError(f"preset {name!r}: {key} must be a [low, high] pair")

@@ -1,8 +1,7 @@
 """Record one rollout tick by tick as a rosbag2 bag with the online topics (and the trainer's extras).
 
-:func:`record_rollout` runs a :class:`~sim_bridge.simulation.Case` on a
-:class:`~sim_bridge.simulation.Simulation` with the same tick order as ``Simulation.run`` (impulse
-force, controller + physics, failure test), takes a :class:`~sim_bridge.live.TickState` snapshot of
+:func:`record_rollout` runs a :class:`~sim_bridge.simulation.Case` with ``Simulation.run`` itself
+(its ``on_tick`` hook), takes a :class:`~sim_bridge.live.TickState` snapshot of
 every tick (what the controller acted on, as ``LiveSimulation.snapshot`` does for the live node), and
 turns it into the online messages with :mod:`elm_footstep.messages`. The footholds published are the
 policy's answers for that tick's state (the optimised ``CorrectedPolicy``): for the legs in swing they
@@ -35,8 +34,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sim_bridge.disturbances import ImpulseApplier
-from sim_bridge.footholds import FootholdPolicy, FootholdRecorder, InvertedPendulumPolicy
+from sim_bridge.footholds import FootholdPolicy, InvertedPendulumPolicy
 from sim_bridge.live import TickState, tick_state
 from sim_bridge.simulation import Case, Simulation
 
@@ -79,9 +77,9 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
                    cmd_vel_rate_hz: float = 20.0) -> RecordedRollout:
     """Run ``case`` with ``policy`` on ``sim`` and write every tick's online messages into ``bag``.
 
-    ``bag`` is an open :class:`elm_footstep.bags.BagWriter`. The tick loop is ``Simulation.run``'s
-    (same reset, impulse application, step and failure test), so the trajectory is the one the
-    optimiser costed.
+    ``bag`` is an open :class:`elm_footstep.bags.BagWriter`. The rollout is ``Simulation.run`` itself
+    (its ``on_tick`` hook writes the messages), so the trajectory is the one the optimiser costed. The
+    command is written at ``cmd_vel_rate_hz``, each message before the tick it applies to.
     """
     from geometry_msgs.msg import Twist
 
@@ -89,56 +87,45 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
 
     if cmd_vel_rate_hz <= 0 or not math.isfinite(cmd_vel_rate_hz):
         raise ValueError(f"cmd_vel_rate_hz must be positive, got {cmd_vel_rate_hz}")
-    sim.policy = policy
     ip_rule = InvertedPendulumPolicy()
     ctrl = sim.controller
-    sim.reset(case.command, case.initial_cycle_phase)
-    ctrl.recorder = FootholdRecorder(every_ticks=1)
-    d = sim.robot.data
     dt = ctrl.dt
-    n_ticks = int(round(case.end_s / dt))
     cmd_every = max(1, int(round(1.0 / (cmd_vel_rate_hz * dt))))
-    impulse = ImpulseApplier(sim.robot, case.impulse)
-    failure: str | None = None
     xy = np.zeros((4, 2))
     xy_ip = np.zeros((4, 2))
     twist = Twist()
     twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in case.command)
     ticks = 0
+
+    def write_tick(tick: int, failure: str | None) -> None:
+        nonlocal ticks
+        snap = snapshot(sim)
+        st = ctrl.state
+        for leg in range(4):
+            xy[leg] = policy.foothold(st, leg)
+            xy_ip[leg] = ip_rule.foothold(st, leg)
+        stamp = _ns(snap.time_s)
+        bag.write(TOPIC_CLOCK, M.clock(snap.time_s), stamp)
+        bag.write(TOPIC_ODOM, M.odometry(snap), stamp)
+        bag.write(TOPIC_JOINTS, M.joint_state(snap), stamp)
+        bag.write(TOPIC_IMU, M.imu(snap), stamp)
+        bag.write(TOPIC_GAIT, M.gait_state(snap), stamp)
+        bag.write(TOPIC_FOOTHOLDS, M.footholds(xy, snap.time_s), stamp)
+        bag.write(TOPIC_IP_FOOTHOLDS, M.footholds(xy_ip, snap.time_s), stamp)
+        ticks += 1
+        nxt = tick + 1
+        if failure is None and nxt % cmd_every == 0 and nxt < n_ticks:  # the command of the next tick
+            bag.write(TOPIC_CMD, twist, _ns(nxt * dt))
+
+    n_ticks = int(round(case.end_s / dt))
+    bag.write(TOPIC_CMD, twist, 0)
+    sim.policy = policy
     try:
-        for tick in range(n_ticks):
-            t = tick * dt
-            if not impulse.done:
-                impulse.apply(d.time, dt)
-            if tick % cmd_every == 0:
-                bag.write(TOPIC_CMD, twist, _ns(t))
-            try:
-                sim.step()
-            except (ValueError, ArithmeticError) as exc:
-                logger.debug("recorded rollout diverged at t=%.4f s: %s", t, exc)
-                failure = "diverged"
-                break
-            failure = sim.check_failure()
-            snap = snapshot(sim)
-            st = ctrl.state
-            for leg in range(4):
-                xy[leg] = policy.foothold(st, leg)
-                xy_ip[leg] = ip_rule.foothold(st, leg)
-            stamp = _ns(snap.time_s)
-            bag.write(TOPIC_CLOCK, M.clock(snap.time_s), stamp)
-            bag.write(TOPIC_ODOM, M.odometry(snap), stamp)
-            bag.write(TOPIC_JOINTS, M.joint_state(snap), stamp)
-            bag.write(TOPIC_IMU, M.imu(snap), stamp)
-            bag.write(TOPIC_GAIT, M.gait_state(snap), stamp)
-            bag.write(TOPIC_FOOTHOLDS, M.footholds(xy, snap.time_s), stamp)
-            bag.write(TOPIC_IP_FOOTHOLDS, M.footholds(xy_ip, snap.time_s), stamp)
-            ticks += 1
-            if failure is not None:
-                break
+        result = sim.run(case, record_footholds=True, record_every_ticks=1, on_tick=write_tick)
     finally:
-        recorder, ctrl.recorder = ctrl.recorder, None
-    return RecordedRollout(ticks=ticks, failure_reason=failure, end_time_s=float(d.time),
-                           controller_footholds=recorder.arrays())
+        ctrl.recorder = None
+    return RecordedRollout(ticks=ticks, failure_reason=result.failure_reason, end_time_s=result.sim_time_s,
+                           controller_footholds=result.footholds)
 
 
 def write_solution(bag: Any, corrections: np.ndarray, first_event: int, summary: Mapping[str, Any],
@@ -165,11 +152,3 @@ def write_solution(bag: Any, corrections: np.ndarray, first_event: int, summary:
 def case_summary_from_status(status: Any) -> dict[str, str]:
     """The key/values of a ``/trainer/case`` message."""
     return {kv.key: kv.value for kv in status.values}
-
-
-def bag_size_bytes(path: str | os.PathLike[str]) -> int:
-    """Total size of a bag directory's files."""
-    total = 0
-    for root, _dirs, files in os.walk(path):
-        total += sum(os.path.getsize(os.path.join(root, f)) for f in files)
-    return total

@@ -1,0 +1,207 @@
+"""Foothold policy names: the one reader (:func:`make_policy`) and the one writer of them.
+
+Every place that takes a policy -- ``evaluate``, ``bench trot``, ``render``, ``demo``, ``tune-base``,
+the trainer's base policy, the policy node's ``model`` parameter, a model card's ``base_rule`` --
+resolves its name here, and every place that writes a name (a preset's base, a tuned rule, a card)
+writes it with :func:`stance_name` or :func:`preset_base_name`. The grammar is :data:`FAMILIES`; the
+command-line help is generated from it (:func:`help_text`).
+
+A name is ``FAMILY`` or ``FAMILY:ARG:ARG...`` (numbers, or for ``ip-base`` a preset name, for
+``offset`` three numbers and then any other policy name), or the path of an SLFN model file
+(``.xml`` / ``.slfn``). Unknown or malformed names raise ``ValueError`` saying how to write them.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Iterable, Sequence
+
+from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, EstimatedStateIPPolicy, FootholdPolicy,
+                                  InvertedPendulumPolicy, RandomCorrectionIPPolicy, StanceOffsetPolicy,
+                                  stance_rule)
+
+from .opelm import ModelFileError, load_model
+from .policy import SLFNFootholdPolicy
+
+#: File suffixes of SLFN model files (``elm_footstep.opelm.modelfile``).
+MODEL_SUFFIXES = (".xml", ".slfn", ".bin")
+#: The numbers of the IP rule itself as a stance rule: no offsets, k_fb 1.1 forward and lateral.
+IP_STANCE: tuple[float, ...] = (0.0, 0.0, 0.0, InvertedPendulumPolicy.feedback_gain,
+                                InvertedPendulumPolicy.feedback_gain)
+
+
+@dataclass(frozen=True)
+class Family:
+    """One family of policy names: ``name[:ARGS]``."""
+
+    name: str
+    usage: str  # the name with its arguments, e.g. "ip-random:SIGMA_M"
+    example: str
+    meaning: str
+    build: Callable[[list[str]], FootholdPolicy]  # from the arguments after the family name
+
+
+def _numbers(args: Sequence[str], counts: Iterable[int]) -> list[float]:
+    if len(args) not in tuple(counts):
+        raise ValueError(f"{len(args)} arguments")
+    values = [float(a) for a in args]  # ValueError for a word
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError("not finite")
+    return values
+
+
+def _ip(args: list[str]) -> FootholdPolicy:
+    if not args:
+        return InvertedPendulumPolicy()
+    gain, clamp = _numbers(args, (2,))
+    if not clamp > 0:
+        raise ValueError("clamp must be > 0")
+    return InvertedPendulumPolicy(feedback_gain=gain, clamp_m=clamp)
+
+
+def _wide(args: list[str]) -> FootholdPolicy:
+    # shorthand of other names: ip-wide:O = ip-stance:O:0:0:1.1:1.1, ip-wide:O:G:C = offset:O:0:0:ip:G:C
+    if len(args) == 1:
+        return make_policy(stance_name((_numbers(args, (1,))[0], *IP_STANCE[1:])))
+    if len(args) == 3:
+        _numbers(args, (3,))
+        return make_policy(f"offset:{args[0]}:0:0:ip:{args[1]}:{args[2]}")
+    raise ValueError(f"{len(args)} arguments")
+
+
+def _offset(args: list[str]) -> FootholdPolicy:
+    if len(args) < 4:
+        raise ValueError(f"{len(args)} arguments")
+    outward, front, hind = _numbers(args[:3], (3,))
+    base = ":".join(args[3:])
+    if base.split(":", 1)[0].lower() == "offset":
+        raise ValueError("an offset of an offset: add the offsets instead")
+    return StanceOffsetPolicy(outward, base=make_policy(base), forward_front_m=front, forward_hind_m=hind)
+
+
+def _estimated(args: list[str]) -> FootholdPolicy:
+    delay_ms, error_mps = _numbers(args, (0, 2)) or (20.0, 0.1)
+    return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error_mps)
+
+
+def _base(args: list[str]) -> FootholdPolicy:
+    if len(args) != 1 or not args[0]:
+        raise ValueError("one preset name")
+    from .trainer.presets import load_preset  # the presets file is read only for this family
+
+    return make_policy(preset_base_name(load_preset(args[0])))  # unknown preset: ValueError naming the known ones
+
+
+FAMILIES: tuple[Family, ...] = (
+    Family("ip", "ip or ip:GAIN:CLAMP_M", "ip:1.1:0.25", "the inverted-pendulum rule of the onboard controller "
+           "(k_fb 1.1, clamp 0.25 m), or with another feedback gain k_fb and clamp", _ip),
+    Family("ip-stance", "ip-stance:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y",
+           "ip-stance:0.18:0.015:-0.025:0.9:0.85", "the IP rule with forward / lateral gains GAIN_X / GAIN_Y and "
+           "every foothold moved OUTWARD_M outward and FORWARD_FRONT_M / FORWARD_HIND_M forward (fore / hind legs): "
+           "the family base rules are tuned in", lambda a: stance_rule(*_numbers(a, (5,)))),
+    Family("ip-wide", "ip-wide:OUTWARD_M or ip-wide:OUTWARD_M:GAIN:CLAMP_M", "ip-wide:0.12",
+           "shorthand: a wider stance, ip-stance:OUTWARD_M:0:0:1.1:1.1, or offset:OUTWARD_M:0:0:ip:GAIN:CLAMP_M", _wide),
+    Family("offset", "offset:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:POLICY", "offset:0.05:0:0:model.slfn",
+           "any other policy with every foothold moved outward and forward (fore / hind legs)", _offset),
+    Family("ip-base", "ip-base:PRESET", "ip-base:medium_tuned",
+           "the base policy a trainer preset optimises its corrections around (config/trainer.yaml)", _base),
+    Family("ip-random", "ip-random:SIGMA_M", "ip-random:0.03",
+           "the IP rule plus a random N(0, SIGMA_M^2) correction per swing: a null model of a learned correction",
+           lambda a: RandomCorrectionIPPolicy(sigma_m=_numbers(a, (1,))[0])),
+    Family("ip-estimated", "ip-estimated or ip-estimated:DELAY_MS:ERROR_MPS", "ip-estimated:40:0.15",
+           "the IP rule on a delayed, erroneous velocity estimate (the calibration study)", _estimated),
+)
+_BY_NAME = {f.name: f for f in FAMILIES}
+#: Names of the IP rule besides "ip".
+_IP_ALIASES = ("inverted-pendulum", "inverted_pendulum")
+
+
+def make_policy(name: str) -> FootholdPolicy:
+    """The foothold policy ``name`` names (see :data:`FAMILIES` and the module docstring).
+
+    ``ValueError`` (``ModelFileError`` for a model file) says what is wrong and how to write it.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise ValueError(f"a foothold policy name is needed, got {name!r}")
+    spec = name.strip()
+    head, *args = spec.split(":")
+    family = _BY_NAME.get("ip" if head.lower() in _IP_ALIASES else head.lower())
+    if family is not None:
+        try:
+            return family.build(args)
+        except ModelFileError:
+            raise
+        except ValueError as exc:
+            raise ValueError(f"bad policy {spec!r} ({exc}): use {family.usage}, e.g. {family.example}") from None
+    path = Path(spec)
+    if path.suffix.lower() in MODEL_SUFFIXES or path.exists():
+        return load_policy(path)
+    raise ValueError(f"unknown foothold policy {spec!r}: use one of {', '.join(f.name for f in FAMILIES)} "
+                     f"or a model file (.xml / .slfn)")
+
+
+def load_policy(path: str | os.PathLike[str]) -> SLFNFootholdPolicy:
+    """The learned policy of a model file (XML or binary), with the base rule its card names added back;
+    ``ModelFileError`` names the file when it is bad (unreadable, or a model or card a policy cannot use)."""
+    model = load_model(path)
+    try:
+        return policy_from_model(model)
+    except ValueError as exc:
+        raise ModelFileError(path, str(exc)) from None
+
+
+def policy_from_model(model) -> SLFNFootholdPolicy:
+    """The learned policy of an SLFN (``elm_footstep.opelm.SLFN``), with the base its card names."""
+    return SLFNFootholdPolicy(model, base=card_base(model.card))
+
+
+def card_base(card: dict) -> FootholdPolicy | None:
+    """The policy a model card's ``target`` says the model's outputs are added to (None: the outputs are the
+    footholds). ``ValueError`` for a card that names no usable rule."""
+    target = card.get("target", "foothold")
+    if target == "ip_correction":
+        return InvertedPendulumPolicy()
+    if target != "base_correction":
+        return None  # SLFNFootholdPolicy judges the target itself
+    spec = card.get("base_rule")
+    if not spec:
+        raise ValueError("the model's card says target base_correction but names no base_rule")
+    head = str(spec).split(":", 1)[0].lower()
+    if head not in ("ip", "ip-stance"):
+        raise ValueError(f"the card's base_rule must be an ip or ip-stance rule, got {spec!r}")
+    try:
+        return make_policy(spec)
+    except ValueError as exc:
+        raise ValueError(f"the card's base_rule: {exc}") from None
+
+
+# ------------------------------------------------------------------ writers
+def stance_name(numbers: Iterable[float]) -> str:
+    """The ``ip-stance`` name of a stance rule's numbers (STANCE_RULE_PARAMETERS order), each written as the
+    shortest text that reads back to the same float."""
+    values = [float(v) for v in numbers]
+    if len(values) != len(STANCE_RULE_PARAMETERS):
+        raise ValueError(f"a stance rule: expected {len(STANCE_RULE_PARAMETERS)} numbers "
+                         f"({', '.join(STANCE_RULE_PARAMETERS)}), got {len(values)}")
+    return "ip-stance:" + ":".join(repr(v) for v in values)
+
+
+def preset_base_name(preset) -> str:
+    """The name of the policy a trainer preset's campaign adds its corrections to: its ``base_model``
+    (offset by ``base_outward_m`` / ``base_forward_m`` when those are set), else the stance rule of its
+    base numbers (``ip`` when they are the IP rule's)."""
+    front, hind = preset.base_forward_m
+    if preset.base_model:
+        if preset.base_outward_m or front or hind:
+            return f"offset:{preset.base_outward_m!r}:{float(front)!r}:{float(hind)!r}:{preset.base_model}"
+        return preset.base_model
+    numbers = preset.base_rule_numbers()
+    return "ip" if numbers == IP_STANCE else stance_name(numbers)
+
+
+def help_text() -> str:
+    """What a ``--policy`` option says (generated from :data:`FAMILIES`)."""
+    parts = [f"'{f.usage}' ({f.meaning})" for f in FAMILIES]
+    return "foothold policy: " + "; ".join(parts) + "; or the path of an SLFN model file (.xml / .slfn)"

@@ -1,0 +1,108 @@
+"""The disturbance protocol: the one definition of how push cases are drawn (Hwangbo et al., Sec. IV-D).
+
+A case: a command drawn uniformly from the command range (default v_x in [0, 0.6] m/s, omega_z in
+[-0.3, 0.3] rad/s), an impulse I_x ~ U(-20, 20), I_y ~ U(0, 15) kg m/s on the torso (heading frame,
+``sim_bridge.disturbances``' one definition of an impulse), both ranges times ``impulse_scale``, at a
+uniformly random time within one gait cycle after the warm-up, then ``duration_s`` of trotting. Cases
+come from ``numpy.random.default_rng(seed)`` in a fixed order, so the same seed gives the same cases
+(case i does not depend on how many are drawn) and two policies can be compared case by case.
+
+:class:`ProtocolParameters` is used by the evaluation (``elm-footstep evaluate``, whose command-line
+defaults are its defaults), by the trainer (a preset holds one) and by the base-rule search. Why the
+calibrated protocol scales the impulses by 3: ``docs/calibration.md``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping
+
+import numpy as np
+
+from sim_bridge import Case, Impulse
+from sim_bridge.gait import GaitPattern
+
+
+@dataclass(frozen=True)
+class ProtocolParameters:
+    """The impulse protocol; defaults are the paper's. Units in the names, impulses in kg m/s."""
+
+    vx_range_mps: tuple[float, float] = (0.0, 0.6)
+    wz_range_radps: tuple[float, float] = (-0.3, 0.3)
+    ix_range_nsec: tuple[float, float] = (-20.0, 20.0)
+    iy_range_nsec: tuple[float, float] = (0.0, 15.0)
+    impulse_duration_s: float = 0.01
+    #: Multiplies both impulse ranges: 1 = the paper's protocol; > 1 is the calibration used when the
+    #: simulated robot is more robust than the real one was (docs/calibration.md: 3).
+    impulse_scale: float = 1.0
+    warmup_s: float = 2.0
+    duration_s: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("vx_range_mps", "wz_range_radps", "ix_range_nsec", "iy_range_nsec"):
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ValueError(f"{name} must be a finite (low, high) pair with low <= high, got {(lo, hi)}")
+        if not (math.isfinite(self.impulse_scale) and self.impulse_scale >= 0.0):
+            raise ValueError("impulse_scale must be finite and >= 0")
+        for name in ("impulse_duration_s", "warmup_s", "duration_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+
+    @classmethod
+    def from_mapping(cls, values: Mapping[str, Any], where: str = "protocol") -> "ProtocolParameters":
+        """From a parameter-file mapping (ranges as [low, high] lists); unknown keys are an error."""
+        if not isinstance(values, Mapping):
+            raise ValueError(f"{where}: expected a mapping of protocol parameters, got {type(values).__name__}")
+        known = {f.name: f for f in fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for key, value in values.items():
+            if key not in known:
+                raise ValueError(f"{where}: unknown key {key!r} (known: {', '.join(sorted(known))})")
+            if isinstance(known[key].default, tuple):
+                if not isinstance(value, (list, tuple)) or len(value) != 2:
+                    raise ValueError(f"{where}: {key} must be a [low, high] pair")
+                value = (float(value[0]), float(value[1]))
+            elif isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"{where}: {key} must be a number, got {value!r}")
+            else:
+                value = float(value)
+            kwargs[key] = value
+        return cls(**kwargs)
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain values (ranges as lists), the inverse of :meth:`from_mapping`."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    def figures(self) -> dict[str, Any]:
+        """The parameters as flat figures (``*_low`` / ``*_high`` for the ranges), for a JSON."""
+        flat: dict[str, Any] = {}
+        for k, v in asdict(self).items():
+            if isinstance(v, tuple):
+                flat[f"{k}_low"], flat[f"{k}_high"] = v
+            else:
+                flat[k] = v
+        return flat
+
+
+def sample_cases(n: int, seed: int, protocol: ProtocolParameters | None = None,
+                 gait: GaitPattern | None = None) -> list[Case]:
+    """``n`` impulse cases, deterministic in ``seed`` (case i does not depend on n)."""
+    if n < 0:
+        raise ValueError("n must be >= 0")
+    p = protocol or ProtocolParameters()
+    gait = gait or GaitPattern()
+    rng = np.random.default_rng(seed)
+    u = rng.random((n, 5))  # one row per case, drawn in a fixed order
+    cases = []
+    for row in u:
+        vx = p.vx_range_mps[0] + row[0] * (p.vx_range_mps[1] - p.vx_range_mps[0])
+        wz = p.wz_range_radps[0] + row[1] * (p.wz_range_radps[1] - p.wz_range_radps[0])
+        ix = p.impulse_scale * (p.ix_range_nsec[0] + row[2] * (p.ix_range_nsec[1] - p.ix_range_nsec[0]))
+        iy = p.impulse_scale * (p.iy_range_nsec[0] + row[3] * (p.iy_range_nsec[1] - p.iy_range_nsec[0]))
+        t_imp = p.warmup_s + row[4] * gait.cycle_duration_s(vx)  # a random time in the gait cycle
+        cases.append(Case(command=(float(vx), 0.0, float(wz)),
+                          impulse=Impulse(float(ix), float(iy), float(t_imp), p.impulse_duration_s),
+                          warmup_s=p.warmup_s, duration_s=p.duration_s))
+    return cases

@@ -14,7 +14,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Callable, Sequence
 
 NODE_MODULES = {
     "sim_bridge": "elm_footstep.nodes.sim",

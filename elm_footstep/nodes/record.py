@@ -13,10 +13,8 @@ from __future__ import annotations
 import datetime as _dt
 from typing import Any, Iterable, Sequence
 
-from elm_footstep.bags import BagWriter, UnknownMessageTypeError, message_class, message_definition, normalize_type_name
-from elm_footstep.bags.cdr import trim_payload
-from elm_footstep.bags.errors import BagError
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node, wall_timer
+from elm_footstep.bags import UnknownMessageTypeError, message_class, message_definition, normalize_type_name
+from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
 
 PARAMS = (
     Param("output", "", "bag directory to create; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
@@ -97,151 +95,8 @@ def subscription_policy(offered: Iterable[dict[str, Any]]) -> tuple[str, str]:
     return ("reliable" if reliable else "best_effort"), ("transient_local" if latched else "volatile")
 
 
-def _make_node() -> Any:
-    import rclpy
-    from rclpy.node import Node
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-    from rclpy.task import Future
-
-    class Recorder(Node):
-        """Subscribes raw (serialized) and appends to one BagWriter."""
-
-        def __init__(self) -> None:
-            super().__init__("record")
-            self.p = declare_parameters(self, PARAMS)
-            self.explicit = parse_topic_list(self.p.topics)
-            self.excluded = set(self.p.exclude)
-            if self.p.compression not in ("none", "zstd", "lz4"):
-                raise StartupError(f"parameter 'compression' must be none, zstd or lz4 (got {self.p.compression!r})")
-            if self.p.chunk_size < 1024:
-                raise StartupError(f"parameter 'chunk_size' must be at least 1024 bytes (got {self.p.chunk_size})")
-            output = self.p.output or default_output()
-            try:
-                self.writer = BagWriter(output, compression=self.p.compression,
-                                        chunk_size=self.p.chunk_size, overwrite=self.p.overwrite)
-            except (BagError, OSError, ValueError) as exc:
-                raise StartupError(f"cannot create bag {output!r}: {exc}") from None
-            self.finished = Future()
-            self.exit_code = 0
-            self._subs: dict[str, Any] = {}
-            self._types: dict[str, str] = {}
-            self._policy: dict[str, tuple[str, str]] = {}
-            self._warned: set[str] = set()
-            self._trim_failed: set[str] = set()
-            self._dirty = False
-            for topic, type_name in self.explicit.items():
-                if type_name is not None:
-                    self._subscribe(topic, type_name)
-            self._discover()
-            wall_timer(self, max(self.p.discovery_period_s, 0.05), self._discover)
-            if self.p.flush_period_s > 0:
-                wall_timer(self, self.p.flush_period_s, self._flush)
-            if self.p.max_duration_s > 0:
-                self._stop_timer = wall_timer(self, self.p.max_duration_s, self._stop)
-            wanted = ", ".join(self.explicit) if self.explicit else "all topics"
-            self.get_logger().info(f"recording {wanted} to {self.writer.path}")
-
-        # -- graph --
-        def _discover(self) -> None:
-            for topic, types in self.get_topic_names_and_types():
-                if topic in self._subs:
-                    others = [t for t in types if t != self._types[topic]]
-                    if others:
-                        self._warn_once(f"type:{topic}", f"{topic} is also published as {others}, not "
-                                        f"{self._types[topic]}; those publishers are not recorded")
-                    self._adapt(topic)
-                    continue
-                if self.explicit and topic not in self.explicit:
-                    continue
-                if not self.explicit and topic in self.excluded:
-                    continue
-                if len(types) != 1:
-                    self._warn_once(topic, f"topic {topic} has several types {types}; not recorded")
-                    continue
-                try:
-                    type_name = normalize_type_name(types[0])
-                    message_class(type_name)
-                    message_definition(type_name)
-                except UnknownMessageTypeError as exc:
-                    self._warn_once(topic, f"topic {topic} not recorded: {exc}")
-                    continue
-                self._subscribe(topic, type_name)
-
-        def _offered(self, topic: str) -> list[dict[str, Any]]:
-            return [qos_dict(info.qos_profile) for info in self.get_publishers_info_by_topic(topic)]
-
-        def _adapt(self, topic: str) -> None:
-            """Re-subscribe when the publishers now seen need another QoS (e.g. a best-effort
-            publisher appeared on a topic subscribed reliable before it had any)."""
-            offered = self._offered(topic)
-            if offered and subscription_policy(offered) != self._policy[topic]:
-                self.destroy_subscription(self._subs.pop(topic))
-                self._subscribe(topic, self._types[topic])
-
-        def _subscribe(self, topic: str, type_name: str) -> None:
-            reliability, durability = subscription_policy(self._offered(topic))
-            self._policy[topic] = (reliability, durability)
-            qos = QoSProfile(
-                history=HistoryPolicy.KEEP_LAST, depth=1000,
-                reliability=ReliabilityPolicy.RELIABLE if reliability == "reliable" else ReliabilityPolicy.BEST_EFFORT,
-                durability=DurabilityPolicy.TRANSIENT_LOCAL if durability == "transient_local" else DurabilityPolicy.VOLATILE,
-            )
-            cls = message_class(type_name)
-            self._types[topic] = type_name
-            self._subs[topic] = self.create_subscription(
-                cls, topic, lambda data, info, t=topic: self._on_message(t, data, info), qos, raw=True)
-            self.get_logger().info(f"subscribed {topic} [{type_name}] ({reliability}, {durability})")
-
-        def _warn_once(self, key: str, text: str) -> None:
-            if key not in self._warned:
-                self._warned.add(key)
-                self.get_logger().warning(text)
-
-        # -- data --
-        def _on_message(self, topic: str, data: bytes, info: Any = None) -> None:
-            if self.writer.closed:
-                return
-            stamp = self.get_clock().now().nanoseconds
-            # publish time: the sender's source timestamp, as rosbag2 records it
-            sent = info.get("source_timestamp") if isinstance(info, dict) else None
-            if topic not in self.writer.topics:
-                self.writer.add_topic(topic, self._types[topic], qos=self._offered(topic))
-            if self.p.trim_padding and topic not in self._trim_failed:
-                try:
-                    data = trim_payload(self._types[topic], self.writer.definition(topic), data)
-                except (ValueError, KeyError, NotImplementedError) as exc:
-                    self._trim_failed.add(topic)
-                    self.get_logger().warning(f"{topic}: payload not trimmed ({exc}); stored as received")
-            self.writer.write_serialized(topic, data, stamp, publish_time_ns=int(sent) if sent else None)
-            self._dirty = True
-
-        def _flush(self) -> None:
-            if self._dirty and not self.writer.closed:
-                self.writer.flush()
-                self._dirty = False
-
-        def _stop(self) -> None:
-            self._stop_timer.cancel()
-            self.get_logger().info(f"max_duration_s {self.p.max_duration_s} reached")
-            if not self.finished.done():
-                self.finished.set_result(True)
-
-        def close(self) -> None:
-            """Finish the bag (also on SIGINT/SIGTERM)."""
-            if self.writer.closed:
-                return
-            for sub in self._subs.values():
-                self.destroy_subscription(sub)
-            self._subs.clear()
-            path = self.writer.close()
-            counts = ", ".join(f"{t}: {i.message_count}" for t, i in self.writer.topics.items()) or "no messages"
-            # rclpy's logger may be gone after a signal; log through it only if the context lives.
-            text = f"finished bag {path} ({self.writer.message_count} messages; {counts})"
-            if rclpy.ok():
-                self.get_logger().info(text)
-            else:
-                import sys
-                sys.stderr.write(f"[record] {text}\n")
+def _build_node() -> Any:
+    from elm_footstep.nodes.record_node import Recorder  # rclpy and the message types: only now, not for --help
 
     return Recorder()
 
@@ -251,7 +106,7 @@ SPEC = NodeSpec(
     executable="record",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_make_node,
+    factory=_build_node,
     graceful_stop=True,
     notes="Example: record --ros-args -p output:=runs/trot -p \"topics:=['/odom','/joint_states']\"",
 )

@@ -13,12 +13,10 @@ from __future__ import annotations
 
 import os
 import select
-import signal
-import sys
 from dataclasses import dataclass
 from typing import Any, Sequence
 
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, declare_parameters, run_node, wall_timer
+from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
 
 PARAMS = (
     Param("speed", 0.5, "initial linear speed, m/s"),
@@ -156,76 +154,8 @@ class Terminal:
                 pass
 
 
-def _make_node() -> Any:
-    import rclpy
-    from geometry_msgs.msg import Twist, TwistStamped
-    from rclpy.node import Node
-
-    class Teleop(Node):
-        """Publishes the TeleopKeys command on every key (and at repeat_rate_hz)."""
-
-        def __init__(self) -> None:
-            super().__init__("teleop")
-            self.p = declare_parameters(self, PARAMS)
-            for name in ("speed", "turn", "speed_limit", "turn_limit"):
-                if getattr(self.p, name) < 0:
-                    raise StartupError(f"parameter {name!r} must be >= 0 (got {getattr(self.p, name)})")
-            self.terminal = Terminal(sys.stdin.fileno())
-            self.keys = TeleopKeys(self.p.speed, self.p.turn, self.p.speed_limit, self.p.turn_limit)
-            self.pub = self.create_publisher(TwistStamped if self.p.stamped else Twist, self.p.topic, 10)
-            self.current = Command()
-            if self.p.repeat_rate_hz > 0:
-                wall_timer(self, 1.0 / self.p.repeat_rate_hz, lambda: self.send(self.current))
-            self.exit_code = 0
-
-        def send(self, command: Command) -> None:
-            twist = Twist()
-            twist.linear.x, twist.linear.y, twist.linear.z = command.x, command.y, command.z
-            twist.angular.z = command.yaw
-            if self.p.stamped:
-                msg = TwistStamped()
-                msg.header.stamp = self.get_clock().now().to_msg()
-                msg.header.frame_id = self.p.frame_id
-                msg.twist = twist
-                self.pub.publish(msg)
-            else:
-                self.pub.publish(twist)
-
-        def _say(self, text: str) -> None:
-            # The terminal is this node's user interface.
-            sys.stdout.write(text.replace("\n", "\r\n") + "\r\n")
-            sys.stdout.flush()
-
-        def foreground(self) -> None:
-            # SIGTERM or a closed terminal (SIGHUP) end the loop like Ctrl-C, so the stop command
-            # is still sent on the way out.
-            quit_signal: list[int] = []
-            for sig in (signal.SIGTERM, signal.SIGHUP):
-                signal.signal(sig, lambda signum, frame: quit_signal.append(signum))
-            self.terminal.enter_raw()  # before the banner: raw output needs (and gets) \r\n
-            self._say(BANNER)
-            self._say(self.keys.speeds_text())
-            status = 0
-            while rclpy.ok() and not quit_signal:
-                key = self.terminal.read_key(0.1)
-                if not key:
-                    continue
-                command = self.keys.press(key)
-                if command is None:
-                    break
-                if key in SPEED_BINDINGS:
-                    self._say(self.keys.speeds_text())
-                    if status == 14:
-                        self._say(BANNER)
-                    status = (status + 1) % 15
-                self.current = command
-                self.send(command)
-
-        def close(self) -> None:
-            self.terminal.restore()
-            if rclpy.ok():
-                self.current = Command()
-                self.send(self.current)
+def _build_node() -> Any:
+    from elm_footstep.nodes.teleop_node import Teleop  # rclpy and the message types: only now, not for --help
 
     return Teleop()
 
@@ -235,7 +165,7 @@ SPEC = NodeSpec(
     executable="teleop",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_make_node,
+    factory=_build_node,
     notes=BANNER.strip(),
 )
 

@@ -1,0 +1,293 @@
+"""The ``sim_bridge`` node's rclpy class, :class:`SimBridge`: a thin adapter over
+``sim_bridge.live.LiveSimulation``. Its parameters, ``--help`` and ``main()`` are in
+``elm_footstep.nodes.sim``, which imports this module only when it builds the node.
+"""
+from __future__ import annotations
+
+import collections
+import json
+import math
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped, Vector3Stamped
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+from visualization_msgs.msg import MarkerArray
+
+from elm_footstep import messages as M
+from elm_footstep.nodes.common import StartupError, Window, declare_parameters, input_file, output_file
+from elm_footstep.nodes.sim import PARAMS
+from sim_bridge.config import load_sim_config
+from sim_bridge.live import LiveSimulation
+from sim_bridge.simulation import PHYSICS_VARIANTS, PhysicsVariant
+
+ROUND_TRIP_WINDOW = 200_000  # round trips kept for the statistics (over 8 min at 400 Hz)
+
+
+class SimBridge(Node):
+    """The simulated StarlETH: steps LiveSimulation in its own thread, publishes its state, takes commands and footholds."""
+
+    def __init__(self) -> None:
+        super().__init__("sim_bridge")
+        p = self.p = declare_parameters(self, PARAMS)
+        if p.rate_factor < 0 or not math.isfinite(p.rate_factor):
+            raise StartupError(f"parameter 'rate_factor' must be >= 0, got {p.rate_factor}")
+        if p.publish_every_ticks < 1:
+            raise StartupError("parameter 'publish_every_ticks' must be >= 1")
+        if p.physics not in PHYSICS_VARIANTS:
+            raise StartupError(f"parameter 'physics' must be one of {PHYSICS_VARIANTS}, got {p.physics!r}")
+        sim_yaml = input_file("sim_config", p.sim_config) if p.sim_config else None
+        cost_yaml = input_file("cost_config", p.cost_config) if p.cost_config else None
+        if p.stats_file:
+            output_file("stats_file", p.stats_file)
+        try:
+            config = load_sim_config(sim_yaml, cost_yaml)
+        except (OSError, ValueError, TypeError, KeyError) as exc:
+            raise StartupError(f"cannot load the simulation parameters: {exc}") from None
+        config.physics = PhysicsVariant.named(p.physics)
+        try:
+            self.live = LiveSimulation(config,
+                                       foothold_timeout_s=p.foothold_timeout_s,
+                                       command_timeout_s=p.cmd_vel_timeout_s, reset_on_fall=p.reset_on_fall)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
+        self.lock = threading.Lock()
+        qos = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        self.pub_clock = self.create_publisher(Clock, "/clock", 10)
+        self.pub_joints = self.create_publisher(JointState, "joint_states", qos)
+        self.pub_odom = self.create_publisher(Odometry, "odom", qos)
+        self.pub_imu = self.create_publisher(Imu, "imu/data", qos)
+        self.pub_gait = self.create_publisher(JointState, "gait_state", qos)
+        self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers", 10)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.pub_ball = self.create_publisher(PoseStamped, "ball/pose", 10)
+        self.pub_command = self.create_publisher(TwistStamped, "cmd_vel/applied", 10)
+        self._applied = TwistStamped()
+        self._applied.header.frame_id = "heading"
+        cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
+        self.create_subscription(cmd_type, "cmd_vel", self._on_cmd_vel, 10)
+        # raw payloads, decoded by the package's CDR codec (M.raw_decoder: 4x faster than rclpy's)
+        self._decode_footholds = M.raw_decoder(PoseArray)
+        self.create_subscription(PoseArray, "footholds", self._on_footholds, qos, raw=True)
+        self.create_subscription(Vector3Stamped, "impulse", self._on_impulse, 10)
+        self.create_subscription(Vector3Stamped, "throw_ball", self._on_ball, 10)
+        self._reuse: dict[str, Any] = {}
+        self._sent: collections.OrderedDict[int, float] = collections.OrderedDict()
+        self._round_trips = Window(ROUND_TRIP_WINDOW)
+        self._fallbacks_warned = 0
+        self.lost = 0
+        self.answered = 0
+        self._first_answer = False
+        self.finished = Future()
+        self.exit_code = 0
+        self._stop = threading.Event()
+        self.create_timer(1.0, self._publish_diagnostics)
+        self._thread = threading.Thread(target=self._run, name="sim_bridge", daemon=True)
+        self._thread.start()
+        self.get_logger().info(
+            f"StarlETH simulation running (physics {p.physics}, rate factor "
+            f"{p.rate_factor if p.rate_factor > 0 else 'as fast as possible'}, state at "
+            f"{400.0 / p.publish_every_ticks:.0f} Hz)")
+
+    # ------------------------------------------------------------ inputs
+    def _on_cmd_vel(self, msg: Any) -> None:
+        tw = msg.twist if hasattr(msg, "twist") else msg
+        try:
+            with self.lock:
+                self.live.set_command(tw.linear.x, tw.linear.y, tw.angular.z)
+        except ValueError as exc:
+            self.get_logger().warning(f"cmd_vel rejected: {exc}", throttle_duration_sec=2.0)
+
+    def _on_footholds(self, data: bytes) -> None:
+        now = time.perf_counter()
+        try:
+            msg = self._decode_footholds(data)
+            xy, stamp = M.footholds_from_msg(msg)
+            with self.lock:
+                self.live.set_footholds(xy, stamp)
+        except ValueError as exc:
+            self.get_logger().warning(f"footholds rejected: {exc}", throttle_duration_sec=2.0)
+            return
+        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        with self.lock:
+            sent = self._sent.pop(key, None)
+            if sent is not None:
+                self._round_trips.append(now - sent)
+                self.answered += 1
+                if not self._first_answer:  # footholds flow from here: states published before
+                    self._first_answer = True  # (the policy node not yet matched) are not lost
+                    for k in [k for k in self._sent if k < key]:
+                        del self._sent[k]
+
+    def _on_impulse(self, msg: Any) -> None:
+        try:
+            with self.lock:
+                ix, iy, _ = M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
+                if math.hypot(ix, iy) > 200.0:
+                    raise ValueError(f"impulse of {math.hypot(ix, iy):.0f} N s is beyond the 200 N s limit")
+                self.live.push(ix, iy)
+            self.get_logger().info(f"impulse ({ix:.1f}, {iy:.1f}) N s applied (heading frame)")
+        except ValueError as exc:
+            self.get_logger().warning(f"impulse rejected: {exc}")
+
+    def _on_ball(self, msg: Any) -> None:
+        try:
+            with self.lock:
+                vx, vy, _ = M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
+                speed = math.hypot(vx, vy)
+                self.live.throw_ball(speed_mps=speed, direction_rad=math.atan2(-vy, -vx))
+            self.get_logger().info(f"4 kg ball thrown at {speed:.1f} m/s")
+        except ValueError as exc:
+            self.get_logger().warning(f"ball throw rejected: {exc}")
+
+    # -------------------------------------------------------------- loop
+    def _run(self) -> None:
+        p, live = self.p, self.live
+        dt = live.dt_s
+        marker_every = int(round(1.0 / (p.marker_rate_hz * dt))) if p.marker_rate_hz > 0 else 0
+        command_every = max(1, int(round(1.0 / (p.command_rate_hz * dt)))) if p.command_rate_hz > 0 else 0
+        wall0, sim0 = time.perf_counter(), live.time_s
+        tick = 0
+        try:
+            while not self._stop.is_set() and rclpy.ok():
+                if p.rate_factor > 0:
+                    due = wall0 + (live.time_s + dt - sim0) / p.rate_factor
+                    lag = time.perf_counter() - due
+                    if lag < 0:
+                        time.sleep(-lag)
+                    elif lag > 0.25:  # far behind real time: do not try to catch up
+                        self.get_logger().warning(
+                            f"simulation runs {lag:.2f} s behind real time x{p.rate_factor}",
+                            throttle_duration_sec=5.0)
+                        wall0, sim0 = time.perf_counter(), live.time_s
+                with self.lock:
+                    live.step()
+                    tick += 1
+                    snap = live.snapshot() if tick % p.publish_every_ticks == 0 else None
+                    fallbacks = live.counters.fallbacks
+                    delay = live.counters.last_fallback_delay_s
+                    applied = tuple(live.sim.controller.command.current) if command_every and \
+                        tick % command_every == 0 else None
+                if applied is not None:
+                    self._publish_command(applied, live.time_s)
+                if snap is not None:
+                    self._publish_state(snap)
+                if marker_every and tick % marker_every == 0:
+                    self.pub_markers.publish(M.foothold_markers(
+                        snap.foot_target_world if snap is not None else live.snapshot().foot_target_world,
+                        live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9)))
+                if fallbacks != self._fallbacks_warned:
+                    self._fallbacks_warned = fallbacks
+                    self.get_logger().warning(
+                        f"footholds are stale (newest {delay:.3f} s old, timeout {p.foothold_timeout_s} s): "
+                        f"the IP rule is stepping ({fallbacks} fallbacks so far)", throttle_duration_sec=2.0)
+                if p.duration_s > 0 and live.time_s >= p.duration_s:
+                    self._await_answers(0.2)
+                    break
+        except Exception as exc:  # noqa: BLE001 - reported; the node exits non-zero
+            self.get_logger().error(f"simulation loop failed: {exc!r}")
+            self.exit_code = 1
+        finally:
+            if not self.finished.done():
+                self.finished.set_result(True)
+
+    def _await_answers(self, timeout_s: float) -> None:
+        """At the end of a run of ``duration_s``, give the footholds for the last states (in flight)
+        up to ``timeout_s`` to come back while the executor still spins, so that they are not
+        counted as lost."""
+        end = time.perf_counter() + timeout_s
+        while self._first_answer and time.perf_counter() < end:
+            with self.lock:
+                if not self._sent:
+                    return
+            time.sleep(0.002)
+
+    def _publish_state(self, snap: Any) -> None:
+        stamp = M.time_msg(snap.time_s)
+        key = stamp.sec * 1_000_000_000 + stamp.nanosec
+        reuse = self._reuse  # one message object per topic, refilled every tick (the loop is one thread)
+        self.pub_clock.publish(M.clock(snap.time_s))
+        reuse["joints"] = M.joint_state(snap, self.p.base_frame, reuse.get("joints"))
+        self.pub_joints.publish(reuse["joints"])
+        reuse["imu"] = M.imu(snap, self.p.base_frame, reuse.get("imu"))
+        self.pub_imu.publish(reuse["imu"])
+        # the state's two halves: gait_state first, odom last; a state is out when its last half is,
+        # and its round trip is timed from there (the policy node pairs the halves in either order)
+        reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
+        self.pub_gait.publish(reuse["gait"])
+        reuse["odom"] = M.odometry(snap, self.p.odom_frame, self.p.base_frame, reuse.get("odom"))
+        timed = snap.time_s >= self.p.round_trip_from_s  # before: a warm-up, not timed
+        if timed:
+            with self.lock:  # entered before the publication, so that no answer can come before it
+                self._sent[key] = time.perf_counter()
+                while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
+                    self._sent.popitem(last=False)
+                    if self._first_answer:
+                        self.lost += 1
+        self.pub_odom.publish(reuse["odom"])
+        if timed:
+            out = time.perf_counter()
+            with self.lock:
+                if key in self._sent:  # not answered yet (else timed from just before the publication)
+                    self._sent[key] = out
+        if snap.ball_position_world is not None and snap.ball_position_world[2] < 20.0:
+            self.pub_ball.publish(M.ball_pose(snap.ball_position_world, snap.time_s, self.p.odom_frame))
+
+    def _publish_command(self, command: tuple[float, float, float], t_s: float) -> None:
+        msg = self._applied
+        msg.header.stamp = M.time_msg(t_s)
+        msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z = (float(v) for v in command)
+        self.pub_command.publish(msg)
+
+    def round_trip_figures(self) -> dict[str, float]:
+        with self.lock:
+            p50, p99 = self._round_trips.percentiles(50, 99)
+        return {"p50_ms": p50 * 1e3, "p99_ms": p99 * 1e3, "answered": self.answered, "lost": self.lost}
+
+    def _publish_diagnostics(self) -> None:
+        fig = self.round_trip_figures()
+        c = self.live.counters
+        arr = DiagnosticArray()
+        arr.header.stamp = M.time_msg(self.live.time_s)
+        status = DiagnosticStatus(name="sim_bridge", hardware_id="starleth_mujoco")
+        status.level = DiagnosticStatus.OK if c.falls == 0 else DiagnosticStatus.WARN
+        status.message = f"{c.falls} falls" if c.falls else "trotting"
+        values = {"sim_time_s": self.live.time_s, "falls": c.falls, "impulses": c.impulses, "balls": c.balls,
+                  "footholds_received": c.footholds_received, "ip_fallback_queries": self.live.external.stale_count,
+                  "command_timeouts": c.command_timeouts, "rejected_commands": c.rejected_commands,
+                  "foothold_source": self.live.foothold_source, "fallbacks": c.fallbacks,
+                  "last_fallback_delay_s": c.last_fallback_delay_s,
+                  **{f"round_trip_{k}": v for k, v in fig.items()}}
+        status.values = [KeyValue(key=k, value=f"{v:.4g}" if isinstance(v, float) else str(v))
+                         for k, v in values.items()]
+        arr.status.append(status)
+        self.pub_diag.publish(arr)
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5.0)
+        c = self.live.counters
+        with self.lock:  # states still unanswered after 0.1 s count as lost
+            cutoff = time.perf_counter() - 0.1
+            if self._first_answer:
+                self.lost += sum(1 for sent in self._sent.values() if sent < cutoff)
+            self._sent.clear()
+        if self.p.stats_file:
+            figures = {"sim_time_s": self.live.time_s, "falls": c.falls, "fall_reasons": c.fall_reasons,
+                       "impulses": c.impulses, "balls": c.balls, "footholds_received": c.footholds_received,
+                       "ip_fallback_queries": self.live.external.stale_count, "fallbacks": c.fallbacks,
+                       "last_fallback_delay_s": c.last_fallback_delay_s, **self.round_trip_figures()}
+            Path(self.p.stats_file).write_text(json.dumps(figures, indent=2))
+        sys.stderr.write(  # plain stderr: after SIGINT the context (and /rosout) may already be gone
+            f"[sim_bridge] stopped at t = {self.live.time_s:.2f} s: {c.falls} falls, "
+            f"{c.footholds_received} foothold messages, round trip {self.round_trip_figures()}\n")

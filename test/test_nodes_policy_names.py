@@ -1,0 +1,100 @@
+"""The policy node's ``model`` parameter takes every policy name of ``elm-footstep evaluate --policy``
+(resolved by ``make_policy``), not only ``ip`` and model files; a bad name fails at start-up naming
+the parameter."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from elm_footstep.evaluation import make_policy
+from elm_footstep.nodes.common import StartupError
+from elm_footstep.nodes.policy import resolve_policy, shipped_model
+from ros_testing import ros_env, unique_domain_id, wait_for
+
+NAMED = ["ip-base:medium_tuned", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", "ip-wide:0.05",
+         "ip-estimated:40:0.15", "ip:1.1:0.25"]
+
+
+@pytest.mark.parametrize("name", NAMED)
+def test_every_evaluate_policy_name_resolves(name):
+    policy, what = resolve_policy(name)
+    assert type(policy) is type(make_policy(name))
+    assert what == f"{name} ({type(policy).__name__})"
+
+
+def test_ip_empty_and_model_paths_resolve_as_before():
+    assert resolve_policy("ip")[1] == "the inverted-pendulum rule"
+    path = shipped_model()
+    if path is not None:
+        assert resolve_policy("")[1] == f"SLFN model {path}"
+        assert resolve_policy(str(path))[1] == f"SLFN model {path}"
+
+
+@pytest.mark.parametrize("name, message", [
+    ("ip-random:abc", "ip-random:SIGMA_M"),
+    ("ip-base:no_such_preset", "unknown preset 'no_such_preset'"),
+    ("ip-stance:0.1", "ip-stance:OUTWARD_M"),
+    ("walk-nicely", "unknown foothold policy 'walk-nicely'"),
+    ("/nonexistent/m.slfn", "no such model file"),
+    ("a" * 5000, "parameter 'model'"),
+])
+def test_bad_names_are_startup_errors_naming_the_parameter(name, message):
+    with pytest.raises(StartupError, match="parameter 'model'") as info:
+        resolve_policy(name)
+    assert message in str(info.value)
+
+
+def test_bad_name_fails_the_process(tmp_path):
+    env = ros_env(unique_domain_id(), tmp_path)
+    run = subprocess.run([sys.executable, "-m", "elm_footstep.nodes.policy", "--ros-args", "-p", "model:=ip-random:x"],
+                         env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
+    assert run.returncode == 2, run.stderr
+    assert "policy: parameter 'model': bad policy 'ip-random:x': use ip-random:SIGMA_M" in run.stderr
+
+
+@pytest.mark.ros
+def test_policy_node_runs_a_named_base_policy(ros):
+    """``-p model:=ip-base:medium_tuned``: the node logs that policy and answers a state with its footholds."""
+    from geometry_msgs.msg import PoseArray
+    from nav_msgs.msg import Odometry
+    from sensor_msgs.msg import JointState
+
+    from elm_footstep import messages as M
+    from elm_footstep.features import state_from_messages
+    from sim_bridge.live import LiveSimulation
+
+    ctx, start, _ = ros
+    proc = start("elm_footstep.nodes.policy", "-p", "model:=ip-base:medium_tuned")
+    node = ctx.node
+    po = node.create_publisher(Odometry, "odom", 10)
+    pg = node.create_publisher(JointState, "gait_state", 10)
+    got: list = []
+    node.create_subscription(PoseArray, "footholds", got.append, 10)
+    wait_for(lambda: po.get_subscription_count() > 0 and pg.get_subscription_count() > 0, 30,
+             "the policy node to subscribe", ctx.spin)
+
+    live = LiveSimulation()  # real trotting states, as the sim bridge publishes them
+    sent: dict = {}
+    deadline = time.monotonic() + 20
+    while not got:  # discovery may still drop the first states
+        assert time.monotonic() < deadline, f"no foothold from the node; its output:\n{proc.output()}"
+        for _ in range(40):
+            live.step()
+        snap = live.snapshot()
+        o, g = M.odometry(snap), M.gait_state(snap)
+        sent[(o.header.stamp.sec, o.header.stamp.nanosec)] = (o, g)
+        pg.publish(g)
+        po.publish(o)
+        ctx.spin(0.2)
+    xy, _ = M.footholds_from_msg(got[0])
+    o, g = sent[(got[0].header.stamp.sec, got[0].header.stamp.nanosec)]
+    expected = make_policy("ip-base:medium_tuned").footholds(state_from_messages(o, g, (0.0, 0.0, 0.0)))
+    np.testing.assert_allclose(xy, expected, atol=1e-9)
+    ip = make_policy("ip").footholds(state_from_messages(o, g, (0.0, 0.0, 0.0)))
+    assert not np.allclose(xy, ip, atol=1e-3)  # the tuned base, not the IP rule
+    wait_for(lambda: "foothold policy: ip-base:medium_tuned (StanceOffsetPolicy)" in proc.output(), 10,
+             "the node to log its policy")

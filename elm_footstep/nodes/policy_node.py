@@ -133,7 +133,7 @@ class PolicyNode(Node):
             world[:, 1] += s * self._xy[:, 0] + c * self._xy[:, 1]
             world[:, 2] = st.terrain_height_m
             self.pub_markers.publish(M.foothold_markers(world, st.time_s, "policy_footholds",
-                                                              (0.9, 0.3, 0.1, 0.9)))
+                                                        (0.9, 0.3, 0.1, 0.9)))
 
     def _watch(self) -> None:
         if self._last_state_wall is None or self._stale:

@@ -35,7 +35,8 @@ ROUND_TRIP_WINDOW = 200_000  # round trips kept for the statistics (over 8 min a
 
 
 class SimBridge(Node):
-    """The simulated StarlETH: steps LiveSimulation in its own thread, publishes its state, takes commands and footholds."""
+    """The simulated StarlETH: steps the LiveSimulation in its own thread, publishes its state, takes
+    commands, footholds, pushes and balls."""
 
     def __init__(self) -> None:
         super().__init__("sim_bridge")

@@ -136,7 +136,11 @@ def make_policy(name: str) -> FootholdPolicy:
         except ValueError as exc:
             raise ValueError(f"bad policy {spec!r} ({exc}): use {family.usage}, e.g. {family.example}") from None
     path = Path(spec)
-    if path.suffix.lower() in MODEL_SUFFIXES or path.exists():
+    try:
+        exists = path.exists()
+    except OSError:  # a name the file system refuses to look up (too long, ...)
+        exists = False
+    if path.suffix.lower() in MODEL_SUFFIXES or exists:
         return load_policy(path)
     raise ValueError(f"unknown foothold policy {spec!r}: use one of {', '.join(f.name for f in FAMILIES)} "
                      f"or a model file (.xml / .slfn)")

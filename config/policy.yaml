@@ -1,7 +1,7 @@
 # Parameters of the `policy` node (ros2 run elm_footstep policy --ros-args --params-file config/policy.yaml).
 /**:
   ros__parameters:
-    model: ""                   # SLFN file (.xml / .slfn); "" = the shipped model if any, else the IP rule; "ip" = IP rule
+    model: ""                   # a policy name (docs/commands.md: ip, ip-base:medium_tuned, ...) or an SLFN file (.xml / .slfn); "" = the shipped model
     cmd_vel_stamped: false
     cmd_vel_timeout_s: 0.5
     state_timeout_s: 0.5

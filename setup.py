@@ -37,7 +37,9 @@ setup(
     install_requires=[
         "numpy",
         "scipy",
-        "mujoco",
+        # 3.16: a keyframe shorter than nq is completed with qpos0 (changelog 3.16.0, item 25); the
+        # robot's "stand" key (19 qpos) in sim_bridge/assets/scene_ball.xml (26) relies on it
+        "mujoco>=3.16",
         "mcap",
         "mcap-ros2-support",
         "PyYAML",

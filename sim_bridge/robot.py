@@ -25,26 +25,24 @@ KNEE_SIGN: tuple[float, ...] = (1.0, 1.0, -1.0, -1.0)
 STAND_KEYFRAME = "stand"
 
 
-def model_path() -> Path:
-    """Path of the packaged StarlETH MJCF (``sim_bridge/assets/starleth.xml``)."""
-    return Path(__file__).resolve().parent / "assets" / "starleth.xml"
+ASSETS_DIR = Path(__file__).resolve().parent / "assets"
+
+
+def model_path(with_ball: bool = False) -> Path:
+    """Path of a packaged MJCF scene: ``assets/scene.xml`` (StarlETH on the floor) or, ``with_ball``,
+    ``assets/scene_ball.xml`` (the same plus the thrown ball). Both include the robot,
+    ``assets/starleth.xml``."""
+    return ASSETS_DIR / ("scene_ball.xml" if with_ball else "scene.xml")
 
 
 def load_model(path: str | Path | None = None, with_ball: bool = True) -> mujoco.MjModel:
-    """Load the StarlETH MJCF (the packaged one unless ``path`` is given).
+    """Load a StarlETH scene: the packaged one (:func:`model_path`) unless ``path`` is given, which is
+    loaded as it is (``with_ball`` then does not apply).
 
-    ``with_ball=False`` removes the ball body (and its keyframe entries): ~20 % faster steps for the
-    runs that throw no ball.
+    ``with_ball=False`` loads the scene without the ball body: ~20 % faster steps for the runs that
+    throw no ball.
     """
-    if with_ball:
-        return mujoco.MjModel.from_xml_path(str(path or model_path()))
-    spec = mujoco.MjSpec.from_file(str(path or model_path()))
-    ball = spec.body("ball")
-    nq_ball = 7
-    spec.delete(ball)
-    for key in spec.keys:
-        key.qpos = list(key.qpos)[:-nq_ball]
-    return spec.compile()
+    return mujoco.MjModel.from_xml_path(str(path if path is not None else model_path(with_ball)))
 
 
 @dataclass(frozen=True)

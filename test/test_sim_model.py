@@ -43,6 +43,23 @@ def test_without_ball_the_model_is_the_same_robot():
     assert r.base_position[2] == pytest.approx(0.41)
 
 
+def test_scenes_include_the_robot_file_and_the_stand_key_parks_the_ball():
+    """starleth.xml is the robot alone; the ball scene's 'stand' key (written for the robot's 19 qpos)
+    is completed with the ball's qpos0, its parked pose."""
+    from sim_bridge.robot import ASSETS_DIR
+
+    alone = mujoco.MjModel.from_xml_path(str(ASSETS_DIR / "starleth.xml"))
+    assert alone.nq == 19 and alone.ngeom == 17 and alone.nlight == 0  # no floor, no ball, no light
+    plain, ball = load_model(with_ball=False), load_model(with_ball=True)
+    assert (plain.nq, ball.nq) == (19, 26)
+    assert np.array_equal(ball.key("stand").qpos[:19], plain.key("stand").qpos)
+    assert np.array_equal(ball.key("stand").qpos[19:], ball.qpos0[19:])
+    assert ball.qpos0[19:].tolist() == [0.0, 0.0, 30.0, 1.0, 0.0, 0.0, 0.0]
+    r = StarlETH(ball)
+    r.reset_standing()
+    assert r.data.qpos[r.ball_qpos:r.ball_qpos + 3].tolist() == [0.0, 0.0, 30.0]
+
+
 @pytest.mark.parametrize("knee", [1.0, -1.0])
 def test_ik_inverts_fk(knee):
     rng = np.random.default_rng(0)

@@ -14,6 +14,9 @@
   forward (HFE < 0, KFE > 0). The foot sphere's centre is the site "<leg>_foot"; the controller
   works with that point.
   Total mass: 17.1 + 4 x (1.8 + 0.31 + 0.32) = 26.82 kg [R].
+
+  This file is the robot alone (as menagerie's go1.xml): scene.xml adds the floor, light and sky and
+  includes it; scene_ball.xml is that scene plus the thrown ball.
 -->
 <mujoco model="starleth">
   <compiler angle="radian" autolimits="true"/>
@@ -70,24 +73,7 @@
     </default>
   </default>
 
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.35 0.4 0.45" rgb2="0.25 0.3 0.35"
-             width="512" height="512"/>
-    <material name="grid" texture="grid" texrepeat="1 1" texuniform="true" reflectance="0.1"/>
-    <texture name="sky" type="skybox" builtin="gradient" rgb1="0.6 0.7 0.85" rgb2="0.1 0.1 0.15"
-             width="256" height="256"/>
-  </asset>
-
-  <visual>
-    <headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/>
-    <global offwidth="1280" offheight="720"/>
-  </visual>
-
   <worldbody>
-    <light pos="0 0 4" dir="0 0 -1" directional="true" castshadow="false"/>
-    <geom name="floor" type="plane" size="0 0 0.05" material="grid" contype="0" conaffinity="1"
-          condim="3" friction="0.8 0.02 0.01"/>
-
     <body name="base" pos="0 0 0.41" childclass="starleth">
       <freejoint name="root"/>
       <!-- 17.1 kg, CoM at the base origin, inertia diag(0.226, 0.393, 0.553) kg m^2 [R] -->
@@ -177,15 +163,6 @@
         </body>
       </body>
     </body>
-
-    <!-- The thrown ball (STARLETH.md §3: 4 kg at 6 m/s): a real body, parked 30 m above the origin, held there by xfrc_applied until thrown.
-         Radius 0.08 m (estimate); solid sphere inertia 2/5 m r^2. -->
-    <body name="ball" pos="0 0 30">
-      <freejoint name="ball"/>
-      <inertial pos="0 0 0" mass="4.0" diaginertia="0.01024 0.01024 0.01024"/>
-      <geom name="ball" type="sphere" size="0.08" contype="1" conaffinity="1" condim="3"
-            friction="0.5 0.005 0.0001" rgba="0.9 0.5 0.1 1"/>
-    </body>
   </worldbody>
 
   <actuator>
@@ -215,13 +192,14 @@
 
   <keyframe>
     <!-- Standing: torso 0.41 m above the ground (STARLETH.md §1), feet under the hips, foot spheres
-         on the floor: HFE +-0.71462, KFE -+1.37007 from the analytic IK (sim_bridge.robot). -->
+         on the floor: HFE +-0.71462, KFE -+1.37007 from the analytic IK (sim_bridge.robot).
+         The robot's 19 qpos only (free joint, then 12 joints): in a scene with more joints (the
+         ball of scene_ball.xml) MuJoCo completes a shorter key with the model's qpos0. -->
     <key name="stand"
          qpos="0 0 0.41 1 0 0 0
                0  0.71462 -1.37007
                0  0.71462 -1.37007
                0 -0.71462  1.37007
-               0 -0.71462  1.37007
-               0 0 30 1 0 0 0"/>
+               0 -0.71462  1.37007"/>
   </keyframe>
 </mujoco>

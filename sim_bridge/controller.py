@@ -23,7 +23,7 @@ from .footholds import (FootholdPolicy, FootholdRecorder, FootholdState, Inverte
                         foothold_xy_caller)
 from .force_distribution import ContactForceDistribution, ForceDistributionParameters
 from .gait import GaitParameters, GaitPattern
-from .robot import KNEE_SIGN, StarlETH, leg_ik
+from .robot import KNEE_SIGN, StarlETH, as_rows, leg_ik
 
 
 @dataclass
@@ -79,12 +79,11 @@ class ControllerParameters:
 def _rows_view(array: np.ndarray, index: np.ndarray):
     """A zero-argument getter of ``array[index]``: a cached strided view if ``index`` is an arithmetic
     progression (the usual MJCF layout), else a fancy-index copy per call."""
-    idx = np.asarray(index)
-    step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
-    if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
-        view = array[int(idx[0]):int(idx[-1]) + 1:step]
+    rows = as_rows(index)
+    if isinstance(rows, slice):
+        view = array[rows]
         return lambda: view
-    return lambda: array[idx]
+    return lambda: array[rows]
 
 
 # leg modes (for logs): support (torque), swing (position), searching (planned stance, no contact)
@@ -100,7 +99,7 @@ class TrotController:
     size that is several times faster than numpy element access, and the tick must stay well under
     100 µs for the trainer's throughput (≈ 50 µs mean on this project's machine kind, loaded). numpy
     is used where it pays: the QP's matrices and the policy's state (filled when a policy first reads
-    it; the IP rule reads the tick's floats instead, see ``FootholdState._tick_floats``).
+    it; the IP rule reads the tick's floats instead, see ``FootholdState.set_tick_floats``).
     """
 
     def __init__(self, robot: StarlETH, params: ControllerParameters | None = None,
@@ -136,10 +135,9 @@ class TrotController:
         # views into MjData (its arrays never move), so the tick does not look them up again
         d = robot.data
         self._xmat_base = d.xmat[robot.base_body]
-        self._qpos, self._qvel = d.qpos, d.qvel
-        self._root_q = d.qpos[0:3]
-        self._root_v = d.qvel[0:6]
-        self._ctrl = d.ctrl
+        self._root_q = robot.base_position
+        self._root_v = robot.base_velocity
+        self._ctrl = robot.torque_commands  # a view: the actuators are 0..11 (checked above)
         self._com_base = d.subtree_com[robot.base_body]
         # the rows the tick reads, as strided views where the MJCF's layout allows (no fancy-index copy)
         self._hip_view = _rows_view(d.xpos, robot.hip_body)
@@ -148,8 +146,6 @@ class TrotController:
         self._q_view = _rows_view(d.qpos, robot.joint_qpos)
         self._qd_view = _rows_view(d.qvel, robot.joint_dof)
         self._bias_view = _rows_view(d.qfrc_bias, robot.joint_dof)
-        self._qpos_adr = robot.joint_qpos.tolist()
-        self._dof_adr = robot.joint_dof.tolist()
         self._wrench = np.zeros(6)
         self._q_des = [0.0] * 12
         self._q_des_prev = [0.0] * 12
@@ -186,7 +182,7 @@ class TrotController:
         self.command = VelocityCommand(self.params.command)
         self._prev_planned_stance = [True] * 4
         self._liftoff_offset = [[0.0, 0.0] for _ in range(4)]  # foot - hip at lift-off, heading frame (m)
-        self._target = self.robot.data.site_xpos[self.robot.foot_site].tolist()  # position-mode targets (world)
+        self._target = self.robot.foot_positions.tolist()  # position-mode targets (world)
         self._early = [False] * 4  # latched early touchdown in this swing
         self._late = [False] * 4  # late lift-off counted in this swing
         self._grounded_prev = [True] * 4
@@ -222,11 +218,30 @@ class TrotController:
 
         ``write_ctrl=False`` leaves ``data.ctrl`` alone (for a caller that writes its own actuator
         model's torques there before ``mj_step2``); the torques are in ``torque_command`` either way.
+        The steps pass Python floats and lists to each other (see the class docstring).
         """
-        robot, d, p, st = self.robot, self.robot.data, self.params, self.state
-        dt = self.dt
-        # ---- measured state (Python floats)
-        r00, r01, r02, r10, r11, r12, r20, r21, r22 = self._xmat_base.tolist()
+        r, base, attitude, hip, hip_vel, foot, grounded, q, qd, bias = self._measure()
+        command, standing = self._command_and_gait()
+        if standing:
+            grounded = [True] * 4
+        self._fill_policy_state(time_s, r, base, attitude, command, hip, hip_vel, foot)
+        support = self._leg_state_machine(time_s, grounded, hip, hip_vel, foot, base[3], base[4],
+                                          attitude[3], attitude[4])
+        tau = [0.0] * 12
+        self._position_mode_legs(support, r, hip, q, qd, bias, tau)
+        stance_idx = [leg for leg in range(4) if support[leg]]
+        ffd = self._torso(stance_idx, r, base, attitude, command, foot, q, bias, tau)
+        self._detect_slip(stance_idx, foot)
+        self._write_outputs(tau, ffd, q, qd, write_ctrl)
+
+    def _measure(self) -> tuple:
+        """The measured state as Python floats and lists: the torso rotation's 9 entries (row-major,
+        world <- base), the base (p_x, p_y, p_z, v_x, v_y, v_z world; w_x, w_y, w_z body; w_x, w_y, w_z
+        world), its attitude (roll, pitch, yaw, cos yaw, sin yaw), hip and foot positions and hip
+        velocities (world, 4 rows), the feet's contact flags, joint angles, velocities and MuJoCo's
+        gravity + Coriolis torques (12 each)."""
+        r = self._xmat_base.tolist()
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
         px, py, pz = self._root_q.tolist()
         vx, vy, vz, wbx, wby, wbz = self._root_v.tolist()
         wwx = r00 * wbx + r01 * wby + r02 * wbz
@@ -235,30 +250,39 @@ class TrotController:
         roll = math.atan2(r21, r22)
         pitch = -math.asin(max(-1.0, min(1.0, r20)))
         yaw = math.atan2(r10, r00)
-        cy, sy = math.cos(yaw), math.sin(yaw)
         hip = self._hip_view().tolist()
         foot = self._foot_view().tolist()
-        thr = p.contact_threshold_n
+        thr = self.params.contact_threshold_n
         n0, n1, n2, n3 = self._touch_view().tolist()
         grounded = [n0 >= thr, n1 >= thr, n2 >= thr, n3 >= thr]
         hip_vel = []
         for hx, hy, hz in hip:
             rx, ry, rz = hx - px, hy - py, hz - pz
             hip_vel.append((vx + wwy * rz - wwz * ry, vy + wwz * rx - wwx * rz, vz + wwx * ry - wwy * rx))
+        return (r, (px, py, pz, vx, vy, vz, wbx, wby, wbz, wwx, wwy, wwz),
+                (roll, pitch, yaw, math.cos(yaw), math.sin(yaw)), hip, hip_vel, foot, grounded,
+                self._q_view().tolist(), self._qd_view().tolist(), self._bias_view().tolist())
 
-        # ---- command and gait
-        gait = self.gait
+    def _command_and_gait(self) -> tuple[tuple[float, float, float], bool]:
+        """Advance the smoothed command and the gait pattern by one tick; ``((v_x, v_y, w_z), standing)``:
+        during the first ``stand_before_trot_s`` the command is zero, the gait holds all four legs in
+        stance and (``standing``) the legs count as grounded."""
+        p, gait, dt = self.params, self.gait, self.dt
         if self._ticks * dt < p.stand_before_trot_s:
-            cvx = cvy = cwz = 0.0
             gait.hold_stance()
-            grounded = [True] * 4
-        else:
-            self.command.advance(dt)
-            cvx, cvy, cwz = self.command.current
-            gait.advance(dt, math.hypot(cvx, cvy))
-        in_stance, swing_phase = gait.in_stance, gait.swing_phase
+            return (0.0, 0.0, 0.0), True
+        self.command.advance(dt)
+        cvx, cvy, cwz = self.command.current
+        gait.advance(dt, math.hypot(cvx, cvy))
+        return (cvx, cvy, cwz), False
 
-        # ---- the policy's view (numpy arrays, filled in place when first read)
+    def _fill_policy_state(self, time_s: float, r: list, base: tuple, attitude: tuple, command: tuple,
+                           hip: list, hip_vel: list, foot: list) -> None:
+        """Write this tick into the policy's :class:`FootholdState` (its arrays are filled only when a
+        policy first reads them) and ``base_twist_body``."""
+        st, gait = self.state, self.gait
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        px, py, pz, vx, vy, vz, wbx, wby, wbz, _, _, _ = base
         st.time_s = time_s
         vbx = r00 * vx + r10 * vy + r20 * vz
         vby = r01 * vx + r11 * vy + r21 * vz
@@ -267,30 +291,38 @@ class TrotController:
         h0, h1, h2, h3 = hip
         v0, v1, v2, v3 = hip_vel
         f0, f1, f2, f3 = foot
-        st._fill_on_access([px, py, pz, vx, vy, vz, vbx, vby, vbz, wbx, wby, wbz, *swing_phase,
-                            *gait.stance_phase, *h0, *h1, *h2, *h3, *v0, *v1, *v2, *v3, *f0, *f1, *f2, *f3])
+        st.fill_arrays_on_access([px, py, pz, vx, vy, vz, vbx, vby, vbz, wbx, wby, wbz, *gait.swing_phase,
+                                  *gait.stance_phase, *h0, *h1, *h2, *h3, *v0, *v1, *v2, *v3, *f0, *f1, *f2,
+                                  *f3])
         st.base_height_m = pz - st.terrain_height_m
-        st.roll_rad, st.pitch_rad, st.yaw_rad = roll, pitch, yaw
-        st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = cvx, cvy, cwz
+        st.roll_rad, st.pitch_rad, st.yaw_rad, _, _ = attitude
+        st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = command
+        in_stance = gait.in_stance
         if in_stance != self._in_swing_written:  # the plan changes a few times a cycle
             st.in_swing[:] = [not s for s in in_stance]
             self._in_swing_written = list(in_stance)
         st.stance_duration_s = gait.stance_duration_s
         st.swing_duration_s = gait.swing_duration_s
 
-        # ---- leg state machine and position-mode targets
+    def _leg_state_machine(self, time_s: float, grounded: list, hip: list, hip_vel: list, foot: list,
+                           vx: float, vy: float, cy: float, sy: float) -> list[bool]:
+        """Each leg's mode (support, swing, searching) from the plan and the contacts, the events, and
+        the position-mode targets (world): the swing trajectory towards the policy's foothold, or 1 cm
+        into the ground for a planned stance leg without contact. Returns the support flags."""
+        p, st = self.params, self.state
         sw = p.swing
         events = self.events
         mode = self._mode
         target = self._target
         support = [False] * 4
+        in_stance, swing_phase = self.gait.in_stance, self.gait.swing_phase
         recorder = self.recorder
         record_now = recorder is not None and self._ticks % recorder.every_ticks == 0
         ground_z = st.terrain_height_m + self._foot_r
         foothold_xy = self._foothold_xy
         prev_stance, grounded_prev = self._prev_planned_stance, self._grounded_prev
         early, late = self._early, self._late
-        st._tick_floats = (hip, hip_vel, vx, vy, cy, sy)  # the policy's fast view, this tick only
+        st.set_tick_floats((hip, hip_vel, vx, vy, cy, sy))  # the policy's fast view, this tick only
         try:
             for leg in range(4):
                 g = grounded[leg]
@@ -357,21 +389,23 @@ class TrotController:
                     h = sw.apex_height_m * (1.0 - phi) / (1.0 - sw.apex_phase)
                 target[leg][2] = ground_z + h
         finally:
-            st._tick_floats = None
+            st.clear_tick_floats()
         self._prev_planned_stance = list(in_stance)
         self._grounded_prev = grounded
+        return support
 
-        # ---- position-mode legs: IK + joint PD (+ gravity/Coriolis of the legs)
-        bias = self._bias_view().tolist()
-        q = self._q_view().tolist()
-        qd = self._qd_view().tolist()
-        tau = [0.0] * 12
+    def _position_mode_legs(self, support: list, r: list, hip: list, q: list, qd: list, bias: list,
+                            tau: list) -> None:
+        """Torques (into ``tau``) of the legs not in support: analytic IK of the target, joint PD with a
+        finite-difference velocity feed-forward while in swing, plus gravity/Coriolis of the leg."""
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        mode, target = self._mode, self._target
         l0, l1, l2 = self._l
         kp, kd = self._sw_kp, self._sw_kd
-        qd_max = sw.max_joint_velocity_radps
+        qd_max = self.params.swing.max_joint_velocity_radps
         q_des, q_prev = self._q_des, self._q_des_prev
         have_prev = self._have_q_des_prev
-        inv_dt = 1.0 / dt
+        inv_dt = 1.0 / self.dt
         for leg in range(4):
             j = 3 * leg
             if support[leg]:
@@ -389,66 +423,81 @@ class TrotController:
             have_prev[leg] = swinging
             for i, qi in ((j, q1), (j + 1, q2), (j + 2, q3)):
                 if ff:
-                    qdd = (qi - q_prev[i]) * inv_dt
-                    qdd = qd_max if qdd > qd_max else (-qd_max if qdd < -qd_max else qdd)
+                    qd_des = (qi - q_prev[i]) * inv_dt
+                    qd_des = qd_max if qd_des > qd_max else (-qd_max if qd_des < -qd_max else qd_des)
                 else:
-                    qdd = 0.0
-                tau[i] = kp[i] * (qi - q[i]) + kd[i] * (qdd - qd[i]) + bias[i]
+                    qd_des = 0.0
+                tau[i] = kp[i] * (qi - q[i]) + kd[i] * (qd_des - qd[i]) + bias[i]
                 q_prev[i] = qi
 
-        # ---- torso: virtual model control -> wrench (world) about the torso origin -> QP -> torques
-        stance_idx = [leg for leg in range(4) if support[leg]]
+    def _torso(self, stance_idx: list, r: list, base: tuple, attitude: tuple, command: tuple, foot: list,
+               q: list, bias: list, tau: list) -> list[float]:
+        """Virtual model control -> wrench (world) about the torso origin -> force distribution over the
+        support legs ``stance_idx`` -> their torques ``tau = bias - J^T f`` (into ``tau``). Returns the
+        12 desired foot forces (world, N; zero for the other legs)."""
         ffd = [0.0] * 12
-        if stance_idx:
-            wrench = self._virtual_model(px, py, pz, vx, vy, vz, wwx, wwy, wwz, (r00, r01, r10, r11, r20, r21,
-                                         r02, r12), foot, cy, sy, cvx, cvy, cwz, st.terrain_height_m)
-            rel = [(foot[leg][0] - px, foot[leg][1] - py, foot[leg][2] - pz) for leg in stance_idx]
-            forces = self.distribution.solve_list(rel, wrench)
-            for k, leg in enumerate(stance_idx):
-                j = 3 * leg
-                fx, fy, fz = ffd[j], ffd[j + 1], ffd[j + 2] = forces[3 * k:3 * k + 3]  # (also foot_force_des)
-                # force in the base frame, then tau = bias - J_base^T f_base (analytic leg Jacobian)
-                bfx = r00 * fx + r10 * fy + r20 * fz
-                bfy = r01 * fx + r11 * fy + r21 * fz
-                bfz = r02 * fx + r12 * fy + r22 * fz
-                c1, s1 = math.cos(q[j]), math.sin(q[j])
-                q23 = q[j + 1] + q[j + 2]
-                s2, c2 = math.sin(q[j + 1]), math.cos(q[j + 1])
-                s23, c23 = math.sin(q23), math.cos(q23)
-                zs = -l0 - l1 * c2 - l2 * c23
-                dxs2, dzs2 = -l1 * c2 - l2 * c23, l1 * s2 + l2 * s23
-                dxs3, dzs3 = -l2 * c23, l2 * s23
-                tau[j] = bias[j] - (-c1 * zs * bfy - s1 * zs * bfz)
-                tau[j + 1] = bias[j + 1] - (dxs2 * bfx - s1 * dzs2 * bfy + c1 * dzs2 * bfz)
-                tau[j + 2] = bias[j + 2] - (dxs3 * bfx - s1 * dzs3 * bfy + c1 * dzs3 * bfz)
-        # ---- slipping: a support foot sliding over the ground faster than slip_speed_mps (logged)
+        if not stance_idx:
+            return ffd
+        wrench = self._virtual_model(r, base, attitude, command, foot)
+        r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+        px, py, pz = base[0], base[1], base[2]
+        l0, l1, l2 = self._l
+        rel = [(foot[leg][0] - px, foot[leg][1] - py, foot[leg][2] - pz) for leg in stance_idx]
+        forces = self.distribution.solve_list(rel, wrench)
+        for k, leg in enumerate(stance_idx):
+            j = 3 * leg
+            fx, fy, fz = ffd[j], ffd[j + 1], ffd[j + 2] = forces[3 * k:3 * k + 3]  # (also foot_force_des)
+            # force in the base frame, then tau = bias - J_base^T f_base (analytic leg Jacobian)
+            bfx = r00 * fx + r10 * fy + r20 * fz
+            bfy = r01 * fx + r11 * fy + r21 * fz
+            bfz = r02 * fx + r12 * fy + r22 * fz
+            c1, s1 = math.cos(q[j]), math.sin(q[j])
+            q23 = q[j + 1] + q[j + 2]
+            s2, c2 = math.sin(q[j + 1]), math.cos(q[j + 1])
+            s23, c23 = math.sin(q23), math.cos(q23)
+            zs = -l0 - l1 * c2 - l2 * c23
+            dxs2, dzs2 = -l1 * c2 - l2 * c23, l1 * s2 + l2 * s23
+            dxs3, dzs3 = -l2 * c23, l2 * s23
+            tau[j] = bias[j] - (-c1 * zs * bfy - s1 * zs * bfz)
+            tau[j + 1] = bias[j + 1] - (dxs2 * bfx - s1 * dzs2 * bfy + c1 * dzs2 * bfz)
+            tau[j + 2] = bias[j + 2] - (dxs3 * bfx - s1 * dzs3 * bfy + c1 * dzs3 * bfz)
+        return ffd
+
+    def _detect_slip(self, stance_idx: list, foot: list) -> None:
+        """Count a ``slipping`` event when a support foot starts sliding over the ground faster than
+        ``slip_speed_mps`` (logged only)."""
+        p, dt = self.params, self.dt
         slip2 = p.slip_speed_mps * p.slip_speed_mps
         for leg in stance_idx:
             fl, prev = foot[leg], self._foot_prev[leg]
-            sx, sy_ = (fl[0] - prev[0]) / dt, (fl[1] - prev[1]) / dt
-            slipping = sx * sx + sy_ * sy_ > slip2
+            sx, sy = (fl[0] - prev[0]) / dt, (fl[1] - prev[1]) / dt
+            slipping = sx * sx + sy * sy > slip2
             if slipping and not self._slipping[leg]:
-                events["slipping"] += 1
+                self.events["slipping"] += 1
             self._slipping[leg] = slipping
         self._foot_prev = foot
+
+    def _write_outputs(self, tau: list, ffd: list, q: list, qd: list, write_ctrl: bool) -> None:
+        """Publish the tick: desired foot forces, torques (and ``data.ctrl``), joint state, leg modes."""
         self._ffd_flat[:] = ffd
         self.torque_command = tau
         self.joint_positions = q
         self.joint_velocities = qd
         if write_ctrl:
-            self._ctrl[:12] = tau  # MuJoCo clamps to the actuators' ctrlrange (|tau| <= 30 N m)
+            self._ctrl[:] = tau  # MuJoCo clamps to the actuators' ctrlrange (|tau| <= 30 N m)
+        mode = self._mode
         if mode != self._mode_written:
             self.mode[:] = mode
             self._mode_written = list(mode)
         self._ticks += 1
 
-    def _virtual_model(self, px: float, py: float, pz: float, vx: float, vy: float, vz: float, wwx: float,
-                       wwy: float, wwz: float, r: tuple, foot: list, cy: float, sy: float, cvx: float,
-                       cvy: float, cwz: float, terrain: float) -> np.ndarray:
-        """Desired torso wrench [F; T] (world frame, about the torso origin), loco's VMC.
-
-        ``r`` = (R00, R01, R10, R11, R20, R21, R02, R12) of the torso rotation (world <- base).
-        """
+    def _virtual_model(self, r: list, base: tuple, attitude: tuple, command: tuple, foot: list) -> np.ndarray:
+        """Desired torso wrench [F; T] (world frame, about the torso origin), loco's VMC; the arguments
+        are :meth:`_measure`'s and :meth:`_command_and_gait`'s."""
+        px, py, pz, vx, vy, vz, _, _, _, wwx, wwy, wwz = base
+        _, _, _, cy, sy = attitude
+        cvx, cvy, cwz = command
+        terrain = self.state.terrain_height_m
         p = self.params
         gait = self.gait
         t0, t1, wmin = p.stance_weight_drop
@@ -479,7 +528,7 @@ class TrotController:
         fhz = kpz * ez + kdz * (0.0 - vz) + kffz * 0.0
         # orientation error: rotation from the current attitude to the desired one (roll = pitch = 0,
         # yaw kept): e ~ vee(R_des R^T - R R_des^T) / 2 with R_des = Rz(yaw)
-        r00, r01, r10, r11, r20, r21, r02, r12 = r
+        r00, r01, r02, r10, r11, r12, r20, r21, _ = r
         m01 = cy * r10 - sy * r11
         m02 = cy * r20 - sy * r21
         m10 = sy * r00 + cy * r01

@@ -60,13 +60,13 @@ class ImpulseApplier:
         if self.done:
             return
         imp = self.impulse
-        xfrc = self.robot.data.xfrc_applied[self.robot.base_body]
+        force = self.robot.base_applied_force
         # step k covers [t, t + dt): apply while the step's midpoint lies in the window
         mid = time_s + 0.5 * dt_s
         if mid < imp.time_s:
             return
         if mid >= imp.time_s + imp.duration_s:
-            xfrc[0:3] = 0.0
+            force[:] = 0.0
             self.done = True
             return
         if self._force_world is None:
@@ -80,11 +80,11 @@ class ImpulseApplier:
             self._steps_left = n_steps
             self.started = True
         if self._steps_left > 0:
-            xfrc[0:3] = self._force_world
+            force[:] = self._force_world
             self.applied_nsec += self._force_world[:2] * dt_s
             self._steps_left -= 1
         else:
-            xfrc[0:3] = 0.0
+            force[:] = 0.0
             self.done = True
 
 
@@ -117,16 +117,18 @@ class Ball:
         self.thrown = False
 
     def park(self) -> None:
-        d, r = self.robot.data, self.robot
-        d.qpos[r.ball_qpos:r.ball_qpos + 3] = self.PARK_POSITION
-        d.qpos[r.ball_qpos + 3:r.ball_qpos + 7] = (1.0, 0.0, 0.0, 0.0)
-        d.qvel[r.ball_dof:r.ball_dof + 6] = 0.0
-        d.xfrc_applied[r.ball_body, :] = 0.0
-        d.xfrc_applied[r.ball_body, 2] = self.mass_kg * self._g  # hold it against gravity
+        r = self.robot
+        r.ball_position[:] = self.PARK_POSITION
+        r.ball_quaternion[:] = (1.0, 0.0, 0.0, 0.0)
+        r.ball_linear_velocity_world[:] = 0.0
+        r.ball_angular_velocity_body[:] = 0.0
+        wrench = r.ball_applied_wrench
+        wrench[:] = 0.0
+        wrench[2] = self.mass_kg * self._g  # hold it against gravity (force z)
         self.thrown = False
 
     def throw(self, throw: BallThrow) -> None:
-        d, r = self.robot.data, self.robot
+        r = self.robot
         rot = r.base_rotation
         yaw = math.atan2(rot[1, 0], rot[0, 0])
         ang = yaw + throw.direction_rad
@@ -136,8 +138,8 @@ class Ball:
         start = np.array([target[0] + u[0] * throw.distance_m, target[1] + u[1] * throw.distance_m,
                           target[2] + throw.height_offset_m])
         vz = 0.5 * self._g * flight_s  # rises and falls back to the aim height on arrival
-        d.qpos[r.ball_qpos:r.ball_qpos + 3] = start
-        d.qvel[r.ball_dof:r.ball_dof + 3] = (-u[0] * throw.speed_mps, -u[1] * throw.speed_mps, vz)
-        d.qvel[r.ball_dof + 3:r.ball_dof + 6] = 0.0
-        d.xfrc_applied[r.ball_body, :] = 0.0
+        r.ball_position[:] = start
+        r.ball_linear_velocity_world[:] = (-u[0] * throw.speed_mps, -u[1] * throw.speed_mps, vz)
+        r.ball_angular_velocity_body[:] = 0.0
+        r.ball_applied_wrench[:] = 0.0
         self.thrown = True

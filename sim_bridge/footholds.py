@@ -64,7 +64,7 @@ class FootholdState:
     def __init__(self) -> None:
         size = sum(int(np.prod(shape)) for _, shape in self._LAYOUT)
         self._buf = np.zeros(size)
-        self._pending: list | None = None  # values for _buf not written yet (see _fill_on_access)
+        self._pending: list | None = None  # values for _buf not written yet (see fill_arrays_on_access)
         self._views = {}
         offset = 0
         for name, shape in self._LAYOUT:  # the array fields: properties (below) returning these views
@@ -86,21 +86,30 @@ class FootholdState:
         self.swing_duration_s = 0.4
         self.terrain_height_m = 0.0
         self.gravity_mps2 = 9.81
-        #: Set by the controller only while it asks its policy for footholds (else None): the same
-        #: numbers as the arrays, as Python floats -- (hip_position_world rows, hip_velocity_world rows,
-        #: base v_x, base v_y (world), cos yaw, sin yaw) -- for policies that read a few scalars
-        #: (numpy scalar access costs more than the arithmetic of the IP rule).
-        self._tick_floats: tuple | None = None
+        self._tick_floats: tuple | None = None  # see set_tick_floats
 
     def fill_arrays(self, values: list[float]) -> None:
         """Overwrite all array fields at once from a flat list in ``_LAYOUT`` order."""
         self._buf[:] = values
         self._pending = None
 
-    def _fill_on_access(self, values: list[float]) -> None:
+    def fill_arrays_on_access(self, values: list[float]) -> None:
         """``fill_arrays`` deferred to the first access of an array field (the controller's tick: a
-        policy that reads only ``_tick_floats`` never pays for the copy). Takes ownership of ``values``."""
+        policy that reads only the tick's floats, see :meth:`set_tick_floats`, never pays for the
+        copy). Takes ownership of ``values``."""
         self._pending = values
+
+    def set_tick_floats(self, floats: tuple) -> None:
+        """Set by the controller only while it asks its policy for footholds (cleared with
+        :meth:`clear_tick_floats`): the same numbers as the arrays, as Python floats --
+        ``(hip_position_world rows, hip_velocity_world rows, base v_x, base v_y (world), cos yaw,
+        sin yaw)`` -- for policies that read a few scalars (numpy scalar access costs more than the
+        arithmetic of the IP rule)."""
+        self._tick_floats = floats
+
+    def clear_tick_floats(self) -> None:
+        """End of the controller's policy queries: the tick's floats are no longer valid."""
+        self._tick_floats = None
 
     def _flush(self) -> None:
         values, self._pending = self._pending, None

@@ -72,6 +72,7 @@ class StarlETH:
         self.joint_qpos = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES], dtype=np.intp)
         self.joint_dof = np.array([m.joint(n).dofadr[0] for n in JOINT_NAMES], dtype=np.intp)
         self.actuator = np.array([m.actuator(n).id for n in JOINT_NAMES], dtype=np.intp)
+        self._actuator_rows = as_rows(self.actuator)
         self.hip_body = np.array([m.body(f"{leg}_HIP").id for leg in LEGS], dtype=np.intp)
         self.foot_site = np.array([m.site(f"{leg}_foot").id for leg in LEGS], dtype=np.intp)
         self.foot_geom = np.array([m.geom(f"{leg}_foot").id for leg in LEGS], dtype=np.intp)
@@ -127,6 +128,18 @@ class StarlETH:
         """Torso angular velocity in the body frame, rad/s (MuJoCo free joint convention; view)."""
         return self.data.qvel[self.root_dof + 3:self.root_dof + 6]
 
+    @property
+    def base_velocity(self) -> np.ndarray:
+        """The torso's free-joint velocity (6,): linear in the world frame (m/s), then angular in the
+        body frame (rad/s), MuJoCo's convention (view)."""
+        return self.data.qvel[self.root_dof:self.root_dof + 6]
+
+    @property
+    def base_applied_force(self) -> np.ndarray:
+        """External force on the torso (world frame, N, at its CoM): the force half of its
+        ``xfrc_applied`` row (view)."""
+        return self.data.xfrc_applied[self.base_body, 0:3]
+
     def base_linear_velocity_body(self) -> np.ndarray:
         """Torso linear velocity in the body frame, m/s (a new array)."""
         return self.base_rotation.T @ self.base_linear_velocity_world
@@ -163,6 +176,48 @@ class StarlETH:
     def hip_positions(self) -> np.ndarray:
         """HAA joint positions (4, 3) in the world frame, m (a copy)."""
         return self.data.xpos[self.hip_body]
+
+    @property
+    def torque_commands(self) -> np.ndarray:
+        """Actuator inputs ``data.ctrl`` (12,), N m, JOINT_NAMES order (a view when the actuators are
+        numbered in that order without gaps, as in the packaged MJCF; else a copy)."""
+        return self.data.ctrl[self._actuator_rows]
+
+    # the ball (scene_ball.xml); these raise on a model without it
+    def _ball(self) -> None:
+        if not self.has_ball:
+            raise ValueError("this model has no ball (load it with with_ball=True)")
+
+    @property
+    def ball_position(self) -> np.ndarray:
+        """Ball centre in the world frame, m (view)."""
+        self._ball()
+        return self.data.qpos[self.ball_qpos:self.ball_qpos + 3]
+
+    @property
+    def ball_quaternion(self) -> np.ndarray:
+        """Ball orientation, world <- ball, (w, x, y, z) (view)."""
+        self._ball()
+        return self.data.qpos[self.ball_qpos + 3:self.ball_qpos + 7]
+
+    @property
+    def ball_linear_velocity_world(self) -> np.ndarray:
+        """Ball linear velocity in the world frame, m/s (view)."""
+        self._ball()
+        return self.data.qvel[self.ball_dof:self.ball_dof + 3]
+
+    @property
+    def ball_angular_velocity_body(self) -> np.ndarray:
+        """Ball angular velocity in its body frame, rad/s (view)."""
+        self._ball()
+        return self.data.qvel[self.ball_dof + 3:self.ball_dof + 6]
+
+    @property
+    def ball_applied_wrench(self) -> np.ndarray:
+        """External wrench on the ball (6,): force then torque, world frame, at its CoM (its
+        ``xfrc_applied`` row; view)."""
+        self._ball()
+        return self.data.xfrc_applied[self.ball_body]
 
     def foot_normal_forces(self) -> np.ndarray:
         """Normal contact force on each foot (4,), N (touch sensors)."""
@@ -210,6 +265,16 @@ class StarlETH:
         """Foot centre relative to its HAA joint, base frame (m), for the given joint angles."""
         g = self.geometry
         return np.array(leg_fk(q_haa, q_hfe, q_kfe, g.hip_length_m, g.thigh_length_m, g.shank_length_m))
+
+
+def as_rows(index: np.ndarray) -> slice | np.ndarray:
+    """``index`` as a slice where it is an arithmetic progression (indexing with it gives a view),
+    else the index array itself (a copy)."""
+    idx = np.asarray(index)
+    step = int(idx[1] - idx[0]) if len(idx) > 1 else 1
+    if step > 0 and np.array_equal(idx, idx[0] + step * np.arange(len(idx))):
+        return slice(int(idx[0]), int(idx[-1]) + 1, step)
+    return idx
 
 
 def leg_fk(q1: float, q2: float, q3: float, l0: float, l1: float, l2: float) -> tuple[float, float, float]:

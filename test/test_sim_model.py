@@ -57,7 +57,7 @@ def test_scenes_include_the_robot_file_and_the_stand_key_parks_the_ball():
     assert ball.qpos0[19:].tolist() == [0.0, 0.0, 30.0, 1.0, 0.0, 0.0, 0.0]
     r = StarlETH(ball)
     r.reset_standing()
-    assert r.data.qpos[r.ball_qpos:r.ball_qpos + 3].tolist() == [0.0, 0.0, 30.0]
+    assert r.ball_position.tolist() == [0.0, 0.0, 30.0]
 
 
 @pytest.mark.parametrize("knee", [1.0, -1.0])

@@ -177,7 +177,7 @@ class LiveSimulation:
             self._timed_out = True
         stale_before = self.external.stale_count
         if self._impulses:
-            d.xfrc_applied[sim.robot.base_body, :3] = 0.0
+            sim.robot.base_applied_force[:] = 0.0
             for applier in self._impulses:
                 applier.apply(now, self.dt_s)
             self._impulses = [a for a in self._impulses if not a.done]
@@ -249,7 +249,7 @@ def tick_state(sim: Simulation, foothold_source: tuple[str, ...] = ("controller"
         command=(st.command_vx_mps, st.command_vy_mps, st.command_wz_radps),
         foothold_source=tuple(foothold_source),
         falls=falls,
-        ball_position_world=(d.qpos[r.ball_qpos:r.ball_qpos + 3].copy()
+        ball_position_world=(r.ball_position.copy()
                              if sim.ball is not None and sim.ball.thrown else None),
     )
 

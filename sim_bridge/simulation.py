@@ -25,7 +25,7 @@ from .controller import ControllerParameters, TrotController
 from .cost import CostAccumulator, CostWeights, FailureCriteria
 from .disturbances import IMPULSE_METHOD, Ball, BallThrow, Impulse, ImpulseApplier
 from .footholds import FootholdPolicy, FootholdRecorder
-from .robot import StarlETH, load_model
+from .robot import StarlETH, as_rows, load_model
 
 logger = logging.getLogger(__name__)
 
@@ -163,8 +163,8 @@ class Simulation:
         self._torso_touch_view = d.sensordata[self.robot.torso_touch_adr:self.robot.torso_touch_adr + 1]
         self._xmat_base_view = d.xmat[self.robot.base_body]
         self._upright_tilt = self._upright_r22 = math.nan  # see check_failure
-        self._ctrl_view = d.ctrl[:12]
-        self._actuator_force_view = d.actuator_force[:12]
+        self._ctrl_view = self.robot.torque_commands
+        self._actuator_force_view = d.actuator_force[as_rows(self.robot.actuator)]
 
     @property
     def policy(self) -> FootholdPolicy:
@@ -350,7 +350,7 @@ class _Log:
         rw["leg_mode"].append(c.mode.copy())
         rw["foot_targets"].append(c._target.copy())
         rw["foot_normal_forces"].append(r.foot_normal_forces())
-        rw["ball_position"].append(d.qpos[r.ball_qpos:r.ball_qpos + 3].copy() if r.has_ball else np.full(3, np.nan))
+        rw["ball_position"].append(r.ball_position.copy() if r.has_ball else np.full(3, np.nan))
         rw["qpos"].append(d.qpos.copy())
 
     def arrays(self) -> dict[str, np.ndarray]:

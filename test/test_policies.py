@@ -1,0 +1,99 @@
+"""elm_footstep.policies: the one reader and writer of foothold policy names."""
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from elm_footstep.policies import (FAMILIES, help_text, make_policy, preset_base_name, stance_name)
+from elm_footstep.trainer.presets import PRESET_NAMES, load_preset
+from sim_bridge import InvertedPendulumPolicy, StanceOffsetPolicy
+from sim_bridge.live import LiveSimulation
+
+DOCS = Path(__file__).resolve().parents[1] / "docs" / "commands.md"
+
+
+@pytest.fixture(scope="module")
+def trotting():
+    live = LiveSimulation(reset_on_fall=False)
+    live.set_command(0.4, 0.0, 0.2)
+    for _ in range(600):
+        live.step()
+    return live.sim.controller.state
+
+
+def test_every_family_resolves_its_example_and_is_documented():
+    docs = DOCS.read_text()
+    text = help_text()
+    for f in FAMILIES:
+        assert make_policy(f.example) is not None
+        assert f.usage in text
+        assert f"`{f.usage.split(' or ')[0]}`" in docs, f"docs/commands.md does not list {f.usage}"
+
+
+def test_shorthands_are_the_rules_they_stand_for(trotting):
+    """ip-wide:O is ip-stance:O:0:0:1.1:1.1; ip-wide:O:G:C is offset:O:0:0:ip:G:C: the same footholds."""
+    pairs = (("ip-wide:0.12", "ip-stance:0.12:0:0:1.1:1.1"), ("ip-wide:0.1:1.3:0.3", "offset:0.1:0:0:ip:1.3:0.3"),
+             ("ip-stance:0:0:0:1.1:1.1", "ip"), ("inverted-pendulum", "ip:1.1:0.25"))
+    for a, b in pairs:
+        pa, pb = make_policy(a), make_policy(b)
+        for leg in range(4):
+            assert pa.foothold_xy(trotting, leg) == pb.foothold_xy(trotting, leg), (a, b, leg)
+    wide = make_policy("ip-wide:0.1:1.3:0.3")
+    assert isinstance(wide, StanceOffsetPolicy) and wide.base.clamp_m == 0.3 and wide.base.feedback_gain == 1.3
+
+
+def test_offset_wraps_any_policy():
+    pol = make_policy("offset:0.05:0.01:-0.02:ip-random:0.03")
+    assert isinstance(pol, StanceOffsetPolicy) and pol.outward_m == 0.05
+    assert (pol.forward_front_m, pol.forward_hind_m) == (0.01, -0.02) and pol.base.sigma_m == 0.03
+    with pytest.raises(ValueError, match="an offset of an offset"):
+        make_policy("offset:0:0:0:offset:0:0:0:ip")
+
+
+@pytest.mark.parametrize("bad, says", [
+    ("", "a foothold policy name is needed"), ("ip:1.1", "use ip or ip:GAIN:CLAMP_M"),
+    ("ip:1.1:0", "clamp must be > 0"), ("ip-stance:0.1:0:0:1", "4 arguments"),
+    ("ip-stance:0.9:0:0:1:1", "outward_m"), ("ip-random:x", "could not convert"),
+    ("ip-random:nan", "not finite"), ("offset:0.1:0:0", "3 arguments"), ("ip-base:nope", "unknown preset"),
+    ("no-such-policy", "unknown foothold policy"), ("x" * 5000, "unknown foothold policy"),
+])
+def test_bad_names_say_how_to_write_them(bad, says):
+    with pytest.raises(ValueError, match=says):
+        make_policy(bad)
+
+
+def test_the_writers_read_back():
+    numbers = (0.18, 0.015, -0.025, 0.9, 0.85)
+    name = stance_name(numbers)
+    assert name == "ip-stance:0.18:0.015:-0.025:0.9:0.85"
+    pol = make_policy(name)
+    assert (pol.outward_m, pol.forward_front_m, pol.forward_hind_m) == numbers[:3]
+    assert (pol.base.feedback_gain, pol.base.lateral_gain) == numbers[3:]
+    for preset in PRESET_NAMES:
+        p = load_preset(preset)
+        if p.base_model:
+            assert preset_base_name(p) == p.base_model
+            p = replace(p, base_model="m.slfn", base_outward_m=0.05)
+            assert preset_base_name(p) == "offset:0.05:0.0:0.0:m.slfn"
+            continue
+        name = preset_base_name(p)
+        assert name == ("ip" if p.base_rule_numbers() == (0.0, 0.0, 0.0, 1.1, 1.1) else stance_name(p.base_rule_numbers()))
+        assert type(make_policy(f"ip-base:{preset}")) is type(make_policy(name))
+    assert isinstance(make_policy("ip-base:tiny"), InvertedPendulumPolicy)
+
+
+def test_a_model_file_name_gives_the_learned_policy_with_its_cards_base(trotting):
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.opelm import load_model
+
+    path = shipped_model()
+    pol = make_policy(str(path))
+    card = load_model(path).card
+    base = make_policy(card["base_rule"])
+    assert pol.target == "base_correction"
+    # leg 0 (LF) is not mirrored: the foothold is the model's output plus the card's base rule
+    want = np.clip(pol.model.predict_one(trotting.features(0)) + base.foothold(trotting, 0), -0.4, 0.4)
+    np.testing.assert_allclose(pol.foothold(trotting, 0), want, atol=1e-9)

@@ -103,7 +103,7 @@ FAMILIES: tuple[Family, ...] = (
            "the family base rules are tuned in", lambda a: stance_rule(*_numbers(a, (5,)))),
     Family("ip-wide", "ip-wide:OUTWARD_M or ip-wide:OUTWARD_M:GAIN:CLAMP_M", "ip-wide:0.12",
            "shorthand: a wider stance, ip-stance:OUTWARD_M:0:0:1.1:1.1, or offset:OUTWARD_M:0:0:ip:GAIN:CLAMP_M", _wide),
-    Family("offset", "offset:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:POLICY", "offset:0.05:0:0:model.slfn",
+    Family("offset", "offset:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:POLICY", "offset:0.05:0:0:ip-base:medium_tuned",
            "any other policy with every foothold moved outward and forward (fore / hind legs)", _offset),
     Family("ip-base", "ip-base:PRESET", "ip-base:medium_tuned",
            "the base policy a trainer preset optimises its corrections around (config/trainer.yaml)", _base),

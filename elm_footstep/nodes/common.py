@@ -87,11 +87,20 @@ class NodeSpec:
     executable: str                 # console script name
     summary: str                    # one paragraph for --help
     params: tuple[Param, ...]
-    factory: Callable[[], Any]      # builds the rclpy node (after rclpy.init)
+    node_class: str                 # "module:Class" of the rclpy node, imported and built after rclpy.init
     notes: str = ""                 # extra --help text (topics, keys)
     # SIGINT/SIGTERM complete the node's ``finished`` future instead of interrupting it, so a
     # callback is never cut off mid-way (the recorder never stops inside a bag write).
     graceful_stop: bool = False
+
+
+def build_node(spec: NodeSpec) -> Any:
+    """The node of ``spec``: its class module is imported only here (the node modules answer ``--help``
+    and check parameter files without rclpy; the class modules import rclpy at their top)."""
+    import importlib
+
+    module, _, cls = spec.node_class.partition(":")
+    return getattr(importlib.import_module(module), cls)()
 
 
 def split_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -397,7 +406,7 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
     startup_failed = False
     try:
         try:
-            node = spec.factory()
+            node = build_node(spec)
             executor = make_executor(node)
         except StartupError as exc:
             sys.stderr.write(f"{spec.executable}: {exc}\n")

@@ -129,18 +129,12 @@ def resolve_policy(spec: str) -> tuple[Any, str]:
     return policy, f"{name} ({type(policy).__name__})"
 
 
-def _build_node() -> Any:
-    from elm_footstep.nodes.policy_node import PolicyNode  # rclpy and the message types: only now, not for --help
-
-    return PolicyNode()
-
-
 SPEC = NodeSpec(
     name="policy",
     executable="policy",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_build_node,
+    node_class="elm_footstep.nodes.policy_node:PolicyNode",  # imported when the node is built: --help needs no rclpy
     notes="Example: policy --ros-args -p model:=config/models/starleth_footholds.slfn",
 )
 

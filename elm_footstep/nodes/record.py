@@ -95,18 +95,12 @@ def subscription_policy(offered: Iterable[dict[str, Any]]) -> tuple[str, str]:
     return ("reliable" if reliable else "best_effort"), ("transient_local" if latched else "volatile")
 
 
-def _build_node() -> Any:
-    from elm_footstep.nodes.record_node import Recorder  # rclpy and the message types: only now, not for --help
-
-    return Recorder()
-
-
 SPEC = NodeSpec(
     name="record",
     executable="record",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_build_node,
+    node_class="elm_footstep.nodes.record_node:Recorder",  # imported when the node is built: --help needs no rclpy
     graceful_stop=True,
     notes="Example: record --ros-args -p output:=runs/trot -p \"topics:=['/odom','/joint_states']\"",
 )

@@ -166,18 +166,12 @@ class Player:
         return played
 
 
-def _build_node() -> Any:
-    from elm_footstep.nodes.replay_node import Replay  # rclpy and the message types: only now, not for --help
-
-    return Replay()
-
-
 SPEC = NodeSpec(
     name="replay",
     executable="replay",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_build_node,
+    node_class="elm_footstep.nodes.replay_node:Replay",  # imported when the node is built: --help needs no rclpy
     graceful_stop=True,
     notes="Example: replay --ros-args -p bag:=runs/trot -p rate:=0.5 -p clock:=true",
 )

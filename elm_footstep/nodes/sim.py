@@ -16,7 +16,7 @@ foothold source (external/fallback) and the fallback switches on ``/diagnostics`
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 from elm_footstep.nodes.common import EXECUTOR_PARAM, NodeSpec, Param, run_node
 
@@ -43,18 +43,12 @@ PARAMS = (
 )
 
 
-def _build_node() -> Any:
-    from elm_footstep.nodes.sim_node import SimBridge  # rclpy and the message types: only now, not for --help
-
-    return SimBridge()
-
-
 SPEC = NodeSpec(
     name="sim_bridge",
     executable="sim_bridge",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_build_node,
+    node_class="elm_footstep.nodes.sim_node:SimBridge",  # imported when the node is built: --help needs no rclpy
     graceful_stop=True,  # SIGINT/SIGTERM end the run between ticks: close() writes the statistics
     notes=("Examples:\n  sim_bridge --ros-args -p rate_factor:=2.0\n"
            "  (push)  publish geometry_msgs/Vector3Stamped on /impulse: vector (10, 5, 0) N s, frame_id base\n"

@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 import select
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Sequence
 
 from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
 
@@ -154,18 +154,12 @@ class Terminal:
                 pass
 
 
-def _build_node() -> Any:
-    from elm_footstep.nodes.teleop_node import Teleop  # rclpy and the message types: only now, not for --help
-
-    return Teleop()
-
-
 SPEC = NodeSpec(
     name="teleop",
     executable="teleop",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_build_node,
+    node_class="elm_footstep.nodes.teleop_node:Teleop",  # imported when the node is built: --help needs no rclpy
     notes=BANNER.strip(),
 )
 

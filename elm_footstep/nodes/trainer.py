@@ -10,7 +10,7 @@ on the next start with the same ``out``.
 """
 from __future__ import annotations
 
-from typing import Any, Sequence
+from typing import Sequence
 
 from elm_footstep.nodes.common import NodeSpec, Param, run_node
 
@@ -44,18 +44,12 @@ PARAMS = (
 ) + _preset_params()
 
 
-def _build_node() -> Any:
-    from elm_footstep.nodes.trainer_node import TrainerNode  # rclpy and the message types: only now, not for --help
-
-    return TrainerNode()
-
-
 SPEC = NodeSpec(
     name="trainer",
     executable="trainer",
     summary=__doc__ or "",
     params=PARAMS,
-    factory=_build_node,
+    node_class="elm_footstep.nodes.trainer_node:TrainerNode",  # imported when the node is built: --help needs no rclpy
     notes="Example: trainer --ros-args --params-file config/trainer.yaml -p preset:=tiny -p out:=/tmp/campaign\n"
           "Publishes: /diagnostics (diagnostic_msgs/DiagnosticArray): done, total, wave, last case, elapsed_s.",
 )

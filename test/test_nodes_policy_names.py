@@ -53,7 +53,7 @@ def test_bad_name_fails_the_process(tmp_path):
     run = subprocess.run([sys.executable, "-m", "elm_footstep.nodes.policy", "--ros-args", "-p", "model:=ip-random:x"],
                          env=env, cwd=tmp_path, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2, run.stderr
-    assert "policy: parameter 'model': bad policy 'ip-random:x': use ip-random:SIGMA_M" in run.stderr
+    assert "policy: parameter 'model': bad policy 'ip-random:x' (could not convert string to float: 'x'): use ip-random:SIGMA_M" in run.stderr
 
 
 @pytest.mark.ros

@@ -1,9 +1,17 @@
-"""Fixtures shared by the tests that run nodes over DDS."""
+"""The test root on sys.path (the helpers ``ros_testing`` and ``repo_paths`` live here, the tests in
+subfolders that mirror the code), and the fixtures shared by the tests that run nodes over DDS."""
 from __future__ import annotations
+
+import sys
+from pathlib import Path
 
 import pytest
 
-from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id
+TEST_ROOT = str(Path(__file__).resolve().parent)
+if TEST_ROOT not in sys.path:  # the tests import the helpers by name from any subfolder
+    sys.path.insert(0, TEST_ROOT)
+
+from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id  # noqa: E402 - after the path
 
 
 @pytest.fixture

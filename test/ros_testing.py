@@ -12,8 +12,8 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from elm_footstep.nodes.launcher import RosContext, wait_for  # noqa: F401 - one definition, re-exported
+from repo_paths import REPO  # noqa: F401 - re-exported
 
-REPO = Path(__file__).resolve().parents[1]
 _counter = itertools.count()
 
 

@@ -1,6 +1,6 @@
 """Fault scenarios of the node suite, each injecting one kind of fault into real node processes
 (or files) and measuring how the system degrades: the one definition the fault tests
-(``test/test_faults_*.py``) assert on and ``elm-footstep bench faults`` reports.
+(``test/faults/``) assert on and ``elm-footstep bench faults`` reports.
 
 Every scenario returns an :class:`Outcome`: faults injected, faults survived (by the scenario's own
 criterion, stated in its docstring), figures and a one-line summary. Waits are measured in simulated

@@ -5,7 +5,7 @@ Each target is a :class:`Target`: a hypothesis strategy of inputs (built lazily:
 test dependency) and a ``check(input)`` that feeds one input to the product code. ``check`` returns
 normally when the input is accepted or refused with the component's own typed error
 (``ModelFileError``, ``BagError``, ``StateError``, ``StartupError``); any other exception is a
-crash. The tests (``test/test_fuzz_inputs.py``) run every target under hypothesis with a deadline;
+crash. The tests (``test/faults/test_fuzz_targets.py``) run every target under hypothesis with a deadline;
 ``elm-footstep bench faults`` runs them through :func:`fuzz` and counts inputs and crashes.
 """
 from __future__ import annotations

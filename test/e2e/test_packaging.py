@@ -12,7 +12,8 @@ from xml.etree import ElementTree
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO
+
 PKG = "elm_footstep"
 IGNORE = shutil.ignore_patterns(".git", ".venv", "build", "install", "log", "out", "runs", "*.egg-info",
                                 "__pycache__", ".pytest_cache", ".hypothesis")

@@ -2,19 +2,17 @@
 → feature map and path parameters fail only with their typed errors, never hang (a deadline per
 input), and whatever they accept is usable. The targets are elm_footstep.bench.fuzz_targets (the
 same ones `elm-footstep bench faults` counts); node parameter files are fuzzed per node in
-test_nodes_cli.py and bag damage in detail in test_bag_damage.py."""
+elm_footstep/nodes/test_common.py and bag damage in detail in elm_footstep/bags/test_reader.py."""
 from __future__ import annotations
 
 import re
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
 
 from elm_footstep.bench.fuzz_targets import DEADLINE, TARGETS
 from elm_footstep.opelm import ModelFileError, load_model
-
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO
 
 
 @pytest.mark.parametrize("name", [n for n in TARGETS if n != "parameter files"])

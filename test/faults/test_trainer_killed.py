@@ -1,6 +1,6 @@
 """Fault: the trainer (tiny preset, through the CLI) SIGKILLed at random moments, for several seeds,
 then restarted: the campaign completes, every bag on disk is readable, none is duplicated and no
-finished case is lost or re-run. (test_trainer_campaign.py checks one kill in detail: results,
+finished case is lost or re-run. (elm_footstep/trainer/test_campaign.py checks one kill in detail: results,
 summary, model, rosbags.)"""
 from __future__ import annotations
 

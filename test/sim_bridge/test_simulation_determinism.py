@@ -15,7 +15,7 @@ references from the code *before* a change (a checkout of that commit) and keep 
 
 Re-record (only on a deliberate behaviour change, with a note in the commit message)::
 
-    python test/test_sim_determinism.py --record
+    python test/sim_bridge/test_simulation_determinism.py --record
 """
 from __future__ import annotations
 
@@ -23,7 +23,6 @@ import json
 import math
 import platform
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,7 +30,9 @@ import pytest
 from sim_bridge import (BallThrow, Case, CorrectedPolicy, Impulse, InvertedPendulumPolicy, PhysicsVariant,
                         SimConfig, Simulation)
 
-REFERENCE = Path(__file__).resolve().parent / "data" / "sim_determinism.json"
+from repo_paths import DATA
+
+REFERENCE = DATA / "sim_determinism.json"
 RTOL = 1e-9
 ATOL = 1e-12  # for values that are (near) zero
 
@@ -163,7 +164,7 @@ def test_reference_covers_falls_and_successes(reference):
 
 if __name__ == "__main__":
     if "--record" not in sys.argv:
-        sys.exit("usage: python test/test_sim_determinism.py --record")
+        sys.exit("usage: python test/sim_bridge/test_simulation_determinism.py --record")
     data = {name: _run(name) for name in sorted(CASES)}
     stored = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {"platforms": {}}
     stored["platforms"][fingerprint()] = data

@@ -3,7 +3,6 @@ error naming the file and the offset where the damage starts; garbage never cras
 from __future__ import annotations
 
 import shutil
-from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -17,6 +16,7 @@ from elm_footstep.bags import (
     BagTruncatedError,
     BagWriter,
 )
+from repo_paths import REPO
 
 N = 60
 
@@ -218,11 +218,9 @@ def test_info_and_salvage_commands(mcap, tmp_path):
     import subprocess
     import sys
 
-    repo = Path(__file__).resolve().parents[1]
-
     def run(*args):
         return subprocess.run([sys.executable, "-m", "elm_footstep.bags", *map(str, args)],
-                              capture_output=True, text=True, timeout=60, cwd=repo)
+                              capture_output=True, text=True, timeout=60, cwd=REPO)
 
     ok = run("info", mcap.parent)
     assert ok.returncode == 0, ok.stderr

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 import yaml
@@ -21,6 +20,7 @@ from elm_footstep.bags import (
     qos_profile,
 )
 from elm_footstep.bags.cdr import payload_size, trim_payload
+from repo_paths import REPO
 
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
@@ -204,7 +204,7 @@ def test_trainer_writes_bags_without_rclpy(tmp_path):
         "assert 'rclpy' not in sys.modules, 'rclpy was imported'\n"
     )
     result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=60,
-                            cwd=Path(__file__).resolve().parents[1])
+                            cwd=REPO)
     assert result.returncode == 0, result.stderr
 
 

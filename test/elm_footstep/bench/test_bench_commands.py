@@ -5,9 +5,8 @@ import json
 import math
 import subprocess
 import sys
-from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO
 
 
 def _bench(tmp_path, *args: str) -> dict:
@@ -37,7 +36,7 @@ def test_bench_eval_small_model(tmp_path):
 
 def test_bench_faults_quick_subset_prints_and_writes_its_table(tmp_path):
     """The plain-Python part of `bench faults --quick` (bag cuts, fuzzing); the node scenarios it also
-    runs are the test_faults_*.py tests, and its load checks run only in the bench (minutes)."""
+    runs are the test/faults/ tests, and its load checks run only in the bench (minutes)."""
     fig = _bench(tmp_path, "faults", "--quick", "--only", "bags,fuzz", "--fuzz-examples", "20")
     assert fig["all_held"] is True and fig["bags_injected"] == fig["bags_survived"] == 10
     for target in ("model_file_xml", "model_file_binary", "bag_reader", "message_features", "parameter_files",

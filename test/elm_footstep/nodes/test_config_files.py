@@ -4,13 +4,11 @@ from __future__ import annotations
 import ast
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from ros_testing import ros_env, unique_domain_id
-
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO
 
 
 @pytest.mark.parametrize("module, params", [("elm_footstep.nodes.sim", "sim_bridge.yaml"),

@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 
 from ros_testing import ros_env, unique_domain_id
+from repo_paths import REPO
 
-REPO = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,8 +12,7 @@ import pytest
 from elm_footstep.evaluation import ProtocolParameters, evaluate, make_policy
 from elm_footstep.trainer.basesearch import PARAMETERS, START, preset_lines, search, stance_spec, validate
 from elm_footstep.trainer.presets import TrainerPreset
-
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO
 
 
 def test_the_search_scores_rules_as_the_evaluation_does_and_is_deterministic():

@@ -10,13 +10,11 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 from elm_footstep.bench.fault_scenarios import finished_cases as _finished
-
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO
 
 pytestmark = pytest.mark.slow
 

@@ -1,32 +1,37 @@
 """`elm-footstep table1 --preset tiny` end to end: files, the JSON's keys and the figures' sanity."""
 from __future__ import annotations
 
-import argparse
 import json
 import time
 
 import pytest
 
-from elm_footstep.cli import COMMANDS
+from elm_footstep.cli import build_parser
 from elm_footstep.commands import table1
 
 KEYS = ["elm_test_error", "elm_numbers_stored", "elm_avg_time_s", "optimal_avg_time_s", "mdp_avg_time_s",
         "mdp_numbers_stored", "mdp_reached", "elm_compute_s", "optimal_compute_s", "n_starts"]
 
 
-def test_registered_in_the_cli():
-    assert COMMANDS["table1"][0] == "elm_footstep.commands.table1"
+def _cli_args(*argv: str):
+    """``elm-footstep table1 ARGV`` as the CLI parses it: its options and the ``run`` it dispatches to."""
+    return build_parser().parse_args(["table1", *argv])
+
+
+def test_registered_in_the_cli(tmp_path):
+    # the CLI's `table1` imports the command module (not the stand-in for a module that failed to
+    # import) and has its options
+    args = _cli_args("--preset", "tiny", "--workers", "3", "--out", str(tmp_path))
+    assert args._run is table1.run
+    assert (args.preset, args.workers, args.out) == ("tiny", 3, str(tmp_path))
 
 
 @pytest.mark.slow
 def test_tiny_preset_end_to_end(tmp_path):
-    parser = argparse.ArgumentParser()
-    table1.add_arguments(parser)
     out, js = tmp_path / "out", tmp_path / "t1.json"
-    args = parser.parse_args(["--preset", "tiny", "--out", str(out), "--json", str(js), "--seed", "1",
-                              "--workers", "2"])
+    args = _cli_args("--preset", "tiny", "--out", str(out), "--json", str(js), "--seed", "1", "--workers", "2")
     t0 = time.perf_counter()
-    assert table1.run(args) == 0
+    assert args._run(args) == 0  # what `elm-footstep table1 ...` runs writes the files below
     assert time.perf_counter() - t0 < 60
 
     fig = json.loads(js.read_text())

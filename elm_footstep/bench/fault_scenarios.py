@@ -42,14 +42,6 @@ class Outcome:
         return f"{self.name}: {self.summary}\nfigures {self.figures}\n{tails}"
 
 
-def diag_values(msg: Any, name: str) -> dict[str, str] | None:
-    """The key/values of the status ``name`` in a DiagnosticArray (None when it has none)."""
-    for st in msg.status:
-        if st.name == name:
-            return {kv.key: kv.value for kv in st.values}
-    return None
-
-
 class Graph:
     """Node processes on a private domain plus an in-process probe: /clock, /diagnostics, odom."""
 

@@ -1,11 +1,13 @@
 """Fault scenarios of the node suite, each injecting one kind of fault into real node processes
 (or files) and measuring how the system degrades: the one definition the fault tests
-(``test/faults/``) assert on and ``elm-footstep bench faults`` reports.
+(``test/faults/``) run and ``elm-footstep bench faults`` reports.
 
 Every scenario returns an :class:`Outcome`: faults injected, faults survived (by the scenario's own
-criterion, stated in its docstring), figures and a one-line summary. Waits are measured in simulated
-time (from ``/clock`` or the sim bridge's diagnostics) where the criterion is about the robot, with
-generous wall-clock limits, so a loaded machine slows a scenario down but does not fail it.
+criterion, stated in its docstring), figures and a one-line summary. The figures hold each condition
+of the criterion, so that a test can state its pass conditions (and thresholds) itself. Waits are
+measured in simulated time (from ``/clock`` or the sim bridge's diagnostics) where the criterion is
+about the robot, with generous wall-clock limits, so a loaded machine slows a scenario down but does
+not fail it.
 """
 from __future__ import annotations
 
@@ -316,7 +318,8 @@ def cmd_vel_chaos(workdir: Path, flood_s: float = 2.0, rate_hz: float = 1000.0, 
         fig["applied_final"] = max(abs(v) for v in applied[-1][1:])
         fig["falls"] = g.value("sim_bridge", "falls")
         fig["rejected_commands"] = g.value("sim_bridge", "rejected_commands")
-        return (sim.alive() and worst_bound <= 1.0 + 1e-9 and worst_rate <= 1.0 + 1e-6
+        fig["sim_bridge_alive"] = sim.alive()
+        return (fig["sim_bridge_alive"] and worst_bound <= 1.0 + 1e-9 and worst_rate <= 1.0 + 1e-6
                 and fig["applied_final"] < 1e-9 and fig["footholds_during_flood"] > 0)
 
     survived, logs = g.run(body, fig, False)
@@ -364,23 +367,30 @@ def recorder_signalled(workdir: Path, signals: Sequence[int] = (signal.SIGINT, s
                     g.spin(0.0)
             code = rec.wait(30)
             name = signal.Signals(sig).name
-            fig[f"{name}_exit"] = code
-            if not bag.exists():
-                ok = not partial_path(bag).exists() and code is not None
+            fig[f"{name}_exit"] = code  # None: still running 30 s after the signal
+            fig[f"{name}_bag"] = bag.exists()
+            if not fig[f"{name}_bag"]:
+                fig[f"{name}_partial_left"] = partial_path(bag).exists()
+                ok = not fig[f"{name}_partial_left"] and code is not None
                 fig[f"{name}_messages"] = 0
             else:
                 reader = BagReader(bag)
                 count = sum(1 for _ in reader.messages(decode="raw"))
                 with open(next(bag.glob("*.mcap")), "rb") as fh:
                     stats = make_reader(fh).get_summary().statistics.message_count
-                ok = (code == 0 and reader.finished and reader.damage is None and not partial_path(bag).exists()
+                fig[f"{name}_finished"] = reader.finished
+                fig[f"{name}_damaged"] = reader.damage is not None
+                fig[f"{name}_partial_left"] = partial_path(bag).exists()
+                fig[f"{name}_metadata_count"] = reader.info.message_count  # messages metadata.yaml lists
+                fig[f"{name}_summary_count"] = stats  # messages the MCAP summary counts
+                ok = (code == 0 and reader.finished and not fig[f"{name}_damaged"] and not fig[f"{name}_partial_left"]
                       and reader.info.message_count == stats == count)
                 fig[f"{name}_messages"] = count
             survived += int(ok)
         return survived
 
     survived, logs = g.run(body, fig, 0)
-    summary = ", ".join(f"{k}: {v}" for k, v in fig.items())
+    summary = ", ".join(f"{k}: {v}" for k, v in fig.items() if k.endswith(("_exit", "_messages")) or k == "error")
     return Outcome("recorder signalled", len(signals), survived, fig, summary, logs)
 
 
@@ -414,6 +424,7 @@ def truncated_bags(workdir: Path, offsets: int = 20, seed: int = 0) -> Outcome:
     rng = random.Random(seed)
     survived = 0
     worst_loss = 0
+    read = exact = named = dataset = 0  # cuts meeting each condition of the criterion
     for k in range(offsets):
         cut = rng.randrange(len(data))
         dmg = workdir / f"cut_{k}"
@@ -426,19 +437,25 @@ def truncated_bags(workdir: Path, offsets: int = 20, seed: int = 0) -> Outcome:
             got = list(reader.messages(decode="raw"))
         except Exception:  # noqa: BLE001 - any exception in non-strict mode is a failure of the scenario
             continue
+        read += 1
         expect = sum(1 for e in ends if e <= cut)
         damage = reader.damage
         same = all(a.topic == b.topic and a.message == b.message and a.timestamp_ns == b.timestamp_ns
                    for a, b in zip(got, full))
-        ok_reader = (len(got) == expect and same and isinstance(damage, BagDamagedError) and damage.offset <= cut
-                     and str(dmg / mcap.name) in str(damage))
+        ok_prefix = len(got) == expect and same
+        ok_named = isinstance(damage, BagDamagedError) and damage.offset <= cut and str(dmg / mcap.name) in str(damage)
         part = bag_tuples(dmg, window_only=False, strict=False)
         ok_data = (part.damage is not None and len(part.X) <= len(whole.X)
                    and (part.X == whole.X[:len(part.X)]).all())
+        exact, named, dataset = exact + int(ok_prefix), named + int(ok_named), dataset + int(bool(ok_data))
         worst_loss = max(worst_loss, expect - len(got))
-        survived += int(ok_reader and ok_data)
+        survived += int(ok_prefix and ok_named and ok_data)
         shutil.rmtree(dmg)
-    fig = {"bag_bytes": len(data), "messages": len(full), "cuts": offsets, "worst_messages_lost": worst_loss}
+    fig = {"bag_bytes": len(data), "messages": len(full), "cuts": offsets, "worst_messages_lost": worst_loss,
+           "cuts_read": read,  # the reader raised nothing (non-strict)
+           "cuts_exact_prefix": exact,  # exactly the messages whose records end before the cut, unaltered
+           "cuts_damage_named": named,  # a BagDamagedError naming the file, offset at or before the cut
+           "cuts_dataset_prefix": dataset}  # the dataset's tuples a prefix of the intact bag's, damage named
     return Outcome("bag truncated", offsets, survived, fig,
                    f"{survived}/{offsets} random cuts of a {len(data)}-byte bag read to the exact prefix, damage named")
 
@@ -495,7 +512,7 @@ def trainer_killed(workdir: Path, seeds: Sequence[int] = (1, 2, 3), kills_per_se
         rng = random.Random(seed)
         seen: dict[str, tuple[int, int]] = {}
         ok = True
-        kills = 0
+        kills = unreadable = lost = 0  # kills after which a bag was unreadable; finished cases lost or re-run
         log = workdir / f"train_{seed}.log"
         for _ in range(kills_per_seed):
             with open(log, "ab") as fh:
@@ -507,7 +524,10 @@ def trainer_killed(workdir: Path, seeds: Sequence[int] = (1, 2, 3), kills_per_se
                     proc.wait(30)
                     kills += 1
                     now = finished_cases(out)
-                    ok &= _bags_readable(out) and all(now.get(k) == v for k, v in seen.items())
+                    readable = _bags_readable(out)
+                    changed = sum(now.get(k) != v for k, v in seen.items())
+                    unreadable, lost = unreadable + (not readable), lost + changed
+                    ok &= readable and changed == 0
                     seen = now
                     continue
             break  # finished before the kill came
@@ -515,10 +535,19 @@ def trainer_killed(workdir: Path, seeds: Sequence[int] = (1, 2, 3), kills_per_se
             final = subprocess.run(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT, timeout=600)
         after = finished_cases(out)
         n_cases = len(list((out / "results").glob("case_*.json")))
-        ok &= (final.returncode == 0 and _bags_readable(out) and n_cases == len(after)
-               and sorted(after) == [f"case_{i:05d}" for i in range(len(after))] and len(after) > 0
-               and all(after.get(k) == v for k, v in seen.items()))
-        fig[f"seed{seed}_cases"] = len(after)
+        readable = _bags_readable(out)
+        in_order = sorted(after) == [f"case_{i:05d}" for i in range(len(after))]
+        changed = sum(after.get(k) != v for k, v in seen.items())
+        lost += changed
+        ok &= (final.returncode == 0 and readable and n_cases == len(after) and in_order and len(after) > 0
+               and changed == 0)
+        fig[f"seed{seed}_cases"] = len(after)  # cases with a finished bag and a result
+        fig[f"seed{seed}_results"] = n_cases  # result files
+        fig[f"seed{seed}_case_names_in_order"] = in_order  # case_00000, case_00001, ...: none missing
+        fig[f"seed{seed}_exit"] = final.returncode  # of the last run, to the end
+        fig[f"seed{seed}_unreadable_after_kill"] = unreadable
+        fig[f"seed{seed}_bags_readable"] = readable  # at the end
+        fig[f"seed{seed}_lost_or_rerun"] = lost  # finished before a kill, then gone or a new bag
         fig[f"seed{seed}_kept_through_kills"] = len(seen)
         fig[f"seed{seed}_kills"] = kills
         fig[f"seed{seed}_ok"] = ok

@@ -25,4 +25,5 @@ def test_policy_killed_while_trotting_falls_back_to_ip_and_resumes(tmp_path):
     # diagnostics a second after the kill; footholds_after_kill also holds those of up to a second before it)
     assert f["footholds_late"] == 0, out.explain()
     assert f["footholds_after_kill"] <= 450, out.explain()
-    assert out.ok, out.explain()
+    # the restarted policy node's footholds are taken again (a wait that timed out would be "error")
+    assert f["resumed_after_sim_s"] >= 0, out.explain()

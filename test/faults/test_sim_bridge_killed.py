@@ -19,5 +19,5 @@ def test_sim_bridge_killed_policy_reports_stale_and_resumes(tmp_path):
     assert "error" not in f, out.explain()
     assert f["stale_logged"] and f["stale_events"] >= 1, out.explain()
     assert f["footholds_after_timeout"] == 0, out.explain()
+    # the policy process answered the restarted sim bridge without being restarted itself
     assert f["resumed"] and f["policy_restarts"] == 0, out.explain()
-    assert out.ok, out.explain()

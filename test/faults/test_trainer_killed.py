@@ -13,7 +13,12 @@ pytestmark = pytest.mark.slow
 
 def test_trainer_killed_at_random_moments_completes(tmp_path):
     out = trainer_killed(tmp_path, seeds=(11, 12), kills_per_seed=2, max_kill_s=12.0)
-    assert out.injected >= 2, out.explain()
-    assert out.ok, out.explain()
+    f = out.figures
+    assert out.injected == f["seed11_kills"] + f["seed12_kills"] >= 2, out.explain()
     for seed in (11, 12):
-        assert out.figures[f"seed{seed}_cases"] == 4, out.explain()
+        assert f[f"seed{seed}_unreadable_after_kill"] == 0, out.explain()  # after every kill: finished bags only
+        assert f[f"seed{seed}_exit"] == 0 and f[f"seed{seed}_bags_readable"], out.explain()  # the last run
+        # every case of the tiny preset has exactly one bag and one result, none missing
+        assert f[f"seed{seed}_cases"] == f[f"seed{seed}_results"] == 4, out.explain()
+        assert f[f"seed{seed}_case_names_in_order"], out.explain()
+        assert f[f"seed{seed}_lost_or_rerun"] == 0, out.explain()  # a case finished before a kill is kept

@@ -9,9 +9,15 @@ from elm_footstep.trainer import bag_tuples
 
 def test_bag_cut_at_random_offsets(tmp_path):
     out = truncated_bags(tmp_path, offsets=25, seed=7)
-    assert out.figures["messages"] > 1000
-    assert out.figures["worst_messages_lost"] == 0, out.explain()
-    assert out.ok, out.explain()
+    f = out.figures
+    assert f["cuts"] == out.injected == 25 and f["messages"] > 1000, out.explain()
+    # every cut: read without an exception, exactly the messages whose records end before the cut (in
+    # order, unaltered), the damage named with the file and an offset at or before the cut, and the
+    # dataset's tuples a prefix of the intact bag's with the damage named
+    assert f["cuts_read"] == 25, out.explain()
+    assert f["cuts_exact_prefix"] == 25 and f["worst_messages_lost"] == 0, out.explain()
+    assert f["cuts_damage_named"] == 25, out.explain()
+    assert f["cuts_dataset_prefix"] == 25, out.explain()
     # cut before the state topics' first messages: no tuples, the damage named (found by the bench)
     mcap = next((tmp_path / "intact").glob("*.mcap"))
     early = tmp_path / "early"

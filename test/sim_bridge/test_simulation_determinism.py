@@ -239,4 +239,4 @@ if __name__ == "__main__":
         for name, v in rollouts["results"].items():
             print(f"{name}: cost {v['cost']:.6g} failed {v['failed']} ({v['failure_reason']})")
     else:
-        sys.exit("usage: python test/sim_bridge/test_simulation_determinism.py --record")
+        sys.exit("usage: ./run env python test/sim_bridge/test_simulation_determinism.py --record")

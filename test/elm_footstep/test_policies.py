@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
+from repo_paths import REPO
 
 import numpy as np
 import pytest
@@ -12,7 +12,7 @@ from elm_footstep.trainer.presets import PRESET_NAMES, load_preset
 from sim_bridge import InvertedPendulumPolicy, StanceOffsetPolicy
 from sim_bridge.live import LiveSimulation
 
-DOCS = Path(__file__).resolve().parents[1] / "docs" / "commands.md"
+DOCS = REPO / "docs" / "commands.md"
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,9 @@ def test_campaign_on_a_dask_local_cluster(tmp_path):
     distributed = pytest.importorskip("distributed")
     from elm_footstep.trainer import finished_cases, load_preset, make_executor, run_campaign
 
-    preset = replace(load_preset("tiny"), name="dask-test", n_cases=2, wave_size=1, max_evals=3, popsize=2,
-                     duration_s=0.5, opt_duration_s=0.3)
+    tiny = load_preset("tiny")
+    preset = replace(tiny, name="dask-test", n_cases=2, wave_size=1, max_evals=3, popsize=2,
+                     protocol=replace(tiny.protocol, duration_s=0.5), opt_duration_s=0.3)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         executor, close = make_executor(0, cluster.scheduler_address)  # the --scheduler path

@@ -5,6 +5,12 @@ by case); policies are named as :mod:`elm_footstep.policies` reads them. Cases r
 ``concurrent.futures`` process pool (any Executor works), each worker process keeping one
 :class:`elm_footstep.worker.RolloutWorker`. The calibrated protocol (impulses x3) and why:
 ``docs/calibration.md``; always report the x1 figure alongside.
+
+Ball cases (``ProtocolParameters(disturbance="ball")``) give rows with the ball's horizontal momentum at
+the throw as ``ix`` / ``iy`` (heading frame, kg m/s: what Fig. 5 plots and :func:`compare` pairs cases
+by) and ``ball_*`` keys: speed, direction, whether it hit and the momentum it delivered
+(:class:`sim_bridge.disturbances.BallImpactMeter`); :func:`summarise` adds the hit rate and the
+delivered momentum's median / mean over the hits.
 """
 from __future__ import annotations
 
@@ -18,7 +24,7 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, SimConfig
+from sim_bridge import Case, RolloutResult, SimConfig
 from sim_bridge.gait import GaitPattern
 from sim_bridge.simulation import PhysicsVariant
 
@@ -46,14 +52,25 @@ def _run_one(item: tuple[str, SimConfig | None, int, Case]) -> dict[str, Any]:
     policy_spec, config, index, case = item
     res = current_worker(config).run(case, policy_spec)
     imp = case.impulse
-    return {"index": index, "vx": case.command[0], "wz": case.command[2],
-            "ix": imp.ix_nsec if imp else 0.0, "iy": imp.iy_nsec if imp else 0.0,
-            "impulse_time_s": imp.time_s if imp else float("nan"),
-            "impulse_phase": res.impulse_cycle_phase if res.impulse_cycle_phase is not None else float("nan"),
-            "failed": res.failed, "failure_reason": res.failure_reason or "",
-            "failure_time_s": res.failure_time_s if res.failure_time_s is not None else float("nan"),
-            "cost": res.cost, "wall_s": res.wall_time_s, "sim_s": res.sim_time_s,
-            **{f"cost_{k}": v for k, v in res.cost_terms.items()}}
+    row = {"index": index, "vx": case.command[0], "wz": case.command[2],
+           "ix": imp.ix_nsec if imp else 0.0, "iy": imp.iy_nsec if imp else 0.0,
+           "impulse_time_s": imp.time_s if imp else float("nan"),
+           "impulse_phase": res.impulse_cycle_phase if res.impulse_cycle_phase is not None else float("nan"),
+           "failed": res.failed, "failure_reason": res.failure_reason or "",
+           "failure_time_s": res.failure_time_s if res.failure_time_s is not None else float("nan"),
+           "cost": res.cost, "wall_s": res.wall_time_s, "sim_s": res.sim_time_s,
+           **{f"cost_{k}": v for k, v in res.cost_terms.items()}}
+    if case.ball is not None:
+        row.update(_ball_keys(case, res))
+    return row
+
+
+def _ball_keys(case: Case, res: RolloutResult) -> dict[str, Any]:
+    """A ball case's row: its momentum at the throw as ix / iy, the throw, and what it delivered."""
+    (px, py), (dx, dy) = res.ball_incoming_nsec, res.ball_delivered_nsec
+    return {"ix": px, "iy": py, "impulse_time_s": case.ball.time_s, "ball_speed_mps": case.ball.speed_mps,
+            "ball_direction_rad": case.ball.direction_rad, "ball_hit": bool(res.ball_hit),
+            "ball_delivered_nsec": math.hypot(dx, dy), "ball_delivered_x_nsec": dx, "ball_delivered_y_nsec": dy}
 
 
 @dataclass
@@ -118,6 +135,14 @@ def summarise(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
             reasons[r["failure_reason"]] = reasons.get(r["failure_reason"], 0) + 1
     for reason, count in sorted(reasons.items()):
         out[f"failures_{reason}"] = count
+    if rows and "ball_hit" in rows[0]:
+        hits = [r for r in rows if r["ball_hit"]]
+        delivered = [r["ball_delivered_nsec"] for r in hits]
+        out["ball_hits"] = len(hits)
+        out["ball_hit_rate"] = len(hits) / n
+        out["ball_delivered_median_nsec"] = float(np.median(delivered)) if hits else float("nan")
+        out["ball_delivered_mean_nsec"] = float(np.mean(delivered)) if hits else float("nan")
+        out["ball_incoming_mean_nsec"] = float(np.mean([math.hypot(r["ix"], r["iy"]) for r in rows]))
     return out
 
 
@@ -177,6 +202,46 @@ def compare(rows: Sequence[dict[str, Any]], baseline_rows: Sequence[dict[str, An
     return out
 
 
+def baseline_key(k: int) -> str:
+    """The key prefix of the ``k``-th (1-based) policy of ``evaluate --baselines``: ``baseline{k}_``."""
+    return f"baseline{k}_"
+
+
+def compare_baselines(rows: Sequence[dict[str, Any]],
+                      baselines: Sequence[tuple[str, Sequence[dict[str, Any]]]]) -> dict[str, Any]:
+    """The policy (``rows``) against any number of baselines ``(name, rows)`` on the same cases: one flat
+    block of keys per baseline, prefixed :func:`baseline_key` (``baseline1_policy``, ``baseline1_failure_rate``,
+    ``baseline1_mcnemar_p``, ``baseline1_cost_ratio``, ...: its :func:`summarise` figures and its
+    :func:`compare` figures against the policy), plus the cost over the cases every policy survived:
+    ``all_survived_cases``, ``mean_cost_all_survived`` (the policy's) and per baseline
+    ``<prefix>mean_cost_all_survived`` and ``<prefix>cost_ratio_all_survived`` (policy / baseline).
+    ``ValueError`` when a baseline's cases are not the policy's."""
+    out: dict[str, Any] = {"baselines": len(baselines)}
+    ok = np.array([not r["failed"] for r in rows], dtype=bool)
+    for name, brows in baselines:
+        if len(brows) != len(rows):
+            raise ValueError(f"{name}: {len(brows)} cases, the policy has {len(rows)}")
+        ok &= np.array([not r["failed"] for r in brows], dtype=bool)
+
+    def mean_ok(rs: Sequence[dict[str, Any]]) -> float:
+        costs = [r["cost"] for r, keep in zip(rs, ok) if keep]
+        return float(np.mean(costs)) if costs else float("nan")
+
+    mine = mean_ok(rows)
+    out["all_survived_cases"] = int(ok.sum())
+    out["mean_cost_all_survived"] = mine
+    for k, (name, brows) in enumerate(baselines, start=1):
+        try:
+            paired = compare(rows, brows)
+        except ValueError as exc:
+            raise ValueError(f"{name}: {exc}") from None
+        theirs = mean_ok(brows)
+        block = {"policy": name, **summarise(brows), **paired, "mean_cost_all_survived": theirs,
+                 "cost_ratio_all_survived": mine / theirs if theirs == theirs and theirs > 0 else float("nan")}
+        out.update({baseline_key(k) + key: v for key, v in block.items()})
+    return out
+
+
 def plot_fig5_pair(rows: Sequence[dict[str, Any]], baseline_rows: Sequence[dict[str, Any]],
                    path: str | os.PathLike[str], titles: tuple[str, str]) -> None:
     """Fig. 5 side by side: the baseline (left) and the policy (right) on the same cases."""
@@ -215,9 +280,9 @@ def read_cases_csv(path: str | os.PathLike[str]) -> list[dict[str, Any]]:
         for rec in csv.DictReader(fh):
             row: dict[str, Any] = {}
             for k, v in rec.items():
-                if k == "failed":
+                if k in ("failed", "ball_hit"):
                     if v not in ("True", "False"):
-                        raise ValueError(f"{path}: 'failed' must be True or False, got {v!r}")
+                        raise ValueError(f"{path}: {k!r} must be True or False, got {v!r}")
                     row[k] = v == "True"
                 elif k == "index":
                     row[k] = int(v)
@@ -247,14 +312,16 @@ def _fig5_axes(ax: Any, rows: Sequence[dict[str, Any]], title: str) -> None:
     failed = np.array([bool(r["failed"]) for r in rows], dtype=bool)
     ax.scatter(ix[~failed], iy[~failed], s=10, c="tab:blue", marker="o", label=f"survived ({(~failed).sum()})")
     ax.scatter(ix[failed], iy[failed], s=16, c="tab:red", marker="x", label=f"failed ({failed.sum()})")
-    ax.set_xlabel("$I_x$ (heading) [kg m/s]")
-    ax.set_ylabel("$I_y$ (lateral) [kg m/s]")
+    ball = bool(rows) and "ball_hit" in rows[0]
+    what = "ball momentum $p" if ball else "$I"
+    ax.set_xlabel(f"{what}_x$ (heading) [kg m/s]")
+    ax.set_ylabel(f"{what}_y$ (lateral) [kg m/s]")
     rate = failed.mean() * 100 if len(failed) else float("nan")
-    ax.set_title(title or f"impulse cases: failure rate {rate:.1f} %", fontsize=10)
+    ax.set_title(title or f"{'ball' if ball else 'impulse'} cases: failure rate {rate:.1f} %", fontsize=10)
     xmax = max(20.0, float(np.abs(ix).max()) if len(ix) else 20.0) * 1.05
-    ymax = max(15.0, float(iy.max()) if len(iy) else 15.0) * 1.03
+    ymax = max(15.0, float(np.abs(iy).max()) if len(iy) else 15.0) * 1.03
     ax.set_xlim(-xmax, xmax)
-    ax.set_ylim(-0.03 * ymax, ymax)
+    ax.set_ylim(-ymax if len(iy) and iy.min() < 0 else -0.03 * ymax, ymax)  # every direction: both halves
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), fontsize=8, ncol=2, frameon=False)
     ax.grid(alpha=0.3)
 

@@ -7,8 +7,10 @@ writes it with :func:`stance_name` or :func:`preset_base_name`. The grammar is :
 command-line help is generated from it (:func:`help_text`).
 
 A name is ``FAMILY`` or ``FAMILY:ARG:ARG...`` (numbers, or for ``ip-base`` a preset name, for
-``offset`` three numbers and then any other policy name), or the path of an SLFN model file
-(``.xml`` / ``.slfn``). Unknown or malformed names raise ``ValueError`` saying how to write them.
+``offset`` three numbers and then any other policy name, for ``null`` any other policy name and then a
+model file: the model file is the last ``:``-separated part, so a model path cannot contain ``:``), or the
+path of an SLFN model file (``.xml`` / ``.slfn``). Unknown or malformed names raise ``ValueError`` saying
+how to write them.
 """
 from __future__ import annotations
 
@@ -86,6 +88,24 @@ def _estimated(args: list[str]) -> FootholdPolicy:
     return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error_mps)
 
 
+def _null(args: list[str]) -> FootholdPolicy:
+    # null:BASE:MODEL -- MODEL is the last part (a model file), BASE everything between (any policy name)
+    if len(args) < 2 or not args[-1] or not all(args[:-1]):
+        raise ValueError("a base policy and a model file")
+    model = Path(args[-1])
+    if model.suffix.lower() not in MODEL_SUFFIXES:
+        raise ValueError(f"the last part must be a model file ({' / '.join(MODEL_SUFFIXES)}), got {args[-1]!r}")
+    if not model.exists() and not model.is_absolute():
+        from .share import share_file  # config/models/... of the package, from any directory
+
+        model = share_file(str(model)) or model
+    from .null_model import NullModelPolicy
+
+    if card_base(load_model(model).card) is None:  # ModelFileError names a bad file
+        raise ValueError(f"{model} outputs footholds, not corrections (its card's target): no corrections to draw")
+    return NullModelPolicy(make_policy(":".join(args[:-1])), model)
+
+
 def _base(args: list[str]) -> FootholdPolicy:
     if len(args) != 1 or not args[0]:
         raise ValueError("one preset name")
@@ -110,6 +130,11 @@ FAMILIES: tuple[Family, ...] = (
     Family("ip-random", "ip-random:SIGMA_M", "ip-random:0.03",
            "the IP rule plus a random N(0, SIGMA_M^2) correction per swing: a null model of a learned correction",
            lambda a: RandomCorrectionIPPolicy(sigma_m=_numbers(a, (1,))[0])),
+    Family("null", "null:BASE_POLICY:MODEL_FILE", "null:ip-base:medium_tuned:config/models/starleth_footholds.slfn",
+           "a null model of a learned correction model: BASE_POLICY (any policy name) plus, per swing, a correction "
+           "drawn at random from the corrections the model applies on the states it visits (its touch-down "
+           "corrections on 16 cases of a seed used for nothing else; elm_footstep/null_model.py), deterministic per "
+           "case and swing", _null),
     Family("ip-estimated", "ip-estimated or ip-estimated:DELAY_MS:ERROR_MPS", "ip-estimated:40:0.15",
            "the IP rule on a delayed, erroneous velocity estimate (the calibration study)", _estimated),
 )

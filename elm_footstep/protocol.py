@@ -7,6 +7,22 @@ uniformly random time within one gait cycle after the warm-up, then ``duration_s
 come from ``numpy.random.default_rng(seed)`` in a fixed order, so the same seed gives the same cases
 (case i does not depend on how many are drawn) and two policies can be compared case by case.
 
+``directions``: ``half`` (the paper's: I_y >= 0, the other half by symmetry) or ``all``: each case's
+impulse keeps its magnitude and is rotated to a uniformly random horizontal direction, drawn from the
+case's own stream (``numpy.random.default_rng((seed, index, 1))``), so case i of a seed stays case i.
+
+``disturbance``: ``push`` (the impulse above) or ``ball``: the MJCF's 4 kg ball
+(:class:`sim_bridge.disturbances.BallThrow`; its mass is the MJCF's, not a protocol parameter) thrown
+at the torso at a speed ~ U(``ball_speed_range_mps``) (default 4-7 m/s) from a uniformly random
+horizontal direction (``all``; with ``half`` only from the right, so that it pushes towards +y as the
+half-protocol's impulses do), at a uniformly random time within one gait cycle after the warm-up, with
+the command drawn as for a push. A ball case's costed window is ``duration_s`` from the end of the
+warm-up (``sim_bridge.Case``'s rule for a case without an impulse); whether the ball hit and the
+momentum it delivered are measured in the simulation (:class:`sim_bridge.disturbances.BallImpactMeter`).
+
+Every case carries ``run_seed = (seed, index)`` (:attr:`sim_bridge.Case.run_seed`): what a policy that
+draws random numbers per run (the ``null`` model of :mod:`elm_footstep.null_model`) seeds them with.
+
 :class:`ProtocolParameters` is used by the evaluation (``elm-footstep evaluate``, whose command-line
 defaults are its defaults), by the trainer (a preset holds one) and by the base-rule search. Why the
 calibrated protocol scales the impulses by 3: ``docs/calibration.md``.
@@ -19,8 +35,19 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from sim_bridge import Case, Impulse
+from sim_bridge import BallThrow, Case, Impulse
 from sim_bridge.gait import GaitPattern
+
+
+#: ``ProtocolParameters.directions``: the paper's half-plane of impulse directions, or every direction.
+DIRECTIONS: tuple[str, ...] = ("half", "all")
+#: ``ProtocolParameters.disturbance``: a torso impulse, or the thrown ball.
+DISTURBANCES: tuple[str, ...] = ("push", "ball")
+#: The fields added after the paper's protocol: :meth:`ProtocolParameters.as_dict` writes them only when
+#: they differ from their defaults (so a campaign manifest of the paper's protocol stays as it was).
+_LATER_FIELDS: tuple[str, ...] = ("directions", "disturbance", "ball_speed_range_mps")
+#: The per-case stream a direction of ``directions: all`` is drawn from: default_rng((seed, index, this)).
+_DIRECTION_STREAM = 1
 
 
 @dataclass(frozen=True)
@@ -37,9 +64,17 @@ class ProtocolParameters:
     impulse_scale: float = 1.0
     warmup_s: float = 2.0
     duration_s: float = 5.0
+    directions: str = "half"  # DIRECTIONS
+    disturbance: str = "push"  # DISTURBANCES
+    ball_speed_range_mps: tuple[float, float] = (4.0, 7.0)
 
     def __post_init__(self) -> None:
-        for name in ("vx_range_mps", "wz_range_radps", "ix_range_nsec", "iy_range_nsec"):
+        for name, choices in (("directions", DIRECTIONS), ("disturbance", DISTURBANCES)):
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
+        if not self.ball_speed_range_mps[0] > 0.0:
+            raise ValueError("ball_speed_range_mps must be > 0")
+        for name in ("vx_range_mps", "wz_range_radps", "ix_range_nsec", "iy_range_nsec", "ball_speed_range_mps"):
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"{name} must be a finite (low, high) pair with low <= high, got {(lo, hi)}")
@@ -64,6 +99,9 @@ class ProtocolParameters:
                 if not isinstance(value, (list, tuple)) or len(value) != 2:
                     raise ValueError(f"{where}: {key} must be a [low, high] pair")
                 value = (float(value[0]), float(value[1]))
+            elif isinstance(known[key].default, str):
+                if not isinstance(value, str):
+                    raise ValueError(f"{where}: {key} must be a word, got {value!r}")
             elif isinstance(value, bool) or not isinstance(value, (int, float)):
                 raise ValueError(f"{where}: {key} must be a number, got {value!r}")
             else:
@@ -72,8 +110,12 @@ class ProtocolParameters:
         return cls(**kwargs)
 
     def as_dict(self) -> dict[str, Any]:
-        """Plain values (ranges as lists), the inverse of :meth:`from_mapping`."""
-        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+        """Plain values (ranges as lists), the inverse of :meth:`from_mapping`; the fields added after the
+        paper's protocol (``directions``, ``disturbance``, ``ball_speed_range_mps``) only where they are not
+        their defaults."""
+        default = ProtocolParameters()
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()
+                if k not in _LATER_FIELDS or v != getattr(default, k)}
 
     def figures(self) -> dict[str, Any]:
         """The parameters as flat figures (``*_low`` / ``*_high`` for the ranges), for a JSON."""
@@ -86,9 +128,13 @@ class ProtocolParameters:
         return flat
 
 
+def _between(u: float, low_high: tuple[float, float]) -> float:
+    return low_high[0] + u * (low_high[1] - low_high[0])
+
+
 def sample_cases(n: int, seed: int, protocol: ProtocolParameters | None = None,
                  gait: GaitPattern | None = None) -> list[Case]:
-    """``n`` impulse cases, deterministic in ``seed`` (case i does not depend on n)."""
+    """``n`` cases of the protocol (pushes or balls), deterministic in ``seed`` (case i does not depend on n)."""
     if n < 0:
         raise ValueError("n must be >= 0")
     p = protocol or ProtocolParameters()
@@ -96,13 +142,23 @@ def sample_cases(n: int, seed: int, protocol: ProtocolParameters | None = None,
     rng = np.random.default_rng(seed)
     u = rng.random((n, 5))  # one row per case, drawn in a fixed order
     cases = []
-    for row in u:
-        vx = p.vx_range_mps[0] + row[0] * (p.vx_range_mps[1] - p.vx_range_mps[0])
-        wz = p.wz_range_radps[0] + row[1] * (p.wz_range_radps[1] - p.wz_range_radps[0])
-        ix = p.impulse_scale * (p.ix_range_nsec[0] + row[2] * (p.ix_range_nsec[1] - p.ix_range_nsec[0]))
-        iy = p.impulse_scale * (p.iy_range_nsec[0] + row[3] * (p.iy_range_nsec[1] - p.iy_range_nsec[0]))
-        t_imp = p.warmup_s + row[4] * gait.cycle_duration_s(vx)  # a random time in the gait cycle
-        cases.append(Case(command=(float(vx), 0.0, float(wz)),
-                          impulse=Impulse(float(ix), float(iy), float(t_imp), p.impulse_duration_s),
-                          warmup_s=p.warmup_s, duration_s=p.duration_s))
+    for index, row in enumerate(u):
+        vx = _between(row[0], p.vx_range_mps)
+        wz = _between(row[1], p.wz_range_radps)
+        t_dist = p.warmup_s + row[4] * gait.cycle_duration_s(vx)  # a random time in the gait cycle
+        common = dict(command=(float(vx), 0.0, float(wz)), warmup_s=p.warmup_s, duration_s=p.duration_s,
+                      run_seed=(int(seed), index))
+        if p.disturbance == "ball":
+            speed = _between(row[2], p.ball_speed_range_mps)
+            # the direction it comes from: all around, or (half) from the right, pushing towards +y
+            direction = 2.0 * math.pi * row[3] if p.directions == "all" else math.pi * (1.0 + row[3])
+            cases.append(Case(ball=BallThrow(float(t_dist), float(speed), float(direction)), **common))
+            continue
+        ix = p.impulse_scale * _between(row[2], p.ix_range_nsec)
+        iy = p.impulse_scale * _between(row[3], p.iy_range_nsec)
+        if p.directions == "all":  # the same magnitude, in a direction from the case's own stream
+            magnitude = math.hypot(ix, iy)
+            angle = 2.0 * math.pi * np.random.default_rng((int(seed), index, _DIRECTION_STREAM)).random()
+            ix, iy = magnitude * math.cos(angle), magnitude * math.sin(angle)
+        cases.append(Case(impulse=Impulse(float(ix), float(iy), float(t_dist), p.impulse_duration_s), **common))
     return cases

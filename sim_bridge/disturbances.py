@@ -9,7 +9,8 @@ a real robot; the torso's linear momentum changes by exactly I (plus whatever th
 Ball: a real MuJoCo body (``ball`` in the MJCF, 4 kg) parked above the scene and held still by an
 applied force until thrown; ``throw`` sets its position and velocity so that it flies at the torso
 from a given horizontal direction with the given speed (6 m/s), compensating gravity so that it
-arrives at torso height.
+arrives at torso height. :class:`BallImpactMeter` measures whether it hit the robot and the momentum
+it delivered.
 """
 from __future__ import annotations
 
@@ -103,6 +104,12 @@ class BallThrow:
     distance_m: float = 0.8
     height_offset_m: float = 0.0  # aim above (+) / below (-) the torso origin
 
+    def momentum_nsec(self, mass_kg: float) -> tuple[float, float]:
+        """The horizontal momentum a ball of ``mass_kg`` is thrown with, heading frame at the throw, kg m/s:
+        ``m v (-cos d, -sin d)`` (it flies towards the torso from direction d)."""
+        p = mass_kg * self.speed_mps
+        return (-p * math.cos(self.direction_rad), -p * math.sin(self.direction_rad))
+
 
 class Ball:
     """Parks, holds and throws the ball body."""
@@ -143,3 +150,60 @@ class Ball:
         r.ball_angular_velocity_body[:] = 0.0
         r.ball_applied_wrench[:] = 0.0
         self.thrown = True
+
+
+class BallImpactMeter:
+    """Whether the thrown ball hit the robot, and the horizontal momentum it delivered, measured in MuJoCo.
+
+    Definition: a control tick *touches* the robot when, after the tick, MuJoCo's contact list holds a
+    contact between the ball's geom and any geom but the floor (the contacts of the tick's last physics
+    step: the ones that acted in it at the nominal 400 Hz step). The ball *hit* when some tick touched.
+    The *momentum delivered* is the horizontal momentum the ball lost over the touching ticks,
+    ``m_ball (v_before - v_after)`` summed over them: by Newton's third law the horizontal impulse of the
+    ball's contacts on the robot (gravity is vertical; a tick where the ball also touches the floor adds
+    that contact's friction, rare). It is given in the heading frame frozen at the throw (x = heading,
+    y = left), the frame of the impulse protocol's I_x, I_y; ``incoming_nsec`` is the ball's horizontal
+    momentum at the throw in that frame (:meth:`BallThrow.momentum_nsec`).
+    """
+
+    def __init__(self, robot: StarlETH, throw: BallThrow, mass_kg: float) -> None:
+        self.robot = robot
+        self.mass_kg = float(mass_kg)
+        m = robot.model
+        self._ball_geom = int(m.geom("ball").id)
+        self._floor_geom = int(robot.floor_geom)
+        rot = robot.base_rotation
+        yaw = math.atan2(rot[1, 0], rot[0, 0])
+        self._c, self._s = math.cos(yaw), math.sin(yaw)
+        self.incoming_nsec = throw.momentum_nsec(self.mass_kg)
+        self.hit = False
+        self._delivered_world = [0.0, 0.0]
+        self._v_before = (0.0, 0.0)
+
+    def before_tick(self) -> None:
+        v = self.robot.ball_linear_velocity_world
+        self._v_before = (float(v[0]), float(v[1]))
+
+    def after_tick(self) -> None:
+        d = self.robot.data
+        if d.ncon == 0:
+            return
+        geom = d.contact.geom[:d.ncon]
+        ball = geom == self._ball_geom
+        with_ball = ball.any(axis=1)
+        if not with_ball.any():
+            return
+        other = np.where(ball[with_ball][:, 0], geom[with_ball][:, 1], geom[with_ball][:, 0])
+        if not (other != self._floor_geom).any():
+            return
+        self.hit = True
+        v = self.robot.ball_linear_velocity_world
+        self._delivered_world[0] += self.mass_kg * (self._v_before[0] - float(v[0]))
+        self._delivered_world[1] += self.mass_kg * (self._v_before[1] - float(v[1]))
+
+    @property
+    def delivered_nsec(self) -> tuple[float, float]:
+        """The momentum delivered (heading frame at the throw), kg m/s."""
+        x, y = self._delivered_world
+        c, s = self._c, self._s
+        return (c * x + s * y, -s * x + c * y)

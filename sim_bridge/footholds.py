@@ -148,7 +148,7 @@ class FootholdPolicy:
     """Interface: ``foothold(state, leg) -> (2,)`` foothold of ``leg`` relative to its hip, heading frame, m.
 
     Called every control tick (400 Hz) for each leg in swing, so it must be cheap (tens of µs).
-    ``reset()`` is called at the start of each run. Subclasses override ``foothold``; the controller
+    ``reset()`` is called at the start of each run, then ``start_run(run_seed)``. Subclasses override ``foothold``; the controller
     calls ``foothold_xy`` (the same answer as two floats), which a policy may override as well to
     skip numpy (the IP rule and :class:`CorrectedPolicy` do: ~1 µs a call instead of ~4).
     """
@@ -176,6 +176,12 @@ class FootholdPolicy:
 
     def reset(self) -> None:
         """Forget per-run state (default: none)."""
+
+    def start_run(self, run_seed: tuple[int, ...]) -> None:
+        """Called by :meth:`sim_bridge.Simulation.run` after :meth:`reset` with the case's ``run_seed``
+        (:attr:`sim_bridge.Case.run_seed`: what identifies the run, e.g. (seed, case index)), for a policy
+        that draws random numbers per run and must draw the same ones whichever worker runs the case, in
+        whatever order. Default: ignored; a policy wrapping another passes it on."""
 
 
 def foothold_xy_caller(policy: FootholdPolicy):
@@ -366,6 +372,9 @@ class StanceOffsetPolicy(FootholdPolicy):
     def reset(self) -> None:
         self.base.reset()
 
+    def start_run(self, run_seed: tuple[int, ...]) -> None:
+        self.base.start_run(run_seed)
+
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))
 
@@ -425,6 +434,9 @@ class CorrectedPolicy(FootholdPolicy):
     def reset(self) -> None:
         self.base.reset()
 
+    def start_run(self, run_seed: tuple[int, ...]) -> None:
+        self.base.start_run(run_seed)
+
 
 class ExternalPolicy(FootholdPolicy):
     """Footholds set from outside (e.g. a ROS ``/footholds`` topic), with a fallback when stale.
@@ -463,6 +475,9 @@ class ExternalPolicy(FootholdPolicy):
         self._stamp[:] = -np.inf
         self.stale_count = 0
         self.fallback.reset()
+
+    def start_run(self, run_seed: tuple[int, ...]) -> None:
+        self.fallback.start_run(run_seed)
 
 
 @dataclass

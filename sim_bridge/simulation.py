@@ -23,7 +23,7 @@ import numpy as np
 from .actuators import ActuatorParameters, SeriesElasticActuators
 from .controller import ControllerParameters, TrotController
 from .cost import CostAccumulator, CostWeights, FailureCriteria
-from .disturbances import IMPULSE_METHOD, Ball, BallThrow, Impulse, ImpulseApplier
+from .disturbances import IMPULSE_METHOD, Ball, BallImpactMeter, BallThrow, Impulse, ImpulseApplier
 from .footholds import FootholdPolicy, FootholdRecorder
 from .robot import StarlETH, as_rows, load_model
 
@@ -88,6 +88,9 @@ class Case:
     warmup_s: float = 2.0
     duration_s: float = 5.0
     initial_cycle_phase: float = 0.0
+    #: What identifies the run for a policy drawing random numbers per run (``FootholdPolicy.start_run``):
+    #: non-negative integers, e.g. (protocol seed, case index); () for none.
+    run_seed: tuple[int, ...] = ()
 
     @property
     def window_start_s(self) -> float:
@@ -119,6 +122,13 @@ class RolloutResult:
     #: ``CorrectedPolicy(first_event=...)`` with one correction per event needs.
     first_window_swing_event: int = 0
     swing_events: int = 0
+    #: A thrown ball (``Case.ball``; None without one), :class:`sim_bridge.disturbances.BallImpactMeter`'s
+    #: figures: whether it touched the robot, the horizontal momentum it delivered (kg m/s, heading frame
+    #: at the throw; (0, 0) when the run ended before the throw) and the one it is thrown with
+    #: (:meth:`BallThrow.momentum_nsec`).
+    ball_hit: bool | None = None
+    ball_delivered_nsec: tuple[float, float] | None = None
+    ball_incoming_nsec: tuple[float, float] | None = None
     log: dict[str, np.ndarray] | None = None
     footholds: dict[str, np.ndarray] | None = None
 
@@ -257,6 +267,7 @@ class Simulation:
         t_wall = time.perf_counter()
         ctrl = self.controller
         self.reset(case.command, case.initial_cycle_phase)
+        ctrl.policy.start_run(case.run_seed)
         ctrl.recorder = FootholdRecorder(every_ticks=record_every_ticks) if record_footholds else None
         robot, d = self.robot, self.robot.data
         dt = ctrl.dt
@@ -264,6 +275,7 @@ class Simulation:
         window_tick = int(round(case.window_start_s / dt))
         impulse = ImpulseApplier(robot, case.impulse)
         ball_tick = None if case.ball is None else int(round(case.ball.time_s / dt))
+        ball_meter: BallImpactMeter | None = None
         cost = self.cost
         cost.reset()
         log = _Log(robot, ctrl) if log_every_ticks > 0 else None
@@ -284,12 +296,17 @@ class Simulation:
                     impulse_phase = ctrl.gait.cycle_phase
             if ball_tick is not None and tick == ball_tick:
                 self.ball.throw(case.ball)
+                ball_meter = BallImpactMeter(robot, case.ball, self.ball.mass_kg)
+            if ball_meter is not None:
+                ball_meter.before_tick()
             try:
                 failure = self.tick()
             except (ValueError, ArithmeticError) as exc:  # NaN/inf inside the controller or the QP
                 logger.debug("rollout diverged at t=%.4f s: %s", t, exc)
                 failure, failure_time = "diverged", t
                 break
+            if ball_meter is not None:
+                ball_meter.after_tick()
             if tick == window_tick:
                 first_window_event = ctrl.next_swing_event
             if tick >= window_tick:
@@ -318,6 +335,10 @@ class Simulation:
             impulse_applied_nsec=(float(impulse.applied_nsec[0]), float(impulse.applied_nsec[1])),
             impulse_cycle_phase=impulse_phase, impulse_method=IMPULSE_METHOD, events=dict(ctrl.events),
             first_window_swing_event=first_window_event, swing_events=ctrl.next_swing_event,
+            ball_hit=None if case.ball is None else ball_meter is not None and ball_meter.hit,
+            ball_delivered_nsec=(None if case.ball is None else
+                                 ball_meter.delivered_nsec if ball_meter is not None else (0.0, 0.0)),
+            ball_incoming_nsec=case.ball.momentum_nsec(self.ball.mass_kg) if case.ball is not None else None,
             log=log.arrays() if log is not None else None,
             footholds=ctrl.recorder.arrays() if ctrl.recorder is not None else None,
         )

@@ -3,16 +3,24 @@ the successful runs, the case-by-case CSV and the paper's Fig. 5 (I_x vs I_y, fa
 
 Same ``--seed`` -> the same cases, so two policies can be compared case by case; ``--baseline ip``
 does that in one run (:func:`elm_footstep.evaluation.compare`: ratios, two-proportion z-test,
-McNemar's exact test on the paired cases, Fig. 5 side by side in ``fig5_compare.png``).
+McNemar's exact test on the paired cases, Fig. 5 side by side in ``fig5_compare.png``; keys
+``baseline_<figure>`` and the comparison's keys unprefixed). ``--baselines A,B,...`` runs any number of
+policies on the same cases (:func:`elm_footstep.evaluation.compare_baselines`: the k-th one's keys are
+``baseline<k>_<figure>``, its name in ``baseline<k>_policy``; ``fig5_baseline<k>.png``,
+``baseline<k>_cases.csv``). ``--directions all`` rotates every impulse to a random direction;
+``--disturbance ball`` throws the 4 kg ball instead (:mod:`elm_footstep.protocol`). A ``null:...``
+policy's correction pool is built (or read from its cache) before the runs and its size figures written
+as ``null_pool_*`` (``baseline<k>_null_pool_*`` for a baseline).
 """
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from elm_footstep.policies import help_text
-    from elm_footstep.protocol import ProtocolParameters
+    from elm_footstep.protocol import DIRECTIONS, DISTURBANCES, ProtocolParameters
 
     d = ProtocolParameters()  # the protocol's defaults are the command's
     parser.add_argument("--policy", default="ip", help=help_text())
@@ -20,6 +28,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "
                              "cost ratios, two-proportion and McNemar tests, Fig. 5 side by side; a cases.csv of an "
                              "earlier run with the same seed and protocol is reused instead of re-running")
+    parser.add_argument("--baselines", default=None, metavar="A,B,...",
+                        help="also run these policies (comma-separated names, or cases.csv files of earlier runs of "
+                             "the same seed and protocol) on the same cases and compare each with --policy: keys "
+                             "baseline1_..., baseline2_... (baseline<k>_policy names it), fig5_baseline<k>.png")
     parser.add_argument("--impulses", type=int, default=1000, help="number of impulse cases (default 1000)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the case sampler (default 0)")
     parser.add_argument("--json", help="write the summary figures to this JSON file")
@@ -39,69 +51,109 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help=f"force window of an impulse, s (default {d.impulse_duration_s:g})")
     parser.add_argument("--duration", type=float, default=d.duration_s,
                         help=f"trotting after the impulse, s (default {d.duration_s:g})")
+    parser.add_argument("--directions", choices=DIRECTIONS, default=None,
+                        help="half: the paper's impulse directions (I_y >= 0; a ball only from the right); all: each "
+                             "impulse's magnitude in a uniformly random horizontal direction (default: half for "
+                             "pushes, all for the ball)")
+    parser.add_argument("--disturbance", choices=DISTURBANCES, default=d.disturbance,
+                        help="push: the impulse protocol; ball: the MJCF's 4 kg ball (its mass is fixed by the MJCF) "
+                             "thrown at the torso at a random gait phase after the warm-up, the command drawn as for "
+                             f"a push (default {d.disturbance})")
+    low, high = d.ball_speed_range_mps
+    parser.add_argument("--ball-speed", type=float, nargs=2, default=(low, high), metavar=("LOW", "HIGH"),
+                        help=f"ball speed range, m/s (default {low:g} {high:g})")
     parser.add_argument("--physics", choices=("nominal", "perturbed"), default="nominal",
                         help="physics set-up: nominal, or perturbed (step 1.25 ms, friction 0.65, softer "
                              "contacts, +10 %% torso mass unknown to the controller)")
+
+
+def _check(flag: str, spec: str, impulses: int) -> tuple[Any, list[dict[str, Any]] | None]:
+    """(the policy, None) for a policy name, (None, its rows) for a cases.csv of an earlier run; SystemExit
+    saying what is wrong, before any long run."""
+    from elm_footstep.evaluation import read_cases_csv
+    from elm_footstep.policies import make_policy
+
+    if flag != "--policy" and spec.endswith(".csv"):
+        try:
+            reused = read_cases_csv(spec)
+        except (OSError, ValueError, KeyError) as exc:
+            raise SystemExit(f"evaluate: {flag} {spec}: {exc}") from None
+        if len(reused) != impulses:
+            raise SystemExit(f"evaluate: {flag} {spec} holds {len(reused)} cases, this run has {impulses}: "
+                             f"compare runs of the same seed, protocol and count")
+        return None, reused
+    try:
+        return make_policy(spec), None
+    except ValueError as exc:  # ModelFileError included
+        raise SystemExit(f"evaluate: {flag}: {exc}") from None
+
+
+def _null_pool_figures(policy: Any) -> dict[str, Any]:
+    """A null model's pool size figures (``null_pool_*``), built here once before the workers need it."""
+    from elm_footstep.null_model import NullModelPolicy
+
+    if not isinstance(policy, NullModelPolicy):
+        return {}
+    return {f"null_pool_{k}": v for k, v in policy.pool_statistics().items()}
 
 
 def run(args: argparse.Namespace) -> int:
     import time
     from pathlib import Path
 
-    from elm_footstep.evaluation import (compare, evaluate, plot_fig5, plot_fig5_pair, read_cases_csv, summarise,
-                                         write_cases_csv)
-    from elm_footstep.policies import make_policy
+    from elm_footstep.evaluation import (baseline_key, compare, compare_baselines, evaluate, plot_fig5,
+                                         plot_fig5_pair, summarise, write_cases_csv)
     from elm_footstep.protocol import ProtocolParameters
     from elm_footstep.report import format_table, write_json
     from sim_bridge import IMPULSE_METHOD
 
+    directions = args.directions or ("all" if args.disturbance == "ball" else "half")
     try:
         protocol = ProtocolParameters(vx_range_mps=tuple(args.vx_range), wz_range_radps=tuple(args.wz_range),
                                       ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
                                       impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
-                                      duration_s=args.duration)
+                                      duration_s=args.duration, directions=directions,
+                                      disturbance=args.disturbance, ball_speed_range_mps=tuple(args.ball_speed))
     except ValueError as exc:
         raise SystemExit(f"evaluate: {exc}") from None
 
-    for flag, spec in (("--policy", args.policy), ("--baseline", args.baseline)):
-        if spec and not (flag == "--baseline" and spec.endswith(".csv")):
-            try:
-                make_policy(spec)  # both policies checked before the long runs
-            except ValueError as exc:  # ModelFileError included
-                raise SystemExit(f"evaluate: {flag}: {exc}") from None
-    reused = None
-    if args.baseline and args.baseline.endswith(".csv"):  # checked before the long run
-        try:
-            reused = read_cases_csv(args.baseline)
-        except (OSError, ValueError, KeyError) as exc:
-            raise SystemExit(f"evaluate: --baseline {args.baseline}: {exc}") from None
-        if len(reused) != args.impulses:
-            raise SystemExit(f"evaluate: --baseline {args.baseline} holds {len(reused)} cases, this run has "
-                             f"{args.impulses}: compare runs of the same seed, protocol and count")
+    listed = [b.strip() for b in args.baselines.split(",")] if args.baselines else []
+    if any(not b for b in listed):
+        raise SystemExit(f"evaluate: --baselines: an empty name in {args.baselines!r}")
+    # every policy checked before the long runs
+    policy, _ = _check("--policy", args.policy, args.impulses)
+    reused = _check("--baseline", args.baseline, args.impulses)[1] if args.baseline else None
+    checked = [_check("--baselines", b, args.impulses) for b in listed]
+    null_figures = _null_pool_figures(policy)
     t0 = time.perf_counter()
     result = evaluate(args.policy, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
     out = Path(args.out)
     write_cases_csv(result.rows, out / "cases.csv")
     f = result.figures
-    label = f"{Path(args.policy).name} ({args.physics}, impulses x{args.impulse_scale:g})"
+    what = "balls" if args.disturbance == "ball" else "impulses"
+    setup = f"{args.physics}, {what} x{args.impulse_scale:g}" if args.disturbance == "push" else f"{args.physics}, ball"
+    label = f"{Path(args.policy).name} ({setup})"
     plot_fig5(result.rows, out / "fig5.png",
-              title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} impulses")
-    figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f,
+              title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} {what}")
+    figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f, **null_figures,
                "impulse_method": IMPULSE_METHOD, **protocol.figures()}
     written = [out / "fig5.png", out / "cases.csv"]
+
+    def baseline_rows(spec: str, rows: list[dict[str, Any]] | None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+        if rows is not None:
+            return rows, summarise(rows)
+        base = evaluate(spec, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
+        return base.rows, base.figures
+
+    def pair_figure(base_rows: list[dict[str, Any]], b: dict[str, Any], spec: str, path: Path) -> None:
+        bname = base_rows[0].get("policy", spec)
+        plot_fig5_pair(result.rows, base_rows, path, (f"{Path(bname).name} ({setup}): {100 * b['failure_rate']:.1f} % failed",
+                                                      f"{label}: {100 * f['failure_rate']:.1f} % failed"))
+
     if args.baseline:
-        if reused is not None:
-            base_rows, b = reused, summarise(reused)
-        else:
-            base = evaluate(args.baseline, args.impulses, args.seed, protocol, physics=args.physics,
-                            workers=args.workers)
-            base_rows, b = base.rows, base.figures
+        base_rows, b = baseline_rows(args.baseline, reused)
         write_cases_csv(base_rows, out / "baseline_cases.csv")
-        bname = base_rows[0].get("policy", args.baseline)
-        blabel = f"{Path(bname).name} ({args.physics}, impulses x{args.impulse_scale:g})"
-        plot_fig5_pair(result.rows, base_rows, out / "fig5_compare.png",
-                       (f"{blabel}: {100 * b['failure_rate']:.1f} % failed",
-                        f"{label}: {100 * f['failure_rate']:.1f} % failed"))
+        pair_figure(base_rows, b, args.baseline, out / "fig5_compare.png")
         figures["baseline"] = args.baseline
         figures.update({f"baseline_{k}": v for k, v in b.items()})
         try:
@@ -109,6 +161,20 @@ def run(args: argparse.Namespace) -> int:
         except ValueError as exc:
             raise SystemExit(f"evaluate: --baseline {args.baseline}: {exc}") from None
         written += [out / "fig5_compare.png", out / "baseline_cases.csv"]
+    if listed:
+        runs = []
+        for k, (spec, (pol, rows)) in enumerate(zip(listed, checked), start=1):
+            prefix = baseline_key(k)
+            figures.update({prefix + key: v for key, v in _null_pool_figures(pol).items()})
+            base_rows, b = baseline_rows(spec, rows)
+            write_cases_csv(base_rows, out / f"{prefix}cases.csv")
+            pair_figure(base_rows, b, spec, out / f"fig5_{prefix.rstrip('_')}.png")
+            written += [out / f"fig5_{prefix.rstrip('_')}.png", out / f"{prefix}cases.csv"]
+            runs.append((spec, base_rows))
+        try:
+            figures.update(compare_baselines(result.rows, runs))
+        except ValueError as exc:
+            raise SystemExit(f"evaluate: --baselines: {exc}") from None
     wall = time.perf_counter() - t0
     figures["wall_s"] = wall
     protocol_keys = set(protocol.figures())

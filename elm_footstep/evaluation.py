@@ -28,6 +28,7 @@ from sim_bridge import Case, RolloutResult, SimConfig
 from sim_bridge.gait import GaitPattern
 from sim_bridge.simulation import PhysicsVariant
 
+from .null_model import NullModelPolicy
 from .policies import make_policy
 from .protocol import ProtocolParameters, sample_cases
 from .worker import current as current_worker, init_worker
@@ -152,7 +153,9 @@ def evaluate(policy_spec: str = "ip", n: int = 1000, seed: int = 0, protocol: Pr
     """Sample ``n`` cases with ``seed``, run them with the policy, summarise."""
     protocol = protocol or ProtocolParameters()
     config = config or SimConfig(physics=PhysicsVariant.named(physics))
-    make_policy(policy_spec)  # fail early on a bad spec, before starting workers
+    policy = make_policy(policy_spec)  # fail early on a bad spec, before starting workers
+    if isinstance(policy, NullModelPolicy):
+        policy.pool()  # built (and cached) once here: the workers read it instead of each building it
     cases = sample_cases(n, seed, protocol, GaitPattern(config.controller.gait))
     rows = run_cases(cases, policy_spec, config, workers)
     for r in rows:

@@ -31,7 +31,7 @@ import hashlib
 import logging
 import os
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 
@@ -53,6 +53,9 @@ POOL_PROTOCOL = ProtocolParameters(impulse_scale=3.0)
 _DRAW_STREAM = 2
 _POOL_FORMAT = 1  # part of the cache key: change it when the pool's definition changes
 _POOLS: dict[str, np.ndarray] = {}  # this process's pools, by cache key
+#: What opens a model file for the pool: (its learned policy, the base policy its outputs are added to, or
+#: None for a model of footholds); :func:`elm_footstep.policies.open_model`, passed in by the policy names.
+ModelOpener = Callable[[Path], tuple[FootholdPolicy, "FootholdPolicy | None"]]
 
 
 def cache_dir() -> Path:
@@ -68,7 +71,7 @@ class _TouchdownCorrections(FootholdPolicy):
     """Answers with the learned policy's footholds and keeps, per swing event, the last correction it
     applied (foothold minus base foothold, left-leg frame): after a run, the touch-down corrections."""
 
-    def __init__(self, learned: SLFNFootholdPolicy, base: FootholdPolicy) -> None:
+    def __init__(self, learned: FootholdPolicy, base: FootholdPolicy) -> None:
         self.learned, self.base = learned, base
         self.by_event: dict[int, tuple[float, float]] = {}
 
@@ -92,21 +95,18 @@ def _settings(cases: int | None, seed: int | None,
             POOL_PROTOCOL if protocol is None else protocol)
 
 
-def build_pool(model_path: str | os.PathLike[str], cases: int | None = None, seed: int | None = None,
-               protocol: ProtocolParameters | None = None, config: SimConfig | None = None) -> np.ndarray:
+def build_pool(model_path: str | os.PathLike[str], open_model: ModelOpener, cases: int | None = None,
+               seed: int | None = None, protocol: ProtocolParameters | None = None,
+               config: SimConfig | None = None) -> np.ndarray:
     """The touch-down corrections (n, 2) of MODEL on ``cases`` protocol cases of ``seed`` (module docstring;
     defaults :data:`POOL_CASES`, :data:`POOL_SEED`, :data:`POOL_PROTOCOL`); ``ValueError`` for a model whose
     outputs are footholds rather than corrections."""
-    from .opelm import load_model
-    from .policies import card_base, policy_from_model
-
     cases, seed, protocol = _settings(cases, seed, protocol)
-    model = load_model(model_path)
-    base = card_base(model.card)
+    learned, base = open_model(Path(model_path))
     if base is None:
         raise ValueError(f"{model_path}: a null model needs a correction model (card target ip_correction or "
                          f"base_correction), this one outputs footholds")
-    recorder = _TouchdownCorrections(policy_from_model(model), base)
+    recorder = _TouchdownCorrections(learned, base)
     config = config or SimConfig()
     sim = Simulation(config, policy=recorder)
     rows: list[tuple[float, float]] = []
@@ -124,8 +124,8 @@ def _cache_key(model_path: Path, cases: int, seed: int, protocol: ProtocolParame
     return h.hexdigest()[:24]
 
 
-def correction_pool(model_path: str | os.PathLike[str], cases: int | None = None, seed: int | None = None,
-                    protocol: ProtocolParameters | None = None) -> np.ndarray:
+def correction_pool(model_path: str | os.PathLike[str], open_model: ModelOpener, cases: int | None = None,
+                    seed: int | None = None, protocol: ProtocolParameters | None = None) -> np.ndarray:
     """MODEL's correction pool (n, 2), left-leg frame, m: from this process's cache, the disk cache, or built
     (:func:`build_pool`) and cached."""
     cases, seed, protocol = _settings(cases, seed, protocol)
@@ -141,7 +141,7 @@ def correction_pool(model_path: str | os.PathLike[str], cases: int | None = None
         pool = None
     if pool is None or pool.ndim != 2 or pool.shape[1] != 2 or not len(pool):
         logger.info("building the null model's correction pool of %s (%d cases)", path, cases)
-        pool = build_pool(path, cases, seed, protocol)
+        pool = build_pool(path, open_model, cases, seed, protocol)
         try:
             file.parent.mkdir(parents=True, exist_ok=True)
             tmp = file.with_name(f"{file.stem}.{os.getpid()}.tmp.npy")
@@ -170,10 +170,11 @@ class NullModelPolicy(FootholdPolicy):
     it at once.
     """
 
-    def __init__(self, base: FootholdPolicy, model_path: str | os.PathLike[str],
+    def __init__(self, base: FootholdPolicy, model_path: str | os.PathLike[str], open_model: ModelOpener,
                  clamp_m: float = SLFNFootholdPolicy.DEFAULT_CLAMP_M) -> None:
         self.base = base
         self.model_path = Path(model_path)
+        self.open_model = open_model
         self.clamp_m = float(clamp_m)
         self._base_xy = foothold_xy_caller(base)
         self._pool: np.ndarray | None = None
@@ -182,7 +183,7 @@ class NullModelPolicy(FootholdPolicy):
 
     def pool(self) -> np.ndarray:
         if self._pool is None:
-            self._pool = correction_pool(self.model_path)
+            self._pool = correction_pool(self.model_path, self.open_model)
         return self._pool
 
     def pool_statistics(self) -> dict[str, Any]:

@@ -101,9 +101,9 @@ def _null(args: list[str]) -> FootholdPolicy:
         model = share_file(str(model)) or model
     from .null_model import NullModelPolicy
 
-    if card_base(load_model(model).card) is None:  # ModelFileError names a bad file
+    if open_model(model)[1] is None:  # ModelFileError names a bad file
         raise ValueError(f"{model} outputs footholds, not corrections (its card's target): no corrections to draw")
-    return NullModelPolicy(make_policy(":".join(args[:-1])), model)
+    return NullModelPolicy(make_policy(":".join(args[:-1])), model, open_model)
 
 
 def _base(args: list[str]) -> FootholdPolicy:
@@ -177,6 +177,16 @@ def load_policy(path: str | os.PathLike[str]) -> SLFNFootholdPolicy:
     model = load_model(path)
     try:
         return policy_from_model(model)
+    except ValueError as exc:
+        raise ModelFileError(path, str(exc)) from None
+
+
+def open_model(path: Path) -> tuple[SLFNFootholdPolicy, FootholdPolicy | None]:
+    """A model file's learned policy and (another instance of) the base its outputs are added to (None: the
+    outputs are footholds): what the null model's correction pool is recorded with."""
+    model = load_model(path)
+    try:
+        return policy_from_model(model), card_base(model.card)
     except ValueError as exc:
         raise ModelFileError(path, str(exc)) from None
 

@@ -9,7 +9,7 @@ import pytest
 
 from elm_footstep import null_model
 from elm_footstep.evaluation import compare, compare_baselines, read_cases_csv, run_cases, summarise
-from elm_footstep.policies import make_policy
+from elm_footstep.policies import make_policy, open_model
 from elm_footstep.protocol import ProtocolParameters, sample_cases
 from sim_bridge import BallThrow, Case, InvertedPendulumPolicy, Simulation, StanceOffsetPolicy
 
@@ -57,16 +57,16 @@ def test_null_names_parse_any_base_and_say_what_is_wrong(tiny_pool):
 
 def test_the_pool_holds_the_models_touchdown_corrections_in_the_left_leg_frame(tiny_pool):
     # a constant correction (0.02, 0.01) on the left legs, mirrored (0.02, -0.01) on the right legs
-    const = null_model.correction_pool(_model(tiny_pool, bias=(0.02, 0.01)))
+    const = null_model.correction_pool(_model(tiny_pool, bias=(0.02, 0.01)), open_model)
     assert len(const) > 8 and np.allclose(const, [0.02, 0.01], atol=1e-9)
     varied_path = _model(tiny_pool, "v.slfn", vy_weight=(0.1, -0.2))
-    varied = null_model.correction_pool(varied_path)
+    varied = null_model.correction_pool(varied_path, open_model)
     assert np.ptp(varied[:, 1]) > 1e-3  # the sizes the model's outputs take on its own states
     stats = null_model.pool_statistics(varied)
     assert stats["n"] == len(varied) and 0 < stats["median_abs_m"] <= stats["p90_abs_m"] <= stats["max_abs_m"]
     assert list((tiny_pool / "cache").glob("null_pool_*.npy"))  # cached on disk for the other workers
     null_model._POOLS.clear()
-    assert np.array_equal(null_model.correction_pool(varied_path), varied)  # read back, not rebuilt
+    assert np.array_equal(null_model.correction_pool(varied_path, open_model), varied)  # read back, not rebuilt
 
 
 def test_null_draws_are_per_case_and_swing_whatever_the_order(tiny_pool):
@@ -203,3 +203,17 @@ def test_evaluate_command_throws_the_ball(tmp_path):
         assert math.hypot(r["ix"], r["iy"]) == pytest.approx(4.0 * r["ball_speed_mps"])  # its momentum at the throw
         assert r["ball_delivered_nsec"] == pytest.approx(math.hypot(r["ball_delivered_x_nsec"], r["ball_delivered_y_nsec"]))
     assert (tmp_path / "out" / "fig5.png").is_file()
+
+
+def test_the_simulation_passes_the_cases_run_seed_through_wrappers():
+    seen = []
+
+    class Seeded(InvertedPendulumPolicy):
+        def start_run(self, run_seed):
+            seen.append(run_seed)
+
+    sim = Simulation(policy=StanceOffsetPolicy(0.02, base=Seeded()))
+    sim.run(Case(warmup_s=0.1, duration_s=0.1, run_seed=(3, 7)))
+    sim.run(Case(warmup_s=0.1, duration_s=0.1))
+    assert seen == [(3, 7), ()]
+    assert [c.run_seed for c in sample_cases(3, 9)] == [(9, 0), (9, 1), (9, 2)]

@@ -20,10 +20,11 @@ case index), passed by ``start_run``) is pool row ``default_rng((*run_seed, 2, e
 mirrored back for a right leg; so a case gives the same rollout whichever worker runs it, in whatever
 order. The foothold is clamped to :attr:`SLFNFootholdPolicy.DEFAULT_CLAMP_M` like the model's.
 
-The pool is built once per model file and pool settings and cached, keyed by the file's SHA-256 and
-the settings: in this process, and on disk in ``$ELM_FOOTSTEP_CACHE_DIR`` (default
-``$XDG_CACHE_HOME/elm_footstep`` or ``~/.cache/elm_footstep``) so that worker processes load it instead
-of building it again; an unwritable cache directory only costs the rebuild.
+The pool is built once per model file and pool settings and cached on disk, keyed by the file's
+SHA-256, the settings and the simulation's sources, in ``$ELM_FOOTSTEP_CACHE_DIR`` (default ``$XDG_CACHE_HOME/elm_footstep`` or
+``~/.cache/elm_footstep``), so that worker processes load it instead of building it again (an
+unwritable cache directory only costs the rebuild); a :class:`NullModelPolicy` keeps its pool, and a
+worker keeps its policies (:class:`elm_footstep.worker.RolloutWorker`), so a process reads it once.
 """
 from __future__ import annotations
 
@@ -52,7 +53,6 @@ POOL_PROTOCOL = ProtocolParameters(impulse_scale=3.0)
 #: The stream of a run's draws: default_rng((*run_seed, _DRAW_STREAM, swing_event)).
 _DRAW_STREAM = 2
 _POOL_FORMAT = 1  # part of the cache key: change it when the pool's definition changes
-_POOLS: dict[str, np.ndarray] = {}  # this process's pools, by cache key
 #: What opens a model file for the pool: (its learned policy, the base policy its outputs are added to, or
 #: None for a model of footholds); :func:`elm_footstep.policies.open_model`, passed in by the policy names.
 ModelOpener = Callable[[Path], tuple[FootholdPolicy, "FootholdPolicy | None"]]
@@ -119,22 +119,25 @@ def build_pool(model_path: str | os.PathLike[str], open_model: ModelOpener, case
 
 
 def _cache_key(model_path: Path, cases: int, seed: int, protocol: ProtocolParameters) -> str:
+    """The model file's bytes, the pool settings and the simulation's sources (the states the model visits
+    are the simulation's): a pool cached before any of them changed is not read."""
+    import sim_bridge
+
     h = hashlib.sha256(model_path.read_bytes())
+    root = Path(sim_bridge.__file__).parent
+    for source in sorted([*root.glob("*.py"), *root.glob("assets/*.xml")]):
+        h.update(source.read_bytes())
     h.update(repr((_POOL_FORMAT, cases, seed, sorted(protocol.figures().items()))).encode())
     return h.hexdigest()[:24]
 
 
 def correction_pool(model_path: str | os.PathLike[str], open_model: ModelOpener, cases: int | None = None,
                     seed: int | None = None, protocol: ProtocolParameters | None = None) -> np.ndarray:
-    """MODEL's correction pool (n, 2), left-leg frame, m: from this process's cache, the disk cache, or built
-    (:func:`build_pool`) and cached."""
+    """MODEL's correction pool (n, 2), left-leg frame, m: from the disk cache, or built (:func:`build_pool`)
+    and cached."""
     cases, seed, protocol = _settings(cases, seed, protocol)
     path = Path(model_path)
-    key = _cache_key(path, cases, seed, protocol)
-    pool = _POOLS.get(key)
-    if pool is not None:
-        return pool
-    file = cache_dir() / f"null_pool_{key}.npy"
+    file = cache_dir() / f"null_pool_{_cache_key(path, cases, seed, protocol)}.npy"
     try:
         pool = np.load(file)
     except (OSError, ValueError):
@@ -149,7 +152,6 @@ def correction_pool(model_path: str | os.PathLike[str], open_model: ModelOpener,
             os.replace(tmp, file)
         except OSError as exc:
             logger.warning("cannot cache the null model's pool in %s (%s): each process builds it", file, exc)
-    _POOLS[key] = pool
     return pool
 
 

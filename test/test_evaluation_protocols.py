@@ -35,7 +35,6 @@ def tiny_pool(tmp_path, monkeypatch):
     monkeypatch.setenv("ELM_FOOTSTEP_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(null_model, "POOL_CASES", 2)
     monkeypatch.setattr(null_model, "POOL_PROTOCOL", SHORT)
-    monkeypatch.setattr(null_model, "_POOLS", {})
     return tmp_path
 
 
@@ -55,7 +54,7 @@ def test_null_names_parse_any_base_and_say_what_is_wrong(tiny_pool):
     assert not (tiny_pool / "cache").exists()  # naming the policy builds no pool
 
 
-def test_the_pool_holds_the_models_touchdown_corrections_in_the_left_leg_frame(tiny_pool):
+def test_the_pool_holds_the_models_touchdown_corrections_in_the_left_leg_frame(tiny_pool, monkeypatch):
     # a constant correction (0.02, 0.01) on the left legs, mirrored (0.02, -0.01) on the right legs
     const = null_model.correction_pool(_model(tiny_pool, bias=(0.02, 0.01)), open_model)
     assert len(const) > 8 and np.allclose(const, [0.02, 0.01], atol=1e-9)
@@ -65,7 +64,7 @@ def test_the_pool_holds_the_models_touchdown_corrections_in_the_left_leg_frame(t
     stats = null_model.pool_statistics(varied)
     assert stats["n"] == len(varied) and 0 < stats["median_abs_m"] <= stats["p90_abs_m"] <= stats["max_abs_m"]
     assert list((tiny_pool / "cache").glob("null_pool_*.npy"))  # cached on disk for the other workers
-    null_model._POOLS.clear()
+    monkeypatch.setattr(null_model, "build_pool", None)  # another process: reads it, builds nothing
     assert np.array_equal(null_model.correction_pool(varied_path, open_model), varied)  # read back, not rebuilt
 
 

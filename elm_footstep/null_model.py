@@ -21,10 +21,11 @@ mirrored back for a right leg; so a case gives the same rollout whichever worker
 order. The foothold is clamped to :attr:`SLFNFootholdPolicy.DEFAULT_CLAMP_M` like the model's.
 
 The pool is built once per model file and pool settings and cached on disk, keyed by the file's
-SHA-256, the settings and the simulation's sources, in ``$ELM_FOOTSTEP_CACHE_DIR`` (default ``$XDG_CACHE_HOME/elm_footstep`` or
-``~/.cache/elm_footstep``), so that worker processes load it instead of building it again (an
-unwritable cache directory only costs the rebuild); a :class:`NullModelPolicy` keeps its pool, and a
-worker keeps its policies (:class:`elm_footstep.worker.RolloutWorker`), so a process reads it once.
+SHA-256, the settings and the simulation's sources, in ``$ELM_FOOTSTEP_CACHE_DIR`` (default
+``$XDG_CACHE_HOME/elm_footstep`` or ``~/.cache/elm_footstep``), so that worker processes load it
+instead of building it again (an unwritable cache directory only costs the rebuild); a
+:class:`NullModelPolicy` keeps its pool, and a worker keeps its policies
+(:class:`elm_footstep.worker.RolloutWorker`), so a process reads it once.
 """
 from __future__ import annotations
 

@@ -148,9 +148,10 @@ class FootholdPolicy:
     """Interface: ``foothold(state, leg) -> (2,)`` foothold of ``leg`` relative to its hip, heading frame, m.
 
     Called every control tick (400 Hz) for each leg in swing, so it must be cheap (tens of µs).
-    ``reset()`` is called at the start of each run, then ``start_run(run_seed)``. Subclasses override ``foothold``; the controller
-    calls ``foothold_xy`` (the same answer as two floats), which a policy may override as well to
-    skip numpy (the IP rule and :class:`CorrectedPolicy` do: ~1 µs a call instead of ~4).
+    ``reset()`` is called at the start of each run, then ``start_run(run_seed)``. Subclasses override
+    ``foothold``; the controller calls ``foothold_xy`` (the same answer as two floats), which a policy
+    may override as well to skip numpy (the IP rule and :class:`CorrectedPolicy` do: ~1 µs a call
+    instead of ~4).
     """
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:

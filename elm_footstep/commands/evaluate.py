@@ -88,6 +88,13 @@ def _check(flag: str, spec: str, impulses: int) -> tuple[Any, list[dict[str, Any
         raise SystemExit(f"evaluate: {flag}: {exc}") from None
 
 
+def _short_name(spec: str) -> str:
+    """A policy name for a figure title: every file path in it (a model, a cases.csv) by its file name."""
+    from pathlib import Path
+
+    return ":".join(Path(part).name if "/" in part else part for part in spec.split(":"))
+
+
 def _null_pool_figures(policy: Any) -> dict[str, Any]:
     """A null model's pool size figures (``null_pool_*``), built here once before the workers need it."""
     from elm_footstep.null_model import NullModelPolicy
@@ -132,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
     f = result.figures
     what = "balls" if args.disturbance == "ball" else "impulses"
     setup = f"{args.physics}, {what} x{args.impulse_scale:g}" if args.disturbance == "push" else f"{args.physics}, ball"
-    label = f"{Path(args.policy).name} ({setup})"
+    label = f"{_short_name(args.policy)} ({setup})"
     plot_fig5(result.rows, out / "fig5.png",
               title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} {what}")
     figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f, **null_figures,
@@ -147,8 +154,9 @@ def run(args: argparse.Namespace) -> int:
 
     def pair_figure(base_rows: list[dict[str, Any]], b: dict[str, Any], spec: str, path: Path) -> None:
         bname = base_rows[0].get("policy", spec)
-        plot_fig5_pair(result.rows, base_rows, path, (f"{Path(bname).name} ({setup}): {100 * b['failure_rate']:.1f} % failed",
-                                                      f"{label}: {100 * f['failure_rate']:.1f} % failed"))
+        plot_fig5_pair(result.rows, base_rows, path,
+                       (f"{_short_name(bname)} ({setup}): {100 * b['failure_rate']:.1f} % failed",
+                        f"{label}: {100 * f['failure_rate']:.1f} % failed"))
 
     if args.baseline:
         base_rows, b = baseline_rows(args.baseline, reused)

@@ -155,6 +155,18 @@ def test_every_direction_keeps_each_cases_magnitude_command_and_time():
     assert ProtocolParameters.from_mapping({"directions": "all"}).directions == "all"
 
 
+def test_evaluate_command_pushes_from_every_direction(tmp_path):
+    from elm_footstep.cli import main
+
+    common = ["evaluate", "--impulses", "3", "--seed", "4", "--duration", "0.2", "--workers", "1"]
+    main([*common, "--directions", "all", "--out", str(tmp_path / "all"), "--json", str(tmp_path / "all.json")])
+    assert json.loads((tmp_path / "all.json").read_text())["directions"] == "all"
+    rows = read_cases_csv(tmp_path / "all" / "cases.csv")
+    cases = sample_cases(3, 4)
+    for r, c in zip(rows, cases):
+        assert math.hypot(r["ix"], r["iy"]) == pytest.approx(c.impulse.magnitude_nsec)
+
+
 def replace_protocol(p: ProtocolParameters, **kw) -> ProtocolParameters:
     from dataclasses import replace
 
@@ -192,10 +204,12 @@ def test_evaluate_command_throws_the_ball(tmp_path):
 
     js = tmp_path / "ball.json"
     main(["evaluate", "--disturbance", "ball", "--ball-speed", "5", "6", "--impulses", "2", "--seed", "2",
-          "--duration", "0.5", "--workers", "1", "--out", str(tmp_path / "out"), "--json", str(js)])
+          "--duration", "0.5", "--workers", "1", "--baselines", "ip-wide:0.05", "--out", str(tmp_path / "out"),
+          "--json", str(js)])
     f = json.loads(js.read_text())
     assert f["disturbance"] == "ball" and f["directions"] == "all" and f["ball_speed_range_mps_low"] == 5.0
     assert 0 <= f["ball_hits"] <= 2 and f["ball_hit_rate"] == f["ball_hits"] / 2
+    assert "baseline1_ball_hit_rate" in f and f["baseline1_paired_cases"] == 2  # paired by the ball's momentum
     rows = read_cases_csv(tmp_path / "out" / "cases.csv")
     assert all(isinstance(r["ball_hit"], bool) and 5.0 <= r["ball_speed_mps"] <= 6.0 for r in rows)
     for r in rows:

@@ -124,7 +124,7 @@ def test_evaluate_command_runs_several_baselines_and_keeps_the_old_keys(tmp_path
           "--baselines", f"{tmp_path / 'ip' / 'cases.csv'},ip-wide:0.05", "--out", str(out), "--json", str(js)])
     f = json.loads(js.read_text())
     assert f["baseline"].endswith("cases.csv") and "baseline_failure_rate" in f and "mcnemar_p" in f  # --baseline
-    assert f["baselines"] == 2 and f["baseline2_policy"] == "ip-wide:0.05"
+    assert f["baselines"] == 2 and f["baseline1_policy"] == "ip" and f["baseline2_policy"] == "ip-wide:0.05"
     for k in (1, 2):
         for key in ("failure_rate", "failure_ci_low", "failure_ci_high", "mean_cost_success", "mcnemar_p",
                     "mcnemar_only_baseline_failed", "mcnemar_only_policy_failed", "cost_ratio",

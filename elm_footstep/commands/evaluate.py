@@ -178,7 +178,7 @@ def run(args: argparse.Namespace) -> int:
             write_cases_csv(base_rows, out / f"{prefix}cases.csv")
             pair_figure(base_rows, b, spec, out / f"fig5_{prefix.rstrip('_')}.png")
             written += [out / f"fig5_{prefix.rstrip('_')}.png", out / f"{prefix}cases.csv"]
-            runs.append((spec, base_rows))
+            runs.append((str(base_rows[0].get("policy", spec)), base_rows))  # a cases.csv: the policy it holds
         try:
             figures.update(compare_baselines(result.rows, runs))
         except ValueError as exc:

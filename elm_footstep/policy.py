@@ -11,7 +11,7 @@ import numpy as np
 
 from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
 
-from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, mirror_action, mirror_features
+from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, RIGHT_LEGS, mirror_action, mirror_features
 from .opelm import SLFN
 
 
@@ -65,6 +65,24 @@ class SLFNFootholdPolicy(FootholdPolicy):
         if self._base is not None:
             a = a + self._base.foothold(state, leg)
         return np.clip(a, -self.clamp_m, self.clamp_m)
+
+    def engine_stages(self) -> list[tuple]:
+        """This policy as parts of the batched rollout engine's programs (``sim_bridge.engine``): its
+        base's parts, then the learned map (on raw features, mirrored here) added to them and clamped."""
+        from sim_bridge.engine import stages_of
+        from sim_bridge.footholds import InvertedPendulumPolicy
+
+        base = stages_of(self._base) if self._base is not None else stages_of(InvertedPendulumPolicy())
+        return base + [("learned", self._learned_rows, self._base is None, self.clamp_m)]
+
+    def _learned_rows(self, X: np.ndarray, legs: np.ndarray) -> np.ndarray:
+        """The model's outputs for raw features ``X`` (n, 12) of legs ``legs`` (n,), in each leg's frame
+        (the right legs mirrored in and out, as :meth:`foothold` does)."""
+        right = np.isin(legs, RIGHT_LEGS)
+        Z = X * np.where(right[:, None], MIRROR_FEATURES_4[RIGHT_LEGS[0]], 1.0)
+        Y = self.model.predict_each(Z)  # each row as predict_one computes it: the serial path's numbers
+        Y[right, 1] *= -1.0
+        return Y
 
     def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
         """The four legs in one model evaluation (the policy node's path): the same footholds as

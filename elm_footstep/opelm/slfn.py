@@ -17,6 +17,7 @@ import threading
 from dataclasses import dataclass, field
 
 import numpy as np
+from numba import njit
 
 from .pool import KernelSet
 
@@ -173,6 +174,36 @@ class SLFN:
         except ValueError:
             raise ValueError(f"predict_one expects a vector of {self._d} inputs, got shape {np.shape(x)}") from None
 
+    def predict_each(self, X: np.ndarray) -> np.ndarray:
+        """Inputs (n, d) → outputs (n, p) in float64, each row exactly as :meth:`predict_one` computes it
+        (the same BLAS call per row, one vectorised tanh over all rows): what the batched rollout engine
+        evaluates a learned policy with, so that its rollouts equal the serial ones bit for bit. Models
+        with Gaussian kernels (or without numpy's BLAS at hand) go row by row through predict_one."""
+        X = np.asarray(X, dtype=np.float64)
+        if X.ndim != 2 or X.shape[1] != self._d:
+            raise ValueError(f"predict_each expects an array of shape (n, {self._d}), got {X.shape}")
+        n = X.shape[0]
+        exact = self._has_sig and not self._has_gau and self.dtype == np.float32
+        if exact:
+            try:
+                from sim_bridge.blas import numpy_cblas
+
+                sgemv = numpy_cblas().sgemv
+            except RuntimeError:
+                exact = False
+        if not exact:
+            return np.array([self.predict_one(x) for x in X]).reshape(n, self.n_outputs)
+        k = self.kernels.n_sigmoid
+        xb = np.ones((n, self._d + 1), dtype=np.float32)
+        xb[:, :self._d] = X
+        hb = np.ones((n, k + 1), dtype=np.float32)
+        out = np.empty((n, self.n_outputs))
+        _first_layer(sgemv, xb, self._one_WbT, hb)
+        np.tanh(hb[:, :k], out=hb[:, :k])  # row by row over k contiguous values, as predict_one's call
+        _output_layer(sgemv, hb, self._one_beta_aug, np.ascontiguousarray(xb[:, :self._d]), self._lin_full,
+                      self._has_lin, out)
+        return out
+
     def predict_rows(self, X: np.ndarray) -> np.ndarray:
         """A few inputs (n, d) → outputs (n, p) in float64 with :meth:`predict_one`'s arithmetic
         (tanh, per-thread buffers): e.g. the four legs of one state in one call."""
@@ -244,3 +275,28 @@ class SLFN:
                 y += np.exp(-sq * self._gau_inv) @ self._gau_beta
             out[s:s + m] = y
         return out
+
+
+@njit(cache=True)
+def _first_layer(sgemv, xb, WbT, hb):
+    """hb[q, :k] = xb[q] @ WbT for every row: numpy's call for a vector times a matrix (row-major, the
+    matrix transposed)."""
+    d1, k = WbT.shape
+    for q in range(xb.shape[0]):
+        sgemv(101, 112, d1, k, 1.0, WbT.ctypes, k, xb[q].ctypes, 1, 0.0, hb[q].ctypes, 1)
+
+
+@njit(cache=True)
+def _output_layer(sgemv, hb, beta_aug, xv, lin_full, has_lin, out):
+    """out[q] = hb[q] @ beta_aug (+ xv[q] @ lin_full), in float32 as predict_one, then as float64."""
+    p = beta_aug.shape[1]
+    y = np.empty(p, dtype=np.float32)
+    y2 = np.empty(p, dtype=np.float32)
+    for q in range(hb.shape[0]):
+        sgemv(101, 112, beta_aug.shape[0], p, 1.0, beta_aug.ctypes, p, hb[q].ctypes, 1, 0.0, y.ctypes, 1)
+        if has_lin:
+            sgemv(101, 112, lin_full.shape[0], p, 1.0, lin_full.ctypes, p, xv[q].ctypes, 1, 0.0, y2.ctypes, 1)
+            for j in range(p):
+                y[j] = y[j] + y2[j]
+        for j in range(p):
+            out[q, j] = np.float64(y[j])

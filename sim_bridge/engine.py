@@ -1,0 +1,497 @@
+"""The batched rollout engine: many StarlETH rollouts stepped in lockstep, near MuJoCo's own speed.
+
+:class:`RolloutEngine` runs a list of (case, foothold policy) jobs on ``batch_size`` simulations of one
+model, held by MuJoCo's own batch (``mujoco.batch.Batch``, persistent: one ``MjData`` per member,
+stepped in C with the position and velocity stages of the next tick computed in the same call, as
+``mj_step2`` + ``mj_step1`` do). The trot controller, the foothold policies, the impulse, the cost of
+eq. (9) and the failure test run for the whole batch in compiled loops (:mod:`sim_bridge.engine_kernels`,
+numba), member by member with the serial controller's arithmetic. A member that falls or completes its
+case leaves the batch and the next job takes its place, so no member waits for another.
+
+Results are :class:`sim_bridge.simulation.RolloutResult` as :meth:`Simulation.run` returns them
+(without logs). A member's numbers do not depend on the batch size or its position in the batch. Against
+the serial path (:class:`sim_bridge.simulation.Simulation`) a rollout differs only by the rounding of
+the force distribution's normal matrix (BLAS there, plain sums here) and, for a learned policy, of its
+matrix products: the outcomes agree, costs to the amplification of last-bit differences by the
+trajectory (see the tests).
+
+Policies the engine runs are the ones made of these parts (:func:`program_of`): the IP rule (any gains
+and clamp), a stance offset around it or around a learned policy, a learned policy (an object with
+``engine_stages()``, e.g. ``elm_footstep.policy.SLFNFootholdPolicy``), per-swing corrections
+(``CorrectedPolicy``) and random corrections (``RandomCorrectionIPPolicy``). Others (the estimated-state
+IP rule, external footholds) raise :class:`UnsupportedPolicy`: run them with ``Simulation``.
+"""
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Callable, Sequence
+
+import mujoco
+import numpy as np
+import quadprog
+from mujoco import batch as mjbatch
+
+from . import engine_kernels as K
+from .blas import numpy_cblas
+from .controller import EVENT_NAMES
+from .cost import TERMS
+from .disturbances import IMPULSE_METHOD
+from .footholds import (CorrectedPolicy, FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
+                        StanceOffsetPolicy)
+from .force_distribution import _VSMALL, ContactForceDistribution
+from .robot import STAND_KEYFRAME, StarlETH, load_model
+from .simulation import _BAD_WARNINGS, Case, RolloutResult, SimConfig
+
+FAILURE_REASONS = (None, "diverged", "torso_contact", "low_height", "tilt")
+
+
+class UnsupportedPolicy(ValueError):
+    """A policy (or case) the engine cannot run; :class:`sim_bridge.simulation.Simulation` can."""
+
+
+# ------------------------------------------------------------------ foothold programs
+@dataclass
+class Program:
+    """A foothold policy as the engine runs it: the kernels' parameter row and its tables."""
+
+    row: np.ndarray = field(default_factory=lambda: np.zeros(K.P_SIZE))
+    corrections: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    first_event: int = 0
+    random: tuple[float, int] | None = None  # (sigma_m, seed) of RandomCorrectionIPPolicy
+    #: ``learned(X, legs) -> (n, 2)``: the learned map on raw features X (n, 12) of legs ``legs``
+    #: (mirroring is the map's business); None when the policy has no learned part
+    learned: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+
+
+#: the order the kernels apply the parts of a program in
+_ORDER = ("ip", "offset1", "learned", "offset2", "corrections", "random")
+
+
+def stages_of(policy: FootholdPolicy) -> list[tuple]:
+    """The parts of ``policy`` in the order they are applied (innermost first); UnsupportedPolicy for a
+    policy made of anything else."""
+    if hasattr(policy, "engine_stages"):  # e.g. the learned policy of elm_footstep
+        return list(policy.engine_stages())
+    if type(policy) is InvertedPendulumPolicy:
+        gy = policy.feedback_gain if policy.lateral_gain is None else policy.lateral_gain
+        return [("ip", float(policy.feedback_gain), float(gy), float(policy.clamp_m))]
+    if type(policy) is StanceOffsetPolicy:
+        return stages_of(policy.base) + [("offset", policy.outward_m, policy.forward_front_m, policy.forward_hind_m,
+                                          policy.clamp_m)]
+    if type(policy) is CorrectedPolicy:
+        return stages_of(policy.base) + [("corrections", np.array(policy.corrections, dtype=float),
+                                          int(policy.first_event))]
+    if type(policy) is RandomCorrectionIPPolicy:
+        return stages_of(policy.ip) + [("random", policy.sigma_m, policy.seed, policy.clamp_m)]
+    raise UnsupportedPolicy(f"the rollout engine cannot run a {type(policy).__name__}")
+
+
+def program_of(policy: FootholdPolicy) -> Program:
+    """The :class:`Program` of ``policy`` (UnsupportedPolicy when its parts do not fit the kernels' order:
+    IP rule, stance offset, learned map, stance offset, corrections, random corrections)."""
+    prog = Program()
+    row = prog.row
+    done = -1
+    for stage in stages_of(policy):
+        kind = stage[0]
+        slot = "offset1" if kind == "offset" and done < _ORDER.index("learned") else (
+            "offset2" if kind == "offset" else kind)
+        pos = _ORDER.index(slot)
+        if pos <= done:
+            raise UnsupportedPolicy(f"the rollout engine cannot run this composition ({kind} after {_ORDER[done]})")
+        if pos > 0 and done < 0:
+            raise UnsupportedPolicy("the rollout engine needs the IP rule at the heart of a policy")
+        done = pos
+        if kind == "ip":
+            row[K.P_GX], row[K.P_GY], row[K.P_CLAMP_IP] = stage[1:4]
+        elif slot == "offset1":
+            row[K.P_S1], row[K.P_S1_OUT], row[K.P_S1_FF], row[K.P_S1_FH], row[K.P_S1_CLAMP] = 1.0, *stage[1:5]
+        elif slot == "offset2":
+            row[K.P_S2], row[K.P_S2_OUT], row[K.P_S2_FF], row[K.P_S2_FH], row[K.P_S2_CLAMP] = 1.0, *stage[1:5]
+        elif kind == "learned":
+            _, fn, direct, clamp = stage
+            prog.learned = fn
+            row[K.P_LEARNED], row[K.P_LEARNED_DIRECT], row[K.P_LEARNED_CLAMP] = 1.0, float(bool(direct)), clamp
+        elif kind == "corrections":
+            prog.corrections = np.asarray(stage[1], dtype=float).reshape(-1, 2)
+            prog.first_event = int(stage[2])
+            row[K.P_CORR] = 1.0
+        elif kind == "random":
+            prog.random = (float(stage[1]), int(stage[2]))
+            row[K.P_RANDOM], row[K.P_RANDOM_CLAMP] = 1.0, float(stage[3])
+        else:  # pragma: no cover - stages_of makes only these
+            raise UnsupportedPolicy(f"unknown policy part {kind!r}")
+    if done < 0:
+        raise UnsupportedPolicy("a policy without the IP rule")
+    return prog
+
+
+def supports(policy: FootholdPolicy) -> bool:
+    """Whether the engine can run ``policy``."""
+    try:
+        program_of(policy)
+    except UnsupportedPolicy:
+        return False
+    return True
+
+
+# ------------------------------------------------------------------ parameters as vectors
+def _controller_vector(config: SimConfig, robot: StarlETH, nominal_mass_kg: float) -> np.ndarray:
+    from .gait import exp_law
+
+    p = config.controller
+    c = np.zeros(K.C_SIZE)
+    c[K.C_DT] = p.control_period_s
+    c[K.C_NOMINAL_H] = p.nominal_height_m
+    c[K.C_CONTACT_THR] = p.contact_threshold_n
+    c[K.C_LATE_LIFTOFF] = p.late_liftoff_phase
+    c[K.C_EARLY_TD] = p.early_touchdown_phase
+    c[K.C_STAND_S] = p.stand_before_trot_s
+    c[K.C_SLIP] = p.slip_speed_mps
+    c[K.C_W_T0], c[K.C_W_T1], c[K.C_W_MIN] = p.stance_weight_drop
+    c[K.C_STRIDE_G] = float(p.stride_gravity_compensation)
+    g = p.gait
+    c[K.C_CYC_A], c[K.C_CYC_B] = exp_law(g.cycle_at_rest_s, g.cycle_at_max_s, g.adaptation_speed_mps)
+    c[K.C_DUTY_A], c[K.C_DUTY_B] = exp_law(g.duty_at_rest, g.duty_at_max, g.adaptation_speed_mps)
+    c[K.C_CYC_REST], c[K.C_DUTY_REST] = g.cycle_at_rest_s, g.duty_at_rest
+    c[K.C_ADAPT_V] = g.adaptation_speed_mps
+    c[K.C_OFFSETS:K.C_OFFSETS + 4] = g.touchdown_offsets
+    v = p.vmc
+    for base, gains in ((K.C_KP, v.kp_n_per_m), (K.C_KD, v.kd_ns_per_m), (K.C_KFF, v.kff_ns_per_m),
+                        (K.C_KPR, v.kp_nm_per_rad), (K.C_KDR, v.kd_nms_per_rad), (K.C_KFFR, v.kff_nms_per_rad)):
+        c[base:base + 3] = gains
+    s = p.swing
+    c[K.C_APEX_H], c[K.C_APEX_PH] = s.apex_height_m, s.apex_phase
+    c[K.C_HEAD_END], c[K.C_LAT_START], c[K.C_LAT_SPAN] = (s.heading_blend_end_phase, s.lateral_blend_start_phase,
+                                                          s.lateral_blend_span)
+    c[K.C_SW_KP:K.C_SW_KP + 3] = s.kp_nm_per_rad
+    c[K.C_SW_KD:K.C_SW_KD + 3] = s.kd_nms_per_rad
+    c[K.C_LOST_DEPTH], c[K.C_QD_MAX] = s.lost_contact_depth_m, s.max_joint_velocity_radps
+    f = p.force
+    c[K.C_MU], c[K.C_FMIN] = f.friction_coefficient, f.min_normal_force_n
+    c[K.C_S:K.C_S + 6] = f.wrench_weights
+    c[K.C_REG] = f.regularisation
+    cmd = p.command
+    c[K.C_CMD_MAX:K.C_CMD_MAX + 3] = (cmd.max_heading_mps, cmd.max_lateral_mps, cmd.max_turning_radps)
+    c[K.C_CMD_RATE:K.C_CMD_RATE + 3] = (cmd.heading_accel_mps2, cmd.lateral_accel_mps2, cmd.turning_accel_radps2)
+    geo = robot.geometry
+    c[K.C_L0], c[K.C_L1], c[K.C_L2], c[K.C_FOOT_R] = (geo.hip_length_m, geo.thigh_length_m, geo.shank_length_m,
+                                                      geo.foot_radius_m)
+    c[K.C_KNEE:K.C_KNEE + 4] = robot.knee_sign
+    c[K.C_MASS] = nominal_mass_kg  # the controller's model of the robot stays nominal
+    c[K.C_G] = float(-robot.model.opt.gravity[2])
+    c[K.C_TERRAIN] = 0.0
+    a = config.actuators
+    lag_on = a.torque_lag_s > 0.0
+    c[K.C_ACT_TMAX] = a.torque_limit_nm
+    c[K.C_ACT_INV_V0] = 1.0 / a.no_load_speed_radps if a.no_load_speed_radps > 0.0 else 0.0
+    c[K.C_ACT_ALPHA] = p.control_period_s / (a.torque_lag_s + p.control_period_s) if lag_on else 1.0
+    c[K.C_ACT_ON] = float(lag_on or a.no_load_speed_radps > 0.0)
+    c[K.C_VSMALL] = _VSMALL
+    return c
+
+
+def _cost_vector(config: SimConfig, joint_range: np.ndarray) -> np.ndarray:
+    w, f = config.cost, config.failure
+    k = np.zeros(K.K_SIZE)
+    k[K.K_W:K.K_W + 8] = [getattr(w, t) for t in TERMS]
+    k[K.K_FAIL_PER_S], k[K.K_NOMINAL_H], k[K.K_HIP_R] = w.failure_per_s, w.nominal_height_m, w.hip_radius_m
+    k[K.K_QD_MAX], k[K.K_P_MAX] = w.max_joint_velocity_radps, w.max_power_w
+    k[K.K_CENTRE:K.K_CENTRE + 12] = joint_range.mean(axis=1)
+    k[K.K_HALF:K.K_HALF + 12] = 0.5 * (joint_range[:, 1] - joint_range[:, 0]) - w.joint_position_margin_rad
+    k[K.K_TORSO_N], k[K.K_MIN_H], k[K.K_TILT], k[K.K_MAX_V] = (f.torso_contact_n, f.min_height_m, f.max_tilt_rad,
+                                                               f.max_speed_mps)
+    tilt = f.max_tilt_rad
+    k[K.K_UPRIGHT_R22] = math.cos(tilt) + 1e-6 if 0.0 < tilt < math.pi / 2 else math.inf
+    return k
+
+
+# ------------------------------------------------------------------ the engine
+class RolloutEngine:
+    """``batch_size`` StarlETH simulations of one configuration, stepped together; see the module docstring.
+
+    ``run(jobs)`` takes (case, policy) pairs and returns their results in order. One engine is meant to
+    be kept (a worker process builds it once): its model, batch and compiled kernels are reused.
+    """
+
+    def __init__(self, config: SimConfig | None = None, batch_size: int = 32) -> None:
+        if not (isinstance(batch_size, int) and batch_size >= 1):
+            raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
+        self.config = config if config is not None else SimConfig()
+        model = load_model(with_ball=False)
+        robot = StarlETH(model)
+        nominal_mass = robot.mass_kg
+        self.config.physics.apply(model, robot)
+        if not np.array_equal(robot.actuator, np.arange(12)):
+            raise ValueError("expected actuators 0..11 in JOINT_NAMES order")
+        dt = self.config.controller.control_period_s
+        self.substeps = max(1, round(dt / model.opt.timestep))
+        if abs(self.substeps * model.opt.timestep - dt) > 1e-9:
+            raise ValueError("the control period must be a multiple of the physics step")
+        self.model, self.robot, self.batch_size, self.dt = model, robot, batch_size, dt
+        self._key = model.key(STAND_KEYFRAME).id
+        self.batch = mjbatch.Batch(model, nsim=batch_size, nthread=1, persistent=True)
+        b = self.batch
+        self._f = {name: b.bind(name) for name in ("qpos", "qvel", "ctrl", "xfrc_applied", "time", "xmat", "xpos",
+                                                   "site_xpos", "sensordata", "qfrc_bias", "subtree_com",
+                                                   "actuator_force")}
+        self._warning = b.warning
+        self._bad = np.array(sorted(int(w) for w in _BAD_WARNINGS), dtype=np.int64)
+        self._c = _controller_vector(self.config, robot, nominal_mass)
+        self._k = _cost_vector(self.config, robot.joint_range)
+        self._dist = ContactForceDistribution(self.config.controller.force)  # quadprog's constraint matrices
+        blas = numpy_cblas()
+        self._blas = (blas.dgemm, blas.dgemv)
+        self._idx = dict(base_body=int(robot.base_body), hip_body=robot.hip_body.astype(np.int64),
+                         foot_site=robot.foot_site.astype(np.int64), touch_adr=robot.foot_touch_adr.astype(np.int64),
+                         joint_qpos=robot.joint_qpos.astype(np.int64), joint_dof=robot.joint_dof.astype(np.int64),
+                         torso_touch=int(robot.torso_touch_adr), actuator=robot.actuator.astype(np.int64))
+        self._alloc(batch_size, n_corrections=1, n_random=1)
+
+    # ---------------------------------------------------------- state arrays
+    def _alloc(self, n: int, n_corrections: int, n_random: int) -> None:
+        z = np.zeros
+        f8, i8, b1 = np.float64, np.int64, np.bool_
+        self.s = s = {}
+        for name, shape, dtype in (
+                ("ticks", (n,), i8), ("gphase", (n,), f8), ("gcycle", (n,), f8), ("gduty", (n,), f8),
+                ("gadapt", (n,), f8), ("in_stance", (n, 4), b1), ("stance_ph", (n, 4), f8), ("swing_ph", (n, 4), f8),
+                ("cmd_target", (n, 3), f8), ("cmd_current", (n, 3), f8), ("prev_stance", (n, 4), b1),
+                ("liftoff_off", (n, 4, 2), f8), ("target", (n, 4, 3), f8), ("early", (n, 4), b1),
+                ("late", (n, 4), b1), ("grounded_prev", (n, 4), b1), ("mode", (n, 4), i8), ("events", (n, 7), i8),
+                ("next_event", (n,), i8), ("swing_event", (n, 4), i8), ("have_prev", (n, 4), b1),
+                ("q_des_prev", (n, 12), f8), ("slipping", (n, 4), b1), ("foot_prev", (n, 4, 3), f8),
+                ("act_torque", (n, 12), f8),
+                ("meas_r", (n, 9), f8), ("meas_base", (n, 12), f8), ("meas_att", (n, 5), f8),
+                ("meas_hip", (n, 4, 3), f8), ("meas_hipv", (n, 4, 3), f8), ("meas_foot", (n, 4, 3), f8),
+                ("meas_q", (n, 12), f8), ("meas_qd", (n, 12), f8), ("meas_bias", (n, 12), f8),
+                ("grounded", (n, 4), b1), ("command", (n, 3), f8), ("twist", (n, 6), f8), ("query", (n, 4), b1),
+                ("features", (n, 4, 12), f8), ("foothold", (n, 4, 2), f8), ("learned", (n, 4, 2), f8),
+                ("support", (n, 4), b1), ("tau", (n, 12), f8), ("ffd", (n, 12), f8), ("qp_h", (n, 12, 12), f8),
+                ("qp_g", (n, 12), f8), ("qp_n", (n,), i8), ("qp_legs", (n, 4), i8), ("qp_todo", (n,), b1),
+                ("prog", (n, K.P_SIZE), f8), ("corr", (n, n_corrections, 2), f8), ("corr_first", (n,), i8),
+                ("corr_n", (n,), i8), ("rnd", (n, n_random, 2), f8), ("n_rnd", (n,), i8),
+                ("imp", (n, 5), f8), ("imp_state", (n, 3), i8), ("imp_force", (n, 3), f8),
+                ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8),
+                ("tick", (n,), i8), ("window_tick", (n,), i8), ("n_ticks", (n,), i8), ("cost_raw", (n, 8), f8),
+                ("failure", (n,), i8), ("failure_tick", (n,), i8), ("first_window_event", (n,), i8),
+                ("wall", (n,), f8)):
+            s[name] = z(shape, dtype=dtype)
+
+    def _grow_tables(self, n_corrections: int, n_random: int) -> None:
+        s = self.s
+        for name, need in (("corr", n_corrections), ("rnd", n_random)):
+            if s[name].shape[1] < need:
+                s[name] = np.zeros((self.batch_size, need, 2))
+
+    # ---------------------------------------------------------- jobs in and out
+    def _start(self, slots: list[int], jobs: list[tuple[Case, FootholdPolicy, Program]]) -> None:
+        """Reset ``slots`` to the standing keyframe and load their jobs (Simulation.reset + Controller.reset)."""
+        b, s, f = self.batch, self.s, self._f
+        ids = np.array(slots, dtype=np.int64)
+        b.reset(ids, keyframe=np.full(len(ids), self._key), stage=mujoco.mjtStage.mjSTAGE_ACC.value)
+        b.forward(ids)  # the serial reset's second mj_forward (after zeroing the applied forces)
+        c = self._c
+        lim = c[K.C_CMD_MAX:K.C_CMD_MAX + 3]
+        for i, (case, policy, prog) in zip(slots, jobs):
+            policy.reset()
+            K.gait_reset(i, case.initial_cycle_phase, c, s["gphase"], s["gcycle"], s["gduty"], s["gadapt"],
+                         s["in_stance"], s["stance_ph"], s["swing_ph"])
+            target = [float(v) for v in case.command]
+            for k in range(3):
+                if not math.isfinite(target[k]):
+                    raise ValueError(f"velocity command {target} is not finite")
+                if abs(target[k]) > lim[k]:
+                    target[k] = math.copysign(lim[k], target[k])
+            s["cmd_target"][i] = target
+            s["cmd_current"][i] = 0.0
+            for name in ("ticks", "next_event", "tick", "failure", "failure_tick", "first_window_event"):
+                s[name][i] = 0
+            for name in ("liftoff_off", "act_torque", "cost_raw", "imp_state", "imp_force", "imp_applied", "wall",
+                         "events"):
+                s[name][i] = 0
+            s["prev_stance"][i] = True
+            s["grounded_prev"][i] = True
+            for name in ("early", "late", "slipping", "have_prev"):
+                s[name][i] = False
+            s["mode"][i] = K.SUPPORT
+            s["swing_event"][i] = -1
+            s["meas_r"][i] = f["xmat"][i, self._idx["base_body"]]  # what a first impulse would see
+            feet = f["site_xpos"][i][self._idx["foot_site"]]
+            s["target"][i] = feet
+            s["foot_prev"][i] = feet
+            s["prog"][i] = prog.row
+            s["corr_n"][i] = len(prog.corrections)
+            s["corr_first"][i] = prog.first_event
+            if len(prog.corrections):
+                s["corr"][i, :len(prog.corrections)] = prog.corrections
+            if prog.random is not None:
+                sigma, seed = prog.random
+                n = s["rnd"].shape[1]
+                s["rnd"][i] = [sigma * np.random.default_rng((seed, e)).standard_normal(2) for e in range(n)]
+                s["n_rnd"][i] = n
+            imp = case.impulse
+            s["imp"][i] = (imp.ix_nsec, imp.iy_nsec, imp.time_s, imp.duration_s, 1.0) if imp is not None else 0.0
+            s["imp_phase"][i] = math.nan
+            s["n_ticks"][i] = int(round(case.end_s / self.dt))
+            s["window_tick"][i] = int(round(case.window_start_s / self.dt))
+
+    def _result(self, i: int, case: Case, diverged_in_step: bool) -> RolloutResult:
+        s, k = self.s, self._k
+        code = int(s["failure"][i])
+        failed = code != K.F_NONE
+        reason = FAILURE_REASONS[code]
+        failure_time = None
+        raw = [float(v) for v in s["cost_raw"][i]]
+        if failed:
+            t = int(s["failure_tick"][i]) * self.dt
+            failure_time = t if diverged_in_step else t + self.dt
+            remaining = case.end_s - max(failure_time or 0.0, case.window_start_s)
+            w = self.config.cost
+            raw[7] = 1.0 + w.failure_per_s / w.failure * max(remaining, 0.0)
+        terms = {name: float(k[K.K_W + j] * raw[j]) for j, name in enumerate(TERMS)}
+        total = float(sum(terms.values()))
+        if not math.isfinite(total):
+            total = float("inf")
+        phase = float(s["imp_phase"][i])
+        return RolloutResult(
+            cost=total, cost_terms=terms, failed=failed, failure_reason=reason, failure_time_s=failure_time,
+            sim_time_s=float(self._f["time"][i]), wall_time_s=float(s["wall"][i]),
+            impulse_applied_nsec=(float(s["imp_applied"][i, 0]), float(s["imp_applied"][i, 1])),
+            impulse_cycle_phase=None if math.isnan(phase) else phase, impulse_method=IMPULSE_METHOD,
+            events={name: int(s["events"][i, j]) for j, name in enumerate(EVENT_NAMES)},
+            first_window_swing_event=int(s["first_window_event"][i]), swing_events=int(s["next_event"][i]))
+
+    # ---------------------------------------------------------- the loop
+    def run(self, jobs: Sequence[tuple[Case, FootholdPolicy]],
+            progress: Callable[[int, RolloutResult], Any] | None = None) -> list[RolloutResult]:
+        """Run every (case, policy) job; results in job order. ``progress(job_index, result)`` is called as
+        each job ends. UnsupportedPolicy for a job the engine cannot run (checked before anything runs)."""
+        compiled = []
+        n_corr, n_rnd = 1, 1
+        for case, policy in jobs:
+            if case.ball is not None:
+                raise UnsupportedPolicy("the rollout engine runs no ball cases: use Simulation(with_ball=True)")
+            prog = program_of(policy)
+            compiled.append(prog)
+            n_corr = max(n_corr, len(prog.corrections))
+            if prog.random is not None:  # a table of the random corrections, one per swing event
+                cycle = self.config.controller.gait.cycle_at_max_s
+                n_rnd = max(n_rnd, int(4 * case.end_s / min(cycle, self.config.controller.gait.cycle_at_rest_s)) + 16)
+        self._grow_tables(n_corr, n_rnd)
+        results: list[RolloutResult | None] = [None] * len(jobs)
+        queue = deque(range(len(jobs)))
+        slot_job = [-1] * self.batch_size
+        free = list(range(self.batch_size))
+        s, f, c, k, idx = self.s, self._f, self._c, self._k, self._idx
+        while queue or any(j >= 0 for j in slot_job):
+            if queue and free:
+                starting = []
+                while queue and free:
+                    starting.append((free.pop(0), queue.popleft()))
+                self._start([sl for sl, _ in starting], [(jobs[j][0], jobs[j][1], compiled[j]) for _, j in starting])
+                for sl, j in starting:
+                    slot_job[sl] = j
+            ids = np.array([sl for sl in range(self.batch_size) if slot_job[sl] >= 0], dtype=np.int64)
+            t0 = time.perf_counter()
+            ended_now = self._tick(ids, slot_job, compiled)
+            share = (time.perf_counter() - t0) / max(len(ids), 1)
+            s["wall"][ids] += share
+            for sl, diverged_in_step in ended_now:
+                j = slot_job[sl]
+                results[j] = self._result(sl, jobs[j][0], diverged_in_step)
+                slot_job[sl] = -1
+                free.append(sl)
+                if progress is not None:
+                    progress(j, results[j])
+            free.sort()
+        return results  # type: ignore[return-value]
+
+    def _tick(self, ids: np.ndarray, slot_job: list[int], compiled: list[Program]) -> list[tuple[int, bool]]:
+        """One control tick of the members ``ids``; returns the members that ended (slot, diverged in step)."""
+        s, f, c, k, idx = self.s, self._f, self._c, self._k, self._idx
+        K.impulses(ids, f["time"], self.dt, s["meas_r"], s["imp"], s["imp_state"], s["imp_force"], s["imp_applied"],
+                   f["xfrc_applied"], idx["base_body"], s["gphase"], s["imp_phase"])
+        K.pre(ids, c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"],
+              f["xmat"], f["xpos"], f["site_xpos"], f["sensordata"], f["qpos"], f["qvel"], f["qfrc_bias"], f["time"],
+              idx["base_body"], idx["hip_body"], idx["foot_site"], idx["touch_adr"], idx["joint_qpos"],
+              idx["joint_dof"], s["ticks"], s["gphase"], s["gcycle"], s["gduty"], s["gadapt"], s["in_stance"],
+              s["stance_ph"], s["swing_ph"], s["cmd_target"], s["cmd_current"], s["prev_stance"], s["liftoff_off"],
+              s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"], s["next_event"],
+              s["swing_event"], s["meas_r"], s["meas_base"], s["meas_att"], s["meas_hip"], s["meas_hipv"],
+              s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"], s["twist"],
+              s["query"], s["features"], s["foothold"], s["support"])
+        self._learned(ids, slot_job, compiled)
+        K.post(ids, c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"], f["subtree_com"],
+               idx["base_body"], s["gduty"], s["in_stance"], s["stance_ph"], s["swing_ph"], s["prev_stance"],
+               s["liftoff_off"], s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"],
+               s["swing_event"], s["have_prev"], s["q_des_prev"], s["meas_r"], s["meas_base"], s["meas_att"],
+               s["meas_hip"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"],
+               s["query"], s["learned"], s["foothold"], s["support"], s["tau"], s["ffd"], s["qp_h"], s["qp_g"],
+               s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas)
+        ended: list[tuple[int, bool]] = []
+        todo = ids[s["qp_todo"][ids]]
+        if len(todo):  # the constrained force distributions: quadprog, as the serial path solves them
+            keep = np.ones(len(ids), dtype=bool)
+            for i in todo:
+                n = int(s["qp_n"][i])
+                nv = 3 * n
+                try:
+                    forces = quadprog.solve_qp(np.ascontiguousarray(s["qp_h"][i, :nv, :nv]), s["qp_g"][i, :nv].copy(),
+                                               self._dist._c[n],
+                                               self._dist._b[n], 0)[0]
+                except ValueError:  # NaN / inf in the problem: the member diverged inside the controller
+                    s["failure"][i] = K.F_DIVERGED
+                    s["failure_tick"][i] = s["tick"][i]
+                    ended.append((int(i), True))
+                    keep[np.flatnonzero(ids == i)[0]] = False
+                    continue
+                for kk in range(n):
+                    leg = int(s["qp_legs"][i, kk])
+                    s["ffd"][i, 3 * leg:3 * leg + 3] = forces[3 * kk:3 * kk + 3]
+            ids = ids[keep]
+        K.finish(ids, c, s["meas_r"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["support"],
+                 s["qp_n"], s["qp_legs"], s["ffd"], s["tau"], s["slipping"], s["foot_prev"], s["events"],
+                 s["act_torque"], f["ctrl"], s["ticks"], s["mode"])
+        if not len(ids):
+            return ended
+        try:
+            self.batch.step(ids, nstep=self.substeps, stage=mujoco.mjtStage.mjSTAGE_VEL.value)
+        except mjbatch.SimulationError as exc:  # MuJoCo raised for some members: they diverged
+            bad = set(int(v) for v in exc.ids)
+            for i in bad:
+                s["failure"][i] = K.F_DIVERGED
+                s["failure_tick"][i] = s["tick"][i]
+                ended.append((i, True))
+            ids = np.array([i for i in ids if int(i) not in bad], dtype=np.int64)
+        n_end = K.after(ids, k, f["qpos"], f["qvel"], f["sensordata"], idx["torso_touch"], self._warning, self._bad,
+                        f["actuator_force"], idx["actuator"], s["meas_r"], s["meas_q"], s["meas_qd"], s["twist"],
+                        s["meas_base"], s["meas_att"], s["cmd_target"], s["tick"], s["window_tick"], s["n_ticks"],
+                        s["cost_raw"], s["failure"], s["failure_tick"], self.dt, s["next_event"],
+                        s["first_window_event"])
+        if n_end:
+            for i in ids:
+                if s["failure"][i] != K.F_NONE or s["tick"][i] >= s["n_ticks"][i]:
+                    ended.append((int(i), False))
+        return ended
+
+    def _learned(self, ids: np.ndarray, slot_job: list[int], compiled: list[Program]) -> None:
+        """The learned part of the members' footholds: one call of each learned map on all its queries."""
+        s = self.s
+        groups: dict[int, tuple[Callable, list[int]]] = {}
+        for i in ids:
+            prog = compiled[slot_job[i]]
+            if prog.learned is not None:
+                groups.setdefault(id(prog.learned), (prog.learned, []))[1].append(int(i))
+        for fn, members in groups.values():
+            m = np.array(members, dtype=np.int64)
+            q = s["query"][m]
+            rows, legs = np.nonzero(q)
+            if not len(rows):
+                continue
+            X = s["features"][m[rows], legs]
+            Y = fn(X, legs)
+            s["learned"][m[rows], legs] = Y

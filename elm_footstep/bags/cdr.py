@@ -139,8 +139,11 @@ def _dec_string(buf: Any, p: int) -> tuple[str, int]:
     end = p + n
     if end > len(buf):
         raise CodecError(f"string of {n} bytes runs past the payload end")
-    raw = bytes(buf[p:end - 1] if n else b"")
-    return raw.decode("utf-8"), end
+    if not n:
+        return "", end
+    if buf[end - 1]:
+        raise CodecError(f"string of {n} bytes does not end in NUL (0x{buf[end - 1]:02x})")
+    return str(buf[p:end - 1], "utf-8"), end
 
 
 class Codec:

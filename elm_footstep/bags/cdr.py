@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import array
 import functools
+import keyword
 import struct
 from types import SimpleNamespace
 from typing import Any
@@ -44,6 +45,9 @@ _PRIM: dict[str, tuple[str, int, str | None, str | None]] = {
 }
 _U32 = struct.Struct("<I")
 _ZEROS = tuple(b"\0" * n for n in range(8))
+# Deepest nesting of message types a codec accepts: the generated code and :func:`payload_size`
+# recurse once per level (ROS's deepest standard types nest about 6 levels).
+MAX_NESTING = 64
 
 
 class CodecError(ValueError):
@@ -66,12 +70,73 @@ def _specs(type_name: str, definition: str) -> dict[str, Any]:
         raise CodecError(f"the definition of {type_name} does not parse")
     # The codec is generated Python source: every name from the (outside) schema that goes into it
     # must be a plain identifier, so a hostile definition can never inject code.
+    # Field names become attribute names in that source, so Python keywords are refused too.
     for spec in specs.values():
         names = [spec.base_type.pkg_name, spec.base_type.type, *(f.name for f in spec.fields)]
         bad = [n for n in names if not (isinstance(n, str) and n.isidentifier() and n.isascii())]
+        bad += [f.name for f in spec.fields if keyword.iskeyword(f.name)]
         if bad:
-            raise CodecError(f"the definition of {type_name} has names that are not identifiers: {bad}")
+            raise CodecError(f"the definition of {type_name} has names that are not identifiers or are Python keywords: {bad}")
+    _check_nesting(type_name, specs)
     return specs
+
+
+def _check_nesting(type_name: str, specs: dict[str, Any]) -> None:
+    """Every nested type is defined, none contains itself, and nesting stays within MAX_NESTING."""
+    depth: dict[str, int] = {}
+
+    def visit(spec: Any, path: tuple[str, ...]) -> int:
+        key = f"{spec.base_type.pkg_name}/{spec.base_type.type}"
+        if key in depth:
+            return depth[key]
+        if key in path:
+            raise CodecError(f"the definition of {type_name} is recursive: {' -> '.join(path + (key,))}")
+        if len(path) >= MAX_NESTING:
+            raise CodecError(f"the definition of {type_name} nests more than {MAX_NESTING} types deep")
+        deepest = 0
+        for field in spec.fields:
+            ftype = field.type
+            if ftype.is_primitive_type():
+                continue
+            nested = specs.get(f"{ftype.pkg_name}/{ftype.type}")
+            if nested is None:
+                raise CodecError(f"the definition of {type_name} lacks {ftype.pkg_name}/{ftype.type}")
+            deepest = max(deepest, visit(nested, path + (key,)))
+        depth[key] = deepest + 1
+        return depth[key]
+
+    visit(specs[type_name], ())
+
+
+def _min_wire_size(spec: Any, specs: dict[str, Any], memo: dict[str, int] | None = None) -> int:
+    """Fewest payload bytes a message of ``spec`` can occupy (alignment ignored): a lower bound
+    that lets a decoder refuse an array the remaining bytes cannot hold before looping over it."""
+    if not spec.fields:
+        return 1
+    memo = {} if memo is None else memo
+    key = f"{spec.base_type.pkg_name}/{spec.base_type.type}"
+    if key in memo:
+        return memo[key]
+    total = 0
+    for field in spec.fields:
+        ftype = field.type
+        if ftype.is_primitive_type():
+            one = 4 if ftype.type in ("string", "wstring") else _PRIM[ftype.type][1]
+        else:
+            one = _min_wire_size(specs[f"{ftype.pkg_name}/{ftype.type}"], specs, memo)
+        if not ftype.is_array:
+            total += one
+        elif ftype.is_fixed_size_array() and ftype.array_size is not None:
+            total += one * ftype.array_size
+        else:
+            total += 4  # the sequence length
+    memo[key] = total
+    return total
+
+
+def _raise(message: str) -> str:
+    """Generated statement raising CodecError(message): quoted by repr, whatever the text holds."""
+    return f"raise CodecError({message!r})"
 
 
 class _Fields:
@@ -87,9 +152,24 @@ class _Fields:
             return self._d[name]
         except KeyError:
             try:
-                return self._defaults[name]
+                value = self._defaults[name]
             except KeyError:
                 raise AttributeError(name) from None
+            # fixed-size arrays: a fresh list per use, built only when needed (a schema may
+            # declare millions of elements; the codec must not allocate them up front)
+            return value() if isinstance(value, _ListDefault) else value
+
+
+class _ListDefault:
+    """Default of a fixed-size array field: ``size`` copies of ``item``, built when asked for."""
+
+    __slots__ = ("item", "size")
+
+    def __init__(self, item: Any, size: int) -> None:
+        self.item, self.size = item, size
+
+    def __call__(self) -> list:
+        return [self.item] * self.size
 
 
 # --- runtime helpers the generated code calls ---------------------------------------------------
@@ -159,11 +239,15 @@ class Codec:
             "_Fields": _Fields, "SimpleNamespace": SimpleNamespace,
         }
         self._done: set[str] = set()
+        self._min_sizes: dict[str, int] = {}
         self._lines: list[str] = []
         root = self._key(self._specs[type_name])
         self._generate(self._specs[type_name])
         source = "\n".join(self._lines)
-        exec(compile(source, f"<cdr codec {type_name}>", "exec"), self._ns)  # noqa: S102 - generated from a parsed schema
+        try:
+            exec(compile(source, f"<cdr codec {type_name}>", "exec"), self._ns)  # noqa: S102 - generated from a parsed schema
+        except (SyntaxError, RecursionError) as exc:  # a schema checked by _specs never gets here
+            raise CodecError(f"the definition of {type_name} gives no codec: {type(exc).__name__}: {exc}") from None
         self._encode = self._ns[f"enc_{root}"]
         self._decode_ros = self._ns[f"decros_{root}"]
         self._decode_ns = self._ns[f"decns_{root}"]
@@ -192,7 +276,7 @@ class Codec:
             msg, _ = (self._decode_ros if ros else self._decode_ns)(buf, 0)
         except CodecError:
             raise
-        except (struct.error, ValueError, UnicodeDecodeError, IndexError) as exc:
+        except (struct.error, ValueError, UnicodeDecodeError, IndexError, RecursionError) as exc:
             raise CodecError(f"{type(exc).__name__}: {exc}") from exc
         return msg
 
@@ -307,19 +391,24 @@ class Codec:
                         for d in (dec_ros, dec_ns):
                             d.append(f"    {v}, p = _dec_string(buf, p)")
                     else:
-                        defaults[f] = [""] * ftype.array_size if fixed else []
+                        defaults[f] = _ListDefault("", ftype.array_size) if fixed else []
                         if fixed:
-                            enc.append(f"    if len({v}) != {ftype.array_size}: raise CodecError('field {f!r} needs {ftype.array_size} strings')")
+                            enc.append(f"    if len({v}) != {ftype.array_size}: "
+                                       + _raise(f"field {f!r} needs {ftype.array_size} strings"))
                         else:
-                            enc.append(f"    b += _Z[(4 - len(b)) & 3]; b += _U32.pack(len({v}))")
                             if bound is not None:
-                                enc.append(f"    if len({v}) > {bound}: raise CodecError('field {f!r} holds at most {bound} strings')")
+                                enc.append(f"    if len({v}) > {bound}: " + _raise(f"field {f!r} holds at most {bound} strings"))
+                            enc.append(f"    b += _Z[(4 - len(b)) & 3]; b += _U32.pack(len({v}))")
                         enc.append(f"    for s in {v}: _enc_string(b, s, {f!r})")
                         for d in (dec_ros, dec_ns):
                             if fixed:
                                 d.append(f"    n = {ftype.array_size}")
                             else:
                                 d.append("    p += (-p) & 3; (n,) = _U32.unpack_from(buf, p); p += 4")
+                                if bound is not None:
+                                    d.append(f"    if n > {bound}: " + _raise(f"field {f!r} holds at most {bound} strings"))
+                            # (no byte check before the loop: each string takes at least its 4-byte
+                            # length, so a huge n fails within len(buf) / 4 iterations)
                             d.append(f"    {v} = []")
                             d.append(f"    for _ in range(n):\n        s, p = _dec_string(buf, p); {v}.append(s)")
                     continue
@@ -341,14 +430,14 @@ class Codec:
                     continue
                 # numeric / bool / byte arrays
                 n_expr = str(ftype.array_size) if fixed else "n"
-                defaults[f] = ([0] * ftype.array_size) if fixed else []
+                defaults[f] = _ListDefault(0, ftype.array_size) if fixed else []
                 tcn = repr(tc)
                 dtn = repr(dtype)
                 if not fixed:
                     enc.append(f"    data = _num_array({v}, {code!r}, {tcn}, {dtn}, None, {f!r})")
                     enc.append(f"    n = len(data) // {size}")
                     if bound is not None:
-                        enc.append(f"    if n > {bound}: raise CodecError('field {f!r} holds at most {bound} values')")
+                        enc.append(f"    if n > {bound}: " + _raise(f"field {f!r} holds at most {bound} values"))
                     enc.append("    b += _Z[(4 - len(b)) & 3]; b += _U32.pack(n)")
                 else:
                     enc.append(f"    data = _num_array({v}, {code!r}, {tcn}, {dtn}, {ftype.array_size}, {f!r})")
@@ -358,10 +447,12 @@ class Codec:
                 for d, is_ros in ((dec_ros, True), (dec_ns, False)):
                     if not fixed:
                         d.append("    p += (-p) & 3; (n,) = _U32.unpack_from(buf, p); p += 4")
+                        if bound is not None:
+                            d.append(f"    if n > {bound}: " + _raise(f"field {f!r} holds at most {bound} values"))
                     if size > 1:
                         d.append(f"    if {n_expr}: p += {align}")
                     d.append(f"    end = p + {n_expr} * {size}")
-                    d.append("    if end > len(buf): raise CodecError('array runs past the payload end')")
+                    d.append("    if end > len(buf): " + _raise("array runs past the payload end"))
                     raw = "bytes(buf[p:end])"
                     if t == "bool":
                         d.append(f"    {v} = [x != 0 for x in buf[p:end]]")
@@ -390,23 +481,31 @@ class Codec:
             else:
                 defaults[f] = []
                 if fixed:
-                    enc.append(f"    if len({v}) != {ftype.array_size}: raise CodecError('field {f!r} needs {ftype.array_size} messages')")
+                    enc.append(f"    if len({v}) != {ftype.array_size}: "
+                               + _raise(f"field {f!r} needs {ftype.array_size} messages"))
                 else:
                     if bound is not None:
-                        enc.append(f"    if len({v}) > {bound}: raise CodecError('field {f!r} holds at most {bound} messages')")
+                        enc.append(f"    if len({v}) > {bound}: " + _raise(f"field {f!r} holds at most {bound} messages"))
                     enc.append(f"    b += _Z[(4 - len(b)) & 3]; b += _U32.pack(len({v}))")
                 enc.append(f"    for x in {v}:\n        enc_{nkey}(wrap_{nkey}(x) if isinstance(x, dict) else x, b)")
+                # every element takes at least `least` bytes: an array the payload cannot hold is
+                # refused before the loop (a schema may declare Foo[2000000000])
+                least = _min_wire_size(nested, self._specs, self._min_sizes)
                 for d, prefix in ((dec_ros, "decros"), (dec_ns, "decns")):
                     if fixed:
                         d.append(f"    n = {ftype.array_size}")
+                        d.append(f"    if p + {least * ftype.array_size} > len(buf): "
+                                 + _raise(f"field {f!r}: {ftype.array_size} messages run past the payload end"))
                     else:
                         d.append("    p += (-p) & 3; (n,) = _U32.unpack_from(buf, p); p += 4")
-                        d.append("    if n > len(buf): raise CodecError('sequence length runs past the payload end')")
+                        if bound is not None:
+                            d.append(f"    if n > {bound}: " + _raise(f"field {f!r} holds at most {bound} messages"))
+                        d.append(f"    if n * {least} > len(buf) - p: " + _raise("sequence length runs past the payload end"))
                     d.append(f"    {v} = []")
                     d.append(f"    for _ in range(n):\n        x, p = {prefix}_{nkey}(buf, p); {v}.append(x)")
         kwargs = ", ".join(f"{f}=v{i}" for i, f in enumerate(names))
         dec_ros.append(f"    cls = cls_{key}")
-        dec_ros.append(f"    if cls is None: raise CodecError('message type {pkg}/msg/{name} is not installed; decode to namespaces')")
+        dec_ros.append("    if cls is None: " + _raise(f"message type {pkg}/msg/{name} is not installed; decode to namespaces"))
         # __new__ + setters: __init__ would first build (and throw away) a default of every field
         dec_ros.append("    o = cls.__new__(cls)")
         dec_ros.append("    o._check_fields = False")

@@ -8,9 +8,10 @@ comparing the two, and silently yield nothing for a topic where they differ.
 from __future__ import annotations
 
 import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, BinaryIO, Mapping, Sequence
 
 import yaml
 
@@ -21,6 +22,29 @@ METADATA_VERSION = 9
 # RMW_DURATION_INFINITE as rosbag2 writes it
 INFINITE_DURATION = {"sec": 9223372036, "nsec": 854775807}
 QosDict = dict[str, Any]
+# A metadata.yaml lists topics and files: a few kB (rosbag2 splits of a long run: a few hundred kB).
+MAX_METADATA_BYTES = 16 * 1024 * 1024
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """SafeLoader without YAML aliases: rosbag2 never writes them, and an alias of an alias of...
+    expands without bound (the "billion laughs"); a document holding one is refused."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise yaml.composer.ComposerError(None, None, f"YAML alias *{event.anchor} is not allowed here",
+                                              event.start_mark)
+        return super().compose_node(parent, index)
+
+
+def load_yaml(text: str) -> Any:
+    """``yaml.safe_load`` of bag metadata, refusing aliases (raises yaml.YAMLError)."""
+    loader = _NoAliasLoader(text)  # what yaml.safe_load does, with this SafeLoader subclass
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 def qos_profile(
@@ -144,7 +168,7 @@ def _parse_qos(value: Any, where: str) -> list[QosDict]:
         return []
     if isinstance(value, str):  # versions <= 8 stored the profiles as a YAML string
         try:
-            value = yaml.safe_load(value)
+            value = load_yaml(value)
         except yaml.YAMLError as exc:
             raise BagFormatError(f"{where}: offered_qos_profiles is not YAML: {exc}") from None
     if not isinstance(value, list) or not all(isinstance(p, dict) for p in value):
@@ -152,12 +176,42 @@ def _parse_qos(value: Any, where: str) -> list[QosDict]:
     return value
 
 
+def open_regular(path: Path) -> tuple[BinaryIO, int]:
+    """``path`` opened for reading, with its size; BagFormatError unless it is a regular file.
+
+    Opened non-blocking and checked with fstat before any read, so a FIFO or device in a bag's
+    place is refused instead of hanging the reader, and a directory gets the same clear error.
+    """
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except OSError as exc:
+        raise BagFormatError(f"cannot open {path}: {exc.strerror or exc}") from None
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        kind = "a directory" if stat.S_ISDIR(st.st_mode) else ("a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device or socket")
+        raise BagFormatError(f"{path} is {kind}, not a regular file")
+    return os.fdopen(fd, "rb"), st.st_size
+
+
+def read_regular_file(path: Path, limit: int) -> bytes:
+    """The bytes of the regular file ``path`` (:func:`open_regular`), refused beyond ``limit`` bytes."""
+    fh, size = open_regular(path)
+    with fh:
+        if size > limit:
+            raise BagFormatError(f"{path} is {size} bytes, larger than the {limit}-byte limit")
+        data = fh.read(limit + 1)
+    if len(data) > limit:
+        raise BagFormatError(f"{path} is larger than the {limit}-byte limit")
+    return data
+
+
 def read_metadata(path: Path) -> BagInfo:
     """Parse a metadata.yaml (versions 4..9); raises BagFormatError with the path on any problem."""
     try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise BagFormatError(f"cannot read {path}: {exc}") from None
+        document = load_yaml(read_regular_file(path, MAX_METADATA_BYTES).decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise BagFormatError(f"{path} is not UTF-8 text: byte {exc.start} is 0x{exc.object[exc.start]:02x}") from None
     except yaml.YAMLError as exc:
         raise BagFormatError(f"{path} is not valid YAML: {exc}") from None
     try:
@@ -181,8 +235,13 @@ def read_metadata(path: Path) -> BagInfo:
                 offered_qos_profiles=_parse_qos(meta.get("offered_qos_profiles"), str(path)),
                 type_description_hash=str(meta.get("type_description_hash", "") or ""),
             )
+        files = [str(p) for p in info.get("relative_file_paths") or []]
+        names = [Path(f).name for f in files]  # the reader looks each up in the bag directory
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise BagFormatError(f"{path}: relative_file_paths lists the same storage file more than once: {repeated}")
         return BagInfo(
-            files=[str(p) for p in info.get("relative_file_paths") or []],
+            files=files,
             topics=topics,
             starting_time_ns=int(info["starting_time"]["nanoseconds_since_epoch"]),
             duration_ns=int(info["duration"]["nanoseconds"]),

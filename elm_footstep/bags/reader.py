@@ -30,7 +30,7 @@ from .errors import (
     BagTruncatedError,
     UnknownMessageTypeError,
 )
-from .metadata import METADATA_FILE, BagInfo, TopicInfo, _parse_qos, read_metadata
+from .metadata import METADATA_FILE, BagInfo, TopicInfo, _parse_qos, open_regular, read_metadata
 from .msgtypes import message_class
 from .writer import PARTIAL_SUFFIX
 
@@ -44,6 +44,11 @@ _REC = struct.Struct("<BQ")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
 DECODE_MODES = ("ros", "dynamic", "raw")
+# Bounds on what a compressed chunk may declare: writers use chunks of 256 kB (ours) to a few MB
+# (rosbag2), and ROS data compresses far less than 1024x; zeros compress more, hence the slack.
+MAX_CHUNK_BYTES = 256 * 1024 * 1024
+MAX_EXPANSION = 1024
+CHUNK_SLACK_BYTES = 16 * 1024 * 1024
 
 
 class BagMessage(NamedTuple):
@@ -142,33 +147,40 @@ def _parse_channel(c: _Cursor) -> _Channel:
     return _Channel(cid, sid, topic, encoding, _parse_map(c))
 
 
-def _decompress_partial(compression: str, data: bytes) -> bytes:
-    """As much of a cut-off compressed chunk as decodes."""
+def _expansion_limit(compressed_bytes: int) -> int:
+    """Most uncompressed bytes a chunk of ``compressed_bytes`` may declare: a chunk header is not
+    trusted to size an allocation (a 14 kB file could otherwise expand to gigabytes)."""
+    return min(MAX_CHUNK_BYTES, CHUNK_SLACK_BYTES + MAX_EXPANSION * compressed_bytes)
+
+
+def _inflate(compression: str, data: bytes, limit: int, *, partial: bool) -> bytes:
+    """At most ``limit`` decompressed bytes of a chunk's records, decoded piece by piece so that
+    no more than ``limit`` is ever allocated, whatever the stream claims.
+
+    ``partial``: the chunk is cut off; what decodes before the cut is returned, errors are not raised.
+    """
+    out = bytearray()
     try:
         if compression == "zstd":
             import zstandard
-            return zstandard.ZstdDecompressor().decompressobj().decompress(data)
-        if compression == "lz4":
+            stream = zstandard.ZstdDecompressor().stream_reader(data)
+            while len(out) < limit:
+                piece = stream.read(min(1 << 20, limit - len(out)))
+                if not piece:
+                    break
+                out += piece
+        elif compression == "lz4":
             import lz4.frame
-            return lz4.frame.LZ4FrameDecompressor().decompress(data)
-    except Exception as exc:  # noqa: BLE001 - a damaged stream simply yields nothing more
-        _log.debug("partial %s chunk does not decode: %s", compression, exc)
-    return b""
-
-
-def _decompress(compression: str, data: bytes, size: int) -> bytes:
-    if compression == "":
-        return data
-    try:
-        if compression == "zstd":
-            import zstandard
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        if compression == "lz4":
-            import lz4.frame
-            return lz4.frame.decompress(data)
-    except Exception as exc:  # noqa: BLE001
-        raise _Bad(f"{compression} chunk does not decompress: {exc}") from None
-    raise _Bad(f"unsupported chunk compression {compression!r}")
+            out += lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=limit)
+        else:
+            raise _Bad(f"unsupported chunk compression {compression!r}")
+    except _Bad:
+        raise
+    except Exception as exc:  # noqa: BLE001 - zstandard.ZstdError, RuntimeError of lz4...
+        if not partial:
+            raise _Bad(f"{compression} chunk does not decompress: {exc}") from None
+        _log.debug("cut %s chunk decodes up to byte %d: %s", compression, len(out), exc)
+    return bytes(out)
 
 
 def _crc(buf: Any, start: int, stop: int) -> int:
@@ -202,7 +214,7 @@ def _resolve(path: Path) -> tuple[list[Path], BagInfo | None, bool]:
     if not path.is_dir():
         raise BagFormatError(f"{path} is neither a bag directory nor an .mcap file")
     meta_path = path / METADATA_FILE
-    if meta_path.is_file():
+    if meta_path.exists():  # a metadata.yaml that is not a regular file is refused by read_metadata
         info = read_metadata(meta_path)
         files = [path / Path(p).name for p in info.files]
         missing = [str(f) for f in files if not f.is_file()]
@@ -214,6 +226,9 @@ def _resolve(path: Path) -> tuple[list[Path], BagInfo | None, bool]:
     files = sorted(path.glob("*.mcap"))
     if not files:
         raise BagFormatError(f"{path} has neither {METADATA_FILE} nor an .mcap file: not a bag")
+    odd = [str(f) for f in files if not f.is_file()]  # a FIFO would block the reader forever
+    if odd:
+        raise BagFormatError(f"{path} holds .mcap entries that are not regular files: {odd}")
     return files, None, False
 
 
@@ -303,7 +318,11 @@ class BagReader:
             key = (str(self._current_file), channel.id)
             decoder = decoders.get(key)
             if decoder is None:
-                decoder = decoders[key] = self._decoder(channel, schema, decode)
+                try:
+                    decoder = self._decoder(channel, schema, decode)
+                except cdr.CodecError as exc:  # the schema gives no codec: each message is undecodable
+                    decoder = _refuse(exc)
+                decoders[key] = decoder
             try:
                 message = decoder(bytes(payload))
             except UnknownMessageTypeError:
@@ -320,6 +339,7 @@ class BagReader:
             yield BagMessage(channel.topic, type_name, log_time, message)
 
     def _decoder(self, channel: _Channel, schema: _Schema | None, decode: str) -> Any:
+        """The decode function of a channel (CodecError when its schema gives no codec)."""
         if schema is None or schema.encoding != "ros2msg":
             raise BagFormatError(
                 f"{self._current_file}: topic {channel.topic} has no ros2msg schema "
@@ -344,8 +364,8 @@ class BagReader:
         self._count = 0
         for path in self.files:
             self._current_file = path
-            with open(path, "rb") as fh:
-                size = os.fstat(fh.fileno()).st_size
+            fh, size = open_regular(path)  # a FIFO in the file's place must not hang the reader
+            with fh:
                 if size == 0:
                     self._damage(BagTruncatedError(path, 0, "the file is empty", self._count))
                     return
@@ -437,14 +457,21 @@ class BagReader:
                         return corrupt(pos, "chunk length fields disagree")
                     if compression not in ("", "zstd", "lz4"):
                         return corrupt(pos, f"unknown chunk compression {compression!r}")
+                    if compression and uncompressed_size > _expansion_limit(records_len):
+                        return corrupt(pos, f"chunk declares {uncompressed_size} uncompressed bytes from "
+                                            f"{records_len} compressed: more than the "
+                                            f"{_expansion_limit(records_len)} bytes a chunk may expand to")
                     raw = buf[records_start:records_start + min(records_len, available)]
                     if cut:
                         if compression == "":
                             records, base = raw, records_start
                         else:
-                            records, base = memoryview(_decompress_partial(compression, bytes(raw))), None
+                            records = memoryview(_inflate(compression, bytes(raw), uncompressed_size, partial=True))
+                            base = None
                     else:
-                        data = _decompress(compression, bytes(raw) if compression else raw, uncompressed_size)
+                        # one byte more than declared: a stream that holds more is found, not trusted
+                        data = raw if not compression else _inflate(compression, bytes(raw), uncompressed_size + 1,
+                                                                    partial=False)
                         if len(data) != uncompressed_size:
                             return corrupt(pos, f"chunk holds {len(data)} bytes, its header says {uncompressed_size}")
                         if crc and zlib.crc32(data) != crc:
@@ -505,6 +532,13 @@ class BagReader:
                     return truncated(pos, "the file ends inside a chunk header")
                 return corrupt(pos, f"malformed record (opcode 0x{opcode:02x}): {exc or 'too short'}")
             pos = end
+
+
+def _refuse(error: Exception) -> Any:
+    """A decode function that raises ``error`` (a channel whose schema gives no codec)."""
+    def decode(_data: bytes) -> Any:
+        raise error
+    return decode
 
 
 def read_bag(

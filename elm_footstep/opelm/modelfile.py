@@ -41,6 +41,13 @@ MAGIC = b"ELMSLFN\0"
 MAX_FILE_BYTES = 256 * 1024 * 1024  # no sane SLFN is larger
 MAX_KERNELS = 2_000_000
 MAX_DIM = 4096
+# Longest run of XML text between markup delimiters (< > " '): expat's work on one token grows faster
+# than its length (one 50 MB attribute took >= 34 s), so longer tokens are refused before parsing.
+# A model's longest attribute is MAX_DIM numbers of <= 25 characters (about 100 kB); card entries
+# are short texts.
+MAX_XML_TOKEN_BYTES = 1024 * 1024
+# Most characters one number of the XML format may take, separator and indentation included.
+_MAX_NUMBER_CHARS = 64
 
 _ARRAYS = (  # name, getter
     ("linear_index", lambda m: m.kernels.linear_index.astype("<i8")),
@@ -84,22 +91,37 @@ def _build(path, dtype: np.dtype, arrays: dict[str, np.ndarray], meta: dict) -> 
             gaussian_centre=arrays["gaussian_centre"],
             gaussian_width=arrays["gaussian_width"],
         )
-        return SLFN(
-            kernels=ks,
-            output_weight=arrays["output_weight"],
-            output_bias=arrays["output_bias"],
-            input_mean=arrays["input_mean"],
-            input_scale=arrays["input_scale"],
-            output_mean=arrays["output_mean"],
-            output_scale=arrays["output_scale"],
-            input_names=list(meta.get("input_names", [])),
-            input_units=list(meta.get("input_units", [])),
-            output_names=list(meta.get("output_names", [])),
-            output_units=list(meta.get("output_units", [])),
-            card={str(k): str(v) for k, v in dict(meta.get("card", {})).items()},
-        )
-    except (ValueError, TypeError, KeyError) as exc:
+        with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported by _check_finite_output
+            model = SLFN(
+                kernels=ks,
+                output_weight=arrays["output_weight"],
+                output_bias=arrays["output_bias"],
+                input_mean=arrays["input_mean"],
+                input_scale=arrays["input_scale"],
+                output_mean=arrays["output_mean"],
+                output_scale=arrays["output_scale"],
+                input_names=list(meta.get("input_names", [])),
+                input_units=list(meta.get("input_units", [])),
+                output_names=list(meta.get("output_names", [])),
+                output_units=list(meta.get("output_units", [])),
+                card={str(k): str(v) for k, v in dict(meta.get("card", {})).items()},
+            )
+    except (ValueError, TypeError, KeyError, RecursionError) as exc:
         raise ModelFileError(path, f"inconsistent model: {exc}") from exc
+    _check_finite_output(path, model)
+    return model
+
+
+def _check_finite_output(path, model: SLFN) -> None:
+    """A model must give finite outputs on its own input range: at the input means and at
+    mean ± 3 scales (both evaluation paths), else its numbers are unusable, however valid each is."""
+    mean, scale = model.input_mean.astype(np.float64), model.input_scale.astype(np.float64)
+    with np.errstate(all="ignore"):
+        probes = np.stack([mean, mean + 3.0 * scale, mean - 3.0 * scale])
+        finite = np.isfinite(model.predict(probes)).all() and np.isfinite(model.predict_rows(probes)).all()
+    if not finite:
+        raise ModelFileError(path, "inconsistent model: its outputs are not finite at the input means "
+                                   "± 3 scales (parameters out of range for its dtype)")
 
 
 def _dtype(text: object) -> np.dtype:
@@ -186,8 +208,9 @@ def load_binary(path: str | os.PathLike[str]) -> SLFN:
         d, p = int(header["inputs"]), int(header["outputs"])
         counts = {k: int(v) for k, v in header["counts"].items()}
         table = header["arrays"]
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError, AttributeError, ArithmeticError) as exc:
-        raise ModelFileError(path, f"malformed header: {exc}") from exc
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError, AttributeError, ArithmeticError,
+            RecursionError) as exc:  # RecursionError: a header nested thousands of levels deep
+        raise ModelFileError(path, f"malformed header: {type(exc).__name__}: {exc}") from exc
     _check_dims(path, d, p, counts)
     offset = 16 + hlen
     arrays: dict[str, np.ndarray] = {}
@@ -275,12 +298,16 @@ def load_xml(path: str | os.PathLike[str]) -> SLFN:
 
     path = Path(path)
     _check_size(path)
-    try:
-        root = DET.parse(str(path), forbid_dtd=True, forbid_entities=True, forbid_external=True).getroot()
+    data = path.read_bytes()
+    _check_xml_tokens(path, data)
+    try:  # one feed of the whole document: expat rescans a token cut across feeds
+        root = DET.fromstring(data, forbid_dtd=True, forbid_entities=True, forbid_external=True)
     except DefusedXmlException as exc:
         raise ModelFileError(path, f"forbidden XML construct ({type(exc).__name__}: DTDs and entities are not allowed in a model)") from exc
     except ParseError as exc:
         raise ModelFileError(path, f"malformed XML: {exc}") from exc
+    except (LookupError, ValueError) as exc:  # LookupError: an XML declaration naming an unknown encoding
+        raise ModelFileError(path, f"malformed XML: {type(exc).__name__}: {exc}") from exc
     if root.tag != "slfn" or root.get("format") != FORMAT_NAME:
         raise ModelFileError(path, f"not an SLFN model (root <{root.tag}> format={root.get('format')!r})")
     try:
@@ -299,6 +326,8 @@ def load_xml(path: str | os.PathLike[str]) -> SLFN:
             text = el.get(attr)
             if text is None:
                 raise ValueError(f"<{el.tag}> lacks attribute {attr!r}")
+            if len(text) > _MAX_NUMBER_CHARS * count:  # checked before splitting a long string
+                raise ValueError(f"<{el.tag} {attr}> has {len(text)} characters, too many for {count} numbers")
             parts = text.split()
             if len(parts) != count:
                 raise ValueError(f"<{el.tag} {attr}> has {len(parts)} numbers, expected {count}")
@@ -345,6 +374,21 @@ def load_xml(path: str | os.PathLike[str]) -> SLFN:
     except (ValueError, TypeError, ArithmeticError) as exc:
         raise ModelFileError(path, f"malformed model: {exc}") from exc
     return _build(path, dtype, arrays, meta)
+
+
+def _check_xml_tokens(path, data: bytes) -> None:
+    """Refuse a text run (attribute value, element text) longer than MAX_XML_TOKEN_BYTES between
+    markup delimiters, before expat sees it. Checked per aligned block: a block of that size
+    without any delimiter lies inside a run at least that long, so runs up to the limit always
+    pass and runs of twice it never do; the cost is one C-level search per block."""
+    import re
+
+    delimiter = re.compile(rb"[<>\"']")
+    block = MAX_XML_TOKEN_BYTES
+    for start in range(0, max(len(data) - block + 1, 0), block):
+        if delimiter.search(data, start, start + block) is None:
+            raise ModelFileError(path, f"an XML attribute or text of more than {block} bytes at byte {start}: "
+                                       "no model holds one")
 
 
 # -------------------------------------------------------------------- front

@@ -72,18 +72,28 @@ class SLFN:
         li = self.kernels.linear_index
         if li.size and (li.min() < 0 or li.max() >= d):
             raise ValueError(f"linear kernel index out of range 0..{d - 1}")
+        # Scales divide (input) or multiply (output) every value: a subnormal or huge one makes
+        # every prediction non-finite, so each must be a normal positive number whose reciprocal
+        # is finite in the model's dtype too.
+        finfo = np.finfo(self.dtype) if np.issubdtype(self.dtype, np.floating) else np.finfo(np.float64)
         for name in ("input_scale", "output_scale"):
             a = getattr(self, name)
-            if not np.all(np.isfinite(a)) or np.any(a <= 0):
-                raise ValueError(f"SLFN {name} must be finite and positive")
+            if not np.all(np.isfinite(a)) or np.any(a < finfo.tiny) or np.any(a > 1.0 / finfo.tiny):
+                raise ValueError(f"SLFN {name} must be normal positive finite numbers "
+                                 f"({finfo.tiny:.3g} to {1.0 / finfo.tiny:.3g} in {finfo.dtype})")
         for name in ("output_weight", "output_bias", "input_mean", "output_mean"):
             if not np.all(np.isfinite(getattr(self, name))):
                 raise ValueError(f"SLFN {name} contains NaN or inf")
         if not (np.all(np.isfinite(self.kernels.sigmoid_weight)) and np.all(np.isfinite(self.kernels.sigmoid_bias))
                 and np.all(np.isfinite(self.kernels.gaussian_centre))):
             raise ValueError("SLFN kernel parameters contain NaN or inf")
-        if np.any(~np.isfinite(self.kernels.gaussian_width)) or np.any(self.kernels.gaussian_width <= 0):
+        width = self.kernels.gaussian_width
+        if np.any(~np.isfinite(width)) or np.any(width <= 0):
             raise ValueError("SLFN Gaussian widths must be finite and positive")
+        # evaluation divides by d·σ²: it must stay finite in the model's dtype (a subnormal σ gives inf,
+        # and inf · 0 = NaN at the centre)
+        if width.size and np.any(1.0 / (d * width.astype(np.float64) ** 2) > finfo.max):
+            raise ValueError(f"SLFN Gaussian widths are too small for {finfo.dtype} (d·σ² underflows)")
         for names, count, what in ((self.input_names, d, "input_names"), (self.input_units, d, "input_units"),
                                    (self.output_names, p, "output_names"), (self.output_units, p, "output_units")):
             if names and len(names) != count:

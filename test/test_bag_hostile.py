@@ -282,9 +282,110 @@ def test_declared_uncompressed_size_must_match(tmp_path, compression):
     data = bytearray(mcap.read_bytes())
     at = _first_chunk(data) + 9 + 16  # after opcode, length, start and end times
     declared = int.from_bytes(data[at:at + 8], "little")
+    data[-12:-8] = b"\0\0\0\0"  # the footer's summary CRC: without it the chunk index is not used
     for wrong in (declared - 1, declared + 1, 15_000_000):
         data[at:at + 8] = wrong.to_bytes(8, "little")
         mcap.write_bytes(bytes(data))
         with pytest.raises(BagCorruptError, match="header says|may expand to") as info:
             list(BagReader(mcap).messages(decode="raw"))
         assert info.value.offset == _first_chunk(data)
+
+
+# --- damage that chunk CRCs do not cover -----------------------------------------------------------
+N_MSG = 40
+
+
+@pytest.fixture(scope="module", params=["none", "zstd"])
+def chunked(request, tmp_path_factory):
+    """An MCAP of many small chunks, two topics; message k carries value k // 2 at time 1000 + k // 2."""
+    from geometry_msgs.msg import Twist
+    from sensor_msgs.msg import JointState
+
+    path = tmp_path_factory.mktemp(f"chunks_{request.param}") / "b"
+    with BagWriter(path, compression=request.param, chunk_size=1024) as w:
+        for i in range(N_MSG):
+            w.write("/joint_states", JointState(name=["LF_KFE"], position=[float(i)]), 1000 + i)
+            t = Twist()
+            t.linear.x = float(i)
+            w.write("/cmd_vel", t, 1000 + i)
+    return _mcap(path).read_bytes()
+
+
+EXPECTED = [("/joint_states" if k % 2 == 0 else "/cmd_vel", 1000 + k // 2, float(k // 2)) for k in range(2 * N_MSG)]
+
+
+def _read_checked(tmp_path, blob):
+    """Read ``blob`` leniently; assert every message handed out is right and in place (an exact
+    prefix: nothing wrong, duplicated or skipped), and that the count in the damage agrees."""
+    path = tmp_path / "d.mcap"
+    path.write_bytes(blob)
+    reader = BagReader(path, strict=False)
+    got = [(m.topic, m.timestamp_ns, m.message.position[0] if m.topic == "/joint_states" else m.message.linear.x)
+           for m in reader.messages(decode="dynamic")]
+    assert got == EXPECTED[:len(got)]
+    assert reader.skipped == []
+    if reader.damage is not None:
+        assert reader.damage.messages_read == len(got) and reader.damage.path == path
+    return got, reader
+
+
+def _no_summary(blob: bytes) -> bytes:
+    """The file cut just before its Data End record: no summary, no chunk index."""
+    data_end = next(pos for pos, opcode, _ in _records(blob) if opcode == 0x0F)
+    return blob[:data_end]
+
+
+def test_duplicated_chunk_is_found_before_its_messages_are_handed_out(chunked, tmp_path):
+    records = _records(chunked)
+    chunks = [(pos, length) for pos, opcode, length in records if opcode == 0x06]
+    pos, length = chunks[2]
+    after_indexes = chunks[3][0]  # the chunk and its message index records
+    for blob in (chunked[:pos + 9 + length] + chunked[pos:pos + 9 + length] + chunked[pos + 9 + length:],
+                 chunked[:after_indexes] + chunked[pos:after_indexes] + chunked[after_indexes:]):
+        for variant in (blob, _no_summary(blob)):
+            got, reader = _read_checked(tmp_path, variant)
+            assert isinstance(reader.damage, BagCorruptError), reader.damage
+            assert len(got) < 2 * N_MSG
+
+
+@pytest.mark.parametrize("opcode", [0x00, 0x01, 0x02, 0x05, 0x07, 0x08, 0x09, 0x0B, 0x0D, 0x0E, 0x0F])
+def test_flipped_record_opcode_never_yields_wrong_messages(chunked, tmp_path, opcode):
+    """Flip the opcode byte of every top-level record in turn (with and without the summary)."""
+    for variant in (chunked, _no_summary(chunked)):
+        for pos, original, _ in _records(variant):
+            if original == opcode or original in (0x01,):  # the header is checked with the magic
+                continue
+            blob = bytearray(variant)
+            blob[pos] = opcode
+            got, reader = _read_checked(tmp_path, bytes(blob))
+            if original in (0x06, 0x07) and variant is chunked:
+                assert reader.damage is not None and reader.damage.offset <= pos + 9, (pos, original)
+
+
+@pytest.mark.parametrize("page", [512, 4096])
+def test_zero_filled_tail_never_yields_wrong_messages(chunked, tmp_path, page):
+    for start in range(len(chunked) - 1, 0, -page):
+        blob = chunked[:start // page * page]
+        blob += b"\0" * (len(chunked) - len(blob))
+        got, reader = _read_checked(tmp_path, blob)
+        assert isinstance(reader.damage, BagError)
+
+
+def test_message_outside_its_chunks_declared_time_range(chunked, tmp_path):
+    blob = bytearray(chunked)
+    blob[-12:-8] = b"\0\0\0\0"  # no summary CRC: the chunk index is not used (and says so)
+    pos = _first_chunk(blob)
+    end_time = int.from_bytes(blob[pos + 17:pos + 25], "little")
+    blob[pos + 17:pos + 25] = (end_time - 1).to_bytes(8, "little")  # not covered by the chunk CRC
+    got, reader = _read_checked(tmp_path, bytes(blob))
+    assert isinstance(reader.damage, BagCorruptError) and "outside its chunk's declared range" in reader.damage.reason
+    assert got == []
+    assert any("chunk index" in note for note in reader.unverified)
+
+
+def test_what_cannot_be_verified_is_said(chunked, tmp_path):
+    got, reader = _read_checked(tmp_path, chunked)
+    assert len(got) == 2 * N_MSG and reader.damage is None and reader.unverified == []
+    got, reader = _read_checked(tmp_path, _no_summary(chunked))
+    assert len(got) == 2 * N_MSG and isinstance(reader.damage, BagError)
+    assert any("not checked against a chunk index" in note for note in reader.unverified)

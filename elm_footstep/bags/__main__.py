@@ -40,6 +40,7 @@ def _info(path: str) -> int:
         lines.append(f"  {topic.ljust(width)}  {counts[topic]:8d}  {types[topic]}")
     if reader.damage is not None:
         lines.append(f"Damage:     {reader.damage}")
+    lines += [f"Unverified: {note}" for note in reader.unverified]
     if reader.info is not None and reader.info.message_count != total and reader.damage is None:
         lines.append(f"Note:       metadata.yaml counts {reader.info.message_count} messages, the file holds {total}")
     sys.stdout.write("\n".join(lines) + "\n")

@@ -7,6 +7,11 @@ and raises :class:`~elm_footstep.bags.errors.BagTruncatedError` or
 ``strict=False``, records that error in :attr:`BagReader.damage` and ends quietly). A chunk cut off
 mid-way still gives up the complete messages inside it (uncompressed, zstd or lz4).
 
+Damage that chunk CRCs cannot see (a flipped record opcode, a duplicated chunk, a zeroed page) is
+looked for before a chunk's messages are handed out: each chunk must match the summary's chunk
+index (when the file has an intact summary), its message index records, and its declared time
+range; what could not be checked is listed in :attr:`BagReader.unverified`.
+
 Messages come in file order, which for recorded and trainer-written bags is receive-time order.
 """
 from __future__ import annotations
@@ -38,8 +43,11 @@ _log = logging.getLogger(__name__)
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
-OP_MESSAGE_INDEX, OP_METADATA, OP_DATA_END = 0x07, 0x0C, 0x0F
+OP_MESSAGE_INDEX, OP_ATTACHMENT, OP_METADATA, OP_DATA_END = 0x07, 0x09, 0x0C, 0x0F
 _KNOWN_OPCODES = frozenset(range(0x01, 0x10))
+# Records that belong in the summary section only (chunk index, attachment index, statistics,
+# metadata index, summary offset): one in the data section is damage, e.g. a flipped opcode byte.
+_SUMMARY_ONLY = frozenset({0x08, 0x0A, 0x0B, 0x0D, 0x0E})
 _REC = struct.Struct("<BQ")
 _U16, _U32, _U64 = struct.Struct("<H"), struct.Struct("<I"), struct.Struct("<Q")
 _MSG_HEAD = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
@@ -247,6 +255,9 @@ class BagReader:
         self.files, self.info, self.finished = _resolve_files(self.path)
         self.damage: BagDamagedError | None = None
         self.skipped: list[BagDecodeError] = []
+        # what could not be verified before messages were handed out (e.g. a file without an
+        # intact summary has no chunk index to check its chunks against)
+        self.unverified: list[str] = []
         self._scanned_topics: dict[str, TopicInfo] | None = None
         self._definitions: dict[str, str] = {}
 
@@ -361,6 +372,7 @@ class BagReader:
 
     def _records(self) -> Iterator[tuple[_Channel, _Schema | None, int, tuple[int, memoryview]]]:
         self.damage = None
+        self.unverified = []
         self._count = 0
         for path in self.files:
             self._current_file = path
@@ -375,6 +387,13 @@ class BagReader:
                 if error is not None:
                     self._damage(error)
                     return
+
+    def _note_unverified(self, path: Path, what: str) -> None:
+        """Say (once per file and kind) what could not be checked before messages were handed out."""
+        note = f"{path}: {what}"
+        if note not in self.unverified:
+            self.unverified.append(note)
+            _log.info("%s", note)
 
     def _walk(self, path: Path, buf: Any, size: int):  # generator; returns damage or None
         schemas: dict[int, _Schema] = {}
@@ -392,9 +411,21 @@ class BagReader:
                 return truncated(0, "the file ends inside the MCAP magic")
             return corrupt(0, "not an MCAP file (bad magic)")
 
-        def inner(records: memoryview, base: int | None, chunk_offset: int, cut: bool):
-            """Records of a chunk; ``base`` is their file offset (None when compressed)."""
+        # What a chunk's CRC cannot vouch for (the record layout around the chunks) is checked
+        # against the summary's chunk index when the file has an intact one, and against each
+        # chunk's own message index and time range always.
+        index, why_not = _chunk_index(buf, size)
+        if index is None:
+            self._note_unverified(path, f"{why_not}: chunks were not checked against a chunk index")
+        visited: set[int] = set()
+        signatures: dict[tuple, int] = {}
+
+        def inner(records: memoryview, base: int | None, chunk_offset: int, cut: bool,
+                  times: tuple[int, int], found: list):
+            """Parse a chunk's records into ``found`` as (channel, schema, offset, (log_time,
+            payload), record start); return the damage or None. Nothing is handed out here."""
             c = _Cursor(records)
+            first, last = times
             while c.pos < c.end:
                 start = c.pos
                 where = chunk_offset if base is None else base + start
@@ -419,16 +450,25 @@ class BagReader:
                         channel = channels.get(cid)
                         if channel is None:
                             return corrupt(where, f"message on unknown channel {cid}")
-                        self._count += 1
-                        yield channel, schemas.get(channel.schema_id), where, (log_time, body.buf[body.pos:body.end])
+                        if not first <= log_time <= last:
+                            return corrupt(where, f"message log time {log_time} is outside its chunk's "
+                                                  f"declared range {first}..{last}")
+                        found.append((channel, schemas.get(channel.schema_id), where,
+                                      (log_time, body.buf[body.pos:body.end]), start))
                     elif opcode not in _KNOWN_OPCODES:
                         return corrupt(where, f"invalid record opcode 0x{opcode:02x} inside a chunk")
                 except (_Short, _Bad, struct.error) as exc:
                     return corrupt(where, f"malformed record (opcode 0x{opcode:02x}) in chunk: {exc or 'too short'}")
             return None
 
+        def hand_out(found: list):
+            for channel, schema, where, message, _ in found:
+                self._count += 1
+                yield channel, schema, where, message
+
         pos = 8
         in_summary = False
+        chunked = False
         while True:
             if pos == size:
                 if in_summary:
@@ -439,6 +479,10 @@ class BagReader:
             opcode, length = _REC.unpack_from(buf, pos)
             if opcode not in _KNOWN_OPCODES:
                 return corrupt(pos, f"invalid record opcode 0x{opcode:02x}")
+            if index is not None and pos in index and opcode != OP_CHUNK:
+                return corrupt(pos, f"the chunk index lists a chunk here, the record is opcode 0x{opcode:02x}")
+            if not in_summary and (opcode in _SUMMARY_ONLY or (opcode == OP_HEADER and pos != 8)):
+                return corrupt(pos, f"record opcode 0x{opcode:02x} does not belong in the data section")
             end = pos + 9 + length
             cut = end > size
             if cut and opcode != OP_CHUNK:
@@ -446,7 +490,8 @@ class BagReader:
             body = _Cursor(buf, pos + 9, min(end, size))
             try:
                 if opcode == OP_CHUNK:
-                    body.take(16)  # message start/end times
+                    chunked = True
+                    first, last = body.u64(), body.u64()  # message start/end times
                     uncompressed_size = body.u64()
                     crc = body.u32()
                     compression = body.string()
@@ -461,29 +506,53 @@ class BagReader:
                         return corrupt(pos, f"chunk declares {uncompressed_size} uncompressed bytes from "
                                             f"{records_len} compressed: more than the "
                                             f"{_expansion_limit(records_len)} bytes a chunk may expand to")
+                    entry = None
+                    if index is not None:
+                        entry = index.get(pos)
+                        if entry is None:
+                            return corrupt(pos, "chunk is not in the summary's chunk index (duplicated or misplaced)")
+                        if entry[:5] != (first, last, 9 + length, uncompressed_size, records_len):
+                            return corrupt(pos, "chunk header disagrees with its chunk index entry")
+                        visited.add(pos)
+                    signature = (first, last, uncompressed_size, crc, records_len)
+                    if signature in signatures:
+                        return corrupt(pos, f"chunk repeats the chunk at byte {signatures[signature]}")
+                    signatures[signature] = pos
+                    if not crc:
+                        self._note_unverified(path, "chunks without a CRC: their bytes were not checked")
                     raw = buf[records_start:records_start + min(records_len, available)]
+                    found: list = []
                     if cut:
                         if compression == "":
                             records, base = raw, records_start
                         else:
                             records = memoryview(_inflate(compression, bytes(raw), uncompressed_size, partial=True))
                             base = None
-                    else:
-                        # one byte more than declared: a stream that holds more is found, not trusted
-                        data = raw if not compression else _inflate(compression, bytes(raw), uncompressed_size + 1,
-                                                                    partial=False)
-                        if len(data) != uncompressed_size:
-                            return corrupt(pos, f"chunk holds {len(data)} bytes, its header says {uncompressed_size}")
-                        if crc and zlib.crc32(data) != crc:
-                            return corrupt(pos, "chunk CRC mismatch")
-                        records, base = memoryview(data), (records_start if compression == "" else None)
-                    error = yield from inner(records, base, pos, cut)
+                        # cut off: its message index is gone, the complete messages are handed out
+                        error = inner(records, base, pos, cut, (first, last), found)
+                        yield from hand_out(found)
+                        if error is not None:  # counted again: the messages before it were handed out
+                            return type(error)(error.path, error.offset, error.reason, self._count)
+                        return truncated(pos if base is None else records_start + len(records),
+                                                  "the file ends inside a chunk"
+                                                  + ("" if base is not None else " (compressed; its complete part was read)"))
+                    # one byte more than declared: a stream that holds more is found, not trusted
+                    data = raw if not compression else _inflate(compression, bytes(raw), uncompressed_size + 1,
+                                                                partial=False)
+                    if len(data) != uncompressed_size:
+                        return corrupt(pos, f"chunk holds {len(data)} bytes, its header says {uncompressed_size}")
+                    if crc and zlib.crc32(data) != crc:
+                        return corrupt(pos, "chunk CRC mismatch")
+                    records, base = memoryview(data), (records_start if compression == "" else None)
+                    error = inner(records, base, pos, cut, (first, last), found)
                     if error is not None:
                         return error
-                    if cut:
-                        return truncated(pos if base is None else records_start + len(records),
-                                         "the file ends inside a chunk"
-                                         + ("" if base is not None else " (compressed; its complete part was read)"))
+                    index_damage = self._check_message_index(path, buf, size, pos, end, entry, found)
+                    if index_damage is not None and not crc:
+                        return corrupt(*index_damage)  # nothing else vouches for these messages
+                    yield from hand_out(found)  # intact by their CRC: the damage lies after them
+                    if index_damage is not None:
+                        return corrupt(*index_damage)
                 elif opcode == OP_SCHEMA and not in_summary:
                     sid, schema = _parse_schema(body)
                     schemas[sid] = schema
@@ -494,6 +563,8 @@ class BagReader:
                 elif opcode == OP_MESSAGE:
                     if in_summary:
                         return corrupt(pos, "message record in the summary section")
+                    if chunked or index:  # e.g. a message index whose opcode byte flipped to 0x05
+                        return corrupt(pos, "message record outside a chunk in a chunked file")
                     cid, _, log_time, _ = _MSG_HEAD.unpack(body.take(_MSG_HEAD.size))
                     channel = channels.get(cid)
                     if channel is None:
@@ -510,7 +581,18 @@ class BagReader:
                     _parse_map(body)
                     if body.pos != body.end:
                         return corrupt(pos, "malformed metadata record")
+                elif opcode == OP_ATTACHMENT and not in_summary:
+                    body.take(16)  # log and create times
+                    body.string()
+                    body.string()
+                    body.take(body.u64())
+                    body.u32()
+                    if body.pos != body.end:
+                        return corrupt(pos, "malformed attachment record")
                 elif opcode == OP_DATA_END:
+                    if index is not None and not in_summary and set(index) - visited:
+                        missing = min(set(index) - visited)
+                        return corrupt(missing, "the chunk index lists a chunk here that the data section lacks")
                     in_summary = True
                     expected = body.u32()
                     if expected and _crc(buf, 0, pos) != expected:
@@ -532,6 +614,81 @@ class BagReader:
                     return truncated(pos, "the file ends inside a chunk header")
                 return corrupt(pos, f"malformed record (opcode 0x{opcode:02x}): {exc or 'too short'}")
             pos = end
+
+    def _check_message_index(self, path: Path, buf: Any, size: int, chunk_pos: int, pos: int,
+                             entry: tuple | None, found: list) -> tuple[int, str] | None:
+        """Compare a complete chunk's messages with the message index records that follow it (and
+        with the chunk index entry's offsets of those records, when there is one): the offset and
+        reason of a disagreement, or None."""
+        listed: list[tuple[int, int, int]] = []
+        offsets: dict[int, int] = {}
+        while True:
+            if pos + 9 > size:
+                return None  # the file ends in or right after the indexes: the walk reports the cut
+            if buf[pos] != OP_MESSAGE_INDEX:
+                break
+            (length,) = _U64.unpack_from(buf, pos + 1)
+            end = pos + 9 + length
+            if end > size or length < 6:
+                return None  # cut or malformed: the main walk reports it where it is
+            cid, n = struct.unpack_from("<HI", buf, pos + 9)
+            if n % 16 or 6 + n != length:
+                return None
+            offsets[cid] = pos
+            listed += [(cid, t, o) for t, o in struct.iter_unpack("<QQ", buf[pos + 15:end])]
+            pos = end
+        if entry is not None and offsets != entry[5]:
+            where = min(set(entry[5].values()) ^ set(offsets.values()), default=chunk_pos)
+            return where, "the message index records after a chunk are not where its chunk index entry says"
+        if not offsets:
+            if found:
+                self._note_unverified(path, "chunks without a message index: their record layout was not checked")
+            return None
+        have = sorted((channel.id, message[0], start) for channel, _, _, message, start in found)
+        if have != sorted(listed):
+            return chunk_pos, f"the chunk's {len(have)} messages do not match its message index ({len(listed)} entries)"
+        return None
+
+
+def _chunk_index(buf: Any, size: int) -> tuple[dict[int, tuple] | None, str]:
+    """The summary's chunk index of a file: chunk offset -> (start time, end time, record length,
+    uncompressed size, compressed size, {channel: message index offset}), or None and why not.
+
+    Only a summary whose CRC matches is used: without one there is nothing to trust it by.
+    """
+    footer = size - 8 - 9 - 20
+    if footer < 8 or bytes(buf[size - 8:size]) != MAGIC or buf[footer] != OP_FOOTER:
+        return None, "no intact footer (a file cut short?)"
+    summary_start, _, summary_crc = struct.unpack_from("<QQI", buf, footer + 9)
+    if summary_start == 0:
+        return None, "no summary section"
+    if not 8 <= summary_start <= footer:
+        return None, "the footer's summary offset is out of range"
+    if not summary_crc:
+        return None, "a summary section without a CRC"
+    if _crc(buf, summary_start, footer + 9 + 16) != summary_crc:
+        return None, "a summary section whose CRC does not match"
+    chunks: dict[int, tuple] = {}
+    pos = summary_start
+    try:
+        while pos < footer:
+            opcode, length = _REC.unpack_from(buf, pos)
+            body = _Cursor(buf, pos + 9, min(pos + 9 + length, footer))
+            if opcode == 0x08:  # Chunk Index
+                first, last, offset, chunk_length = body.u64(), body.u64(), body.u64(), body.u64()
+                map_end = body.u32() + body.pos
+                offsets: dict[int, int] = {}
+                while body.pos < map_end:
+                    cid = body.u16()
+                    offsets[cid] = body.u64()
+                body.u64()  # message index length
+                body.string()  # compression
+                compressed, uncompressed = body.u64(), body.u64()
+                chunks[offset] = (first, last, chunk_length, uncompressed, compressed, offsets)
+            pos += 9 + length
+    except (_Short, _Bad, struct.error):
+        return None, "a malformed summary section"
+    return chunks, ""
 
 
 def _refuse(error: Exception) -> Any:

@@ -389,3 +389,48 @@ def test_what_cannot_be_verified_is_said(chunked, tmp_path):
     got, reader = _read_checked(tmp_path, _no_summary(chunked))
     assert len(got) == 2 * N_MSG and isinstance(reader.damage, BagError)
     assert any("not checked against a chunk index" in note for note in reader.unverified)
+
+
+# --- the command line and the replay node get the clear error ------------------------------------
+def _bags_cli(*args):
+    repo = Path(__file__).resolve().parents[1]
+    return subprocess.run([sys.executable, "-m", "elm_footstep.bags", *map(str, args)],
+                          capture_output=True, text=True, timeout=60, cwd=repo)
+
+
+def test_info_command_reports_hostile_bags(chunked, tmp_path):
+    fifo_bag = tmp_path / "fifo"
+    fifo_bag.mkdir()
+    os.mkfifo(fifo_bag / "x.mcap")
+    done = _bags_cli("info", fifo_bag)
+    assert done.returncode == 2 and "error:" in done.stderr and "not regular files" in done.stderr
+    records = _records(chunked)
+    pos, _, length = [r for r in records if r[1] == 0x06][1]
+    (tmp_path / "dup.mcap").write_bytes(chunked[:pos + 9 + length] + chunked[pos:])
+    done = _bags_cli("info", tmp_path / "dup.mcap")
+    assert done.returncode == 1 and "Damage:" in done.stdout and "repeats the chunk" in done.stdout
+    (tmp_path / "cut.mcap").write_bytes(_no_summary(chunked))
+    done = _bags_cli("info", tmp_path / "cut.mcap")
+    assert done.returncode == 1 and "Unverified:" in done.stdout
+
+
+@pytest.mark.ros
+def test_replay_refuses_hostile_bags_at_startup(ros, tmp_path):
+    _, start, _ = ros
+    fifo_bag = tmp_path / "fifo"
+    fifo_bag.mkdir()
+    os.mkfifo(fifo_bag / "x.mcap")
+    aliased = _write_bag(tmp_path / "aliased")
+    _metadata(aliased).write_text("x: &a [1]\ny: *a\n" + _metadata(aliased).read_text())
+    procs = [(start("elm_footstep.nodes.replay", "-p", f"bag:={fifo_bag}"), "not regular files"),
+             (start("elm_footstep.nodes.replay", "-p", f"bag:={aliased}"), "alias")]
+    for proc, text in procs:
+        assert proc.wait(30) == 2, proc.output()
+        assert text in proc.output()
+
+
+def test_metadata_nested_too_deeply_is_refused(tmp_path):
+    bag = _write_bag(tmp_path / "b")
+    _metadata(bag).write_text("x: " + "[" * 50_000 + "]" * 50_000 + "\n" + _metadata(bag).read_text())
+    with pytest.raises(BagFormatError, match="nested more than"):
+        BagReader(bag)

@@ -26,16 +26,30 @@ QosDict = dict[str, Any]
 MAX_METADATA_BYTES = 16 * 1024 * 1024
 
 
+# rosbag2 metadata nests about 6 levels deep; PyYAML composes nested nodes recursively.
+MAX_YAML_DEPTH = 64
+
+
 class _NoAliasLoader(yaml.SafeLoader):
     """SafeLoader without YAML aliases: rosbag2 never writes them, and an alias of an alias of...
-    expands without bound (the "billion laughs"); a document holding one is refused."""
+    expands without bound (the "billion laughs"); a document holding one is refused, and so is one
+    nested deeper than MAX_YAML_DEPTH (the composer would hit Python's recursion limit)."""
+
+    _depth = 0
 
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
             event = self.peek_event()
             raise yaml.composer.ComposerError(None, None, f"YAML alias *{event.anchor} is not allowed here",
                                               event.start_mark)
-        return super().compose_node(parent, index)
+        if self._depth >= MAX_YAML_DEPTH:
+            raise yaml.composer.ComposerError(None, None, f"YAML nested more than {MAX_YAML_DEPTH} levels deep",
+                                              self.peek_event().start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
 
 
 def load_yaml(text: str) -> Any:

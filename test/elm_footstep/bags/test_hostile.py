@@ -12,6 +12,7 @@ import pytest
 import yaml
 
 from elm_footstep.bags import BagCorruptError, BagDecodeError, BagError, BagFormatError, BagReader, BagWriter
+from repo_paths import REPO
 from elm_footstep.bags.cdr import CodecError, codec_for
 
 
@@ -107,7 +108,7 @@ def test_fifo_mcap_is_refused_without_hanging(tmp_path, where):
     fifo = fifo_dir / "x.mcap"
     os.mkfifo(fifo)
     target = fifo if where == "lone" else fifo_dir
-    repo = Path(__file__).resolve().parents[1]
+    repo = REPO
     done = subprocess.run([sys.executable, "-c", _FIFO_SCRIPT, str(target)], capture_output=True, text=True,
                           timeout=60, cwd=repo)
     assert done.returncode == 0, done.stderr
@@ -393,7 +394,7 @@ def test_what_cannot_be_verified_is_said(chunked, tmp_path):
 
 # --- the command line and the replay node get the clear error ------------------------------------
 def _bags_cli(*args):
-    repo = Path(__file__).resolve().parents[1]
+    repo = REPO
     return subprocess.run([sys.executable, "-m", "elm_footstep.bags", *map(str, args)],
                           capture_output=True, text=True, timeout=60, cwd=repo)
 

@@ -47,6 +47,7 @@ setup(
         "threadpoolctl",
         "quadprog",
         "cma",
+        "numba",  # the rollout engine's compiled controller (sim_bridge.engine_kernels)
         "dask",
         "distributed",
         "matplotlib",

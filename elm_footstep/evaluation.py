@@ -31,7 +31,7 @@ from sim_bridge.simulation import PhysicsVariant
 from .null_model import NullModelPolicy
 from .policies import make_policy
 from .protocol import ProtocolParameters, sample_cases
-from .worker import current as current_worker, init_worker
+from .worker import BATCH_SIZE, current as current_worker, init_worker
 
 logger = logging.getLogger(__name__)
 
@@ -48,10 +48,16 @@ def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float
 
 
 # ------------------------------------------------------------------ workers
-def _run_one(item: tuple[str, SimConfig | None, int, Case]) -> dict[str, Any]:
-    """One case under one policy (an executor task), as a cases.csv row."""
-    policy_spec, config, index, case = item
-    res = current_worker(config).run(case, policy_spec)
+def _run_chunk(item: tuple[str, SimConfig | None, list[tuple[int, Case]]]) -> list[dict[str, Any]]:
+    """Cases under one policy (an executor task: the worker's rollout engine runs them together), as
+    cases.csv rows."""
+    policy_spec, config, cases = item
+    results = current_worker(config).run_many([(case, policy_spec) for _, case in cases])
+    return [_row(index, case, res) for (index, case), res in zip(cases, results)]
+
+
+def _row(index: int, case: Case, res: RolloutResult) -> dict[str, Any]:
+    """One case's cases.csv row."""
     imp = case.impulse
     row = {"index": index, "vx": case.command[0], "wz": case.command[2],
            "ix": imp.ix_nsec if imp else 0.0, "iy": imp.iy_nsec if imp else 0.0,
@@ -95,22 +101,25 @@ def run_cases(cases: Sequence[Case], policy_spec: str = "ip", config: SimConfig 
     pool of ``workers`` processes is used (1: in this process).
     """
     config = config or SimConfig()
-    items = [(policy_spec, config, i, c) for i, c in enumerate(cases)]
+    n = 1 if executor is None and (workers or 0) == 1 else (workers or os.cpu_count() or 1)
+    # chunks a worker's rollout engine runs together: a few per worker (so the pool stays balanced),
+    # each at least an engine batch where there are enough cases
+    size = max(1, min(4 * BATCH_SIZE, -(-len(cases) // (4 * n))))
+    indexed = list(enumerate(cases))
+    items = [(policy_spec, config, indexed[s:s + size]) for s in range(0, len(indexed), size)]
+    rows: list[dict[str, Any]] = []
     if executor is not None:
-        rows = list(executor.map(_run_one, items))
-    elif (workers or 0) == 1:
-        rows = [_run_one(it) for it in items]
+        for part in executor.map(_run_chunk, items):
+            rows += part
+    elif n == 1:
+        for item in items:
+            rows += _run_chunk(item)
     else:
-        n = workers or os.cpu_count() or 1
-        chunk = max(1, len(items) // (n * 8))
-        rows = []
-        step = max(1, len(items) // 10)
         with ProcessPoolExecutor(max_workers=n, initializer=init_worker, initargs=(config,)) as pool:
-            for row in pool.map(_run_one, items, chunksize=chunk):
-                rows.append(row)
-                if len(rows) % step == 0:
-                    done = sum(r["failed"] for r in rows)
-                    logger.info("%d / %d cases, %d failed so far", len(rows), len(items), done)
+            for part in pool.map(_run_chunk, items):
+                rows += part
+                done = sum(r["failed"] for r in rows)
+                logger.info("%d / %d cases, %d failed so far", len(rows), len(cases), done)
     return sorted(rows, key=lambda r: r["index"])
 
 

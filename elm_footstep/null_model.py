@@ -211,6 +211,18 @@ class NullModelPolicy(FootholdPolicy):
             c = self._drawn[event] = (cx, -cy if leg in RIGHT_LEGS else cy)
         return c
 
+    def engine_stages(self) -> list[tuple]:
+        """This policy as parts of the batched rollout engine's programs (``sim_bridge.engine``): its
+        base's parts, then the drawn corrections (left-leg frame, mirrored for the right legs), clamped."""
+        from sim_bridge.engine import stages_of
+
+        def draws(run_seed: tuple, n: int) -> np.ndarray:
+            pool = self.pool()
+            seed = tuple(int(v) for v in run_seed)
+            rows = [int(np.random.default_rng((*seed, _DRAW_STREAM, e)).integers(len(pool))) for e in range(n)]
+            return pool[rows]
+        return stages_of(self.base) + [("random", draws, self.clamp_m, True)]
+
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))
 

@@ -68,21 +68,15 @@ class SLFNFootholdPolicy(FootholdPolicy):
 
     def engine_stages(self) -> list[tuple]:
         """This policy as parts of the batched rollout engine's programs (``sim_bridge.engine``): its
-        base's parts, then the learned map (on raw features, mirrored here) added to them and clamped."""
+        base's parts, then the learned map -- in the left legs' frame, the engine mirroring the right legs'
+        features with the features' mirror signs and the y output back, as :meth:`foothold` does --
+        added to them and clamped. The map evaluates each row as :meth:`SLFN.predict_one` does."""
         from sim_bridge.engine import stages_of
         from sim_bridge.footholds import InvertedPendulumPolicy
 
         base = stages_of(self._base) if self._base is not None else stages_of(InvertedPendulumPolicy())
-        return base + [("learned", self._learned_rows, self._base is None, self.clamp_m)]
-
-    def _learned_rows(self, X: np.ndarray, legs: np.ndarray) -> np.ndarray:
-        """The model's outputs for raw features ``X`` (n, 12) of legs ``legs`` (n,), in each leg's frame
-        (the right legs mirrored in and out, as :meth:`foothold` does)."""
-        right = np.isin(legs, RIGHT_LEGS)
-        Z = X * np.where(right[:, None], MIRROR_FEATURES_4[RIGHT_LEGS[0]], 1.0)
-        Y = self.model.predict_each(Z)  # each row as predict_one computes it: the serial path's numbers
-        Y[right, 1] *= -1.0
-        return Y
+        signs = MIRROR_FEATURES_4[RIGHT_LEGS[0]]
+        return base + [("learned", self.model.predict_each, self._base is None, self.clamp_m, signs)]
 
     def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
         """The four legs in one model evaluation (the policy node's path): the same footholds as

@@ -15,9 +15,12 @@ from __future__ import annotations
 from typing import Any
 
 from sim_bridge import Case, FootholdPolicy, RolloutResult, SimConfig, Simulation
+from sim_bridge.engine import RolloutEngine, UnsupportedPolicy, supports
 
 #: Policies kept per worker (the base-rule search names a new rule in every generation).
 MAX_POLICIES = 32
+#: Simulations a worker's rollout engine steps together (elm-footstep bench train measures the choice).
+BATCH_SIZE = 16
 
 
 class RolloutWorker:
@@ -27,6 +30,13 @@ class RolloutWorker:
         self.config = config if config is not None else SimConfig()
         self._simulations: dict[bool, Simulation] = {}
         self._policies: dict[str, FootholdPolicy] = {}
+        self._engine: RolloutEngine | None = None
+
+    def engine(self) -> RolloutEngine:
+        """This worker's batched rollout engine (:mod:`sim_bridge.engine`), built on first use."""
+        if self._engine is None:
+            self._engine = RolloutEngine(self.config, batch_size=BATCH_SIZE)
+        return self._engine
 
     def simulation(self, with_ball: bool = False) -> Simulation:
         sim = self._simulations.get(with_ball)
@@ -50,6 +60,23 @@ class RolloutWorker:
         sim = self.simulation(case.ball is not None)
         sim.policy = self.policy(policy) if isinstance(policy, str) else policy
         return sim.run(case, **run_kw)
+
+    def run_many(self, jobs: list[tuple[Case, str | FootholdPolicy]]) -> list[RolloutResult]:
+        """The (case, policy) jobs, in order: on the rollout engine where it runs them (its rollouts equal
+        the Simulation's bit for bit), the rest (ball cases, policies it cannot run) on the Simulation."""
+        pols = [self.policy(p) if isinstance(p, str) else p for _, p in jobs]
+        batched = [k for k, ((case, _), pol) in enumerate(zip(jobs, pols)) if case.ball is None and supports(pol)]
+        results: list[RolloutResult | None] = [None] * len(jobs)
+        if batched:
+            try:
+                for k, r in zip(batched, self.engine().run([(jobs[k][0], pols[k]) for k in batched])):
+                    results[k] = r
+            except UnsupportedPolicy:  # pragma: no cover - supports() said it could
+                batched = []
+        for k, ((case, _), pol) in enumerate(zip(jobs, pols)):
+            if results[k] is None:
+                results[k] = self.run(case, pol)
+        return results  # type: ignore[return-value]
 
 
 _worker: RolloutWorker | None = None  # this process's worker (see the module docstring)

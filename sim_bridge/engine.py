@@ -60,10 +60,13 @@ class Program:
     row: np.ndarray = field(default_factory=lambda: np.zeros(K.P_SIZE))
     corrections: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     first_event: int = 0
-    random: tuple[float, int] | None = None  # (sigma_m, seed) of RandomCorrectionIPPolicy
-    #: ``learned(X, legs) -> (n, 2)``: the learned map on raw features X (n, 12) of legs ``legs``
-    #: (mirroring is the map's business); None when the policy has no learned part
-    learned: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None
+    #: ``draws(run_seed, n) -> (n, 2)``: the corrections drawn for swing events 0..n-1 of a run
+    #: (RandomCorrectionIPPolicy, the null model); None without drawn corrections
+    draws: Callable[[tuple, int], np.ndarray] | None = None
+    #: ``learned(X) -> (n, 2)``: the learned map on features X (n, 12) (the right legs' mirrored with
+    #: ``mirror_signs`` where those are given, and its y output then mirrored back); None without one
+    learned: Callable[[np.ndarray], np.ndarray] | None = None
+    mirror_signs: np.ndarray = field(default_factory=lambda: np.ones(12))
 
 
 #: the order the kernels apply the parts of a program in
@@ -85,7 +88,9 @@ def stages_of(policy: FootholdPolicy) -> list[tuple]:
         return stages_of(policy.base) + [("corrections", np.array(policy.corrections, dtype=float),
                                           int(policy.first_event))]
     if type(policy) is RandomCorrectionIPPolicy:
-        return stages_of(policy.ip) + [("random", policy.sigma_m, policy.seed, policy.clamp_m)]
+        def draws(run_seed: tuple, n: int, sigma: float = policy.sigma_m, seed: int = policy.seed) -> np.ndarray:
+            return np.array([sigma * np.random.default_rng((seed, e)).standard_normal(2) for e in range(n)])
+        return stages_of(policy.ip) + [("random", draws, policy.clamp_m, False)]
     raise UnsupportedPolicy(f"the rollout engine cannot run a {type(policy).__name__}")
 
 
@@ -111,17 +116,20 @@ def program_of(policy: FootholdPolicy) -> Program:
             row[K.P_S1], row[K.P_S1_OUT], row[K.P_S1_FF], row[K.P_S1_FH], row[K.P_S1_CLAMP] = 1.0, *stage[1:5]
         elif slot == "offset2":
             row[K.P_S2], row[K.P_S2_OUT], row[K.P_S2_FF], row[K.P_S2_FH], row[K.P_S2_CLAMP] = 1.0, *stage[1:5]
-        elif kind == "learned":
-            _, fn, direct, clamp = stage
+        elif kind == "learned":  # ("learned", map(X) -> Y, direct, clamp, mirror signs of the features or None)
+            _, fn, direct, clamp, signs = stage
             prog.learned = fn
             row[K.P_LEARNED], row[K.P_LEARNED_DIRECT], row[K.P_LEARNED_CLAMP] = 1.0, float(bool(direct)), clamp
+            if signs is not None:
+                prog.mirror_signs = np.asarray(signs, dtype=float).reshape(12)
+                row[K.P_LEARNED_MIRROR] = 1.0
         elif kind == "corrections":
             prog.corrections = np.asarray(stage[1], dtype=float).reshape(-1, 2)
             prog.first_event = int(stage[2])
             row[K.P_CORR] = 1.0
-        elif kind == "random":
-            prog.random = (float(stage[1]), int(stage[2]))
-            row[K.P_RANDOM], row[K.P_RANDOM_CLAMP] = 1.0, float(stage[3])
+        elif kind == "random":  # ("random", draws(run_seed, n) -> (n, 2), clamp, mirrored for the right legs)
+            prog.draws = stage[1]
+            row[K.P_RANDOM], row[K.P_RANDOM_CLAMP], row[K.P_RANDOM_MIRROR] = 1.0, float(stage[2]), float(bool(stage[3]))
         else:  # pragma: no cover - stages_of makes only these
             raise UnsupportedPolicy(f"unknown policy part {kind!r}")
     if done < 0:
@@ -250,6 +258,7 @@ class RolloutEngine:
                          joint_qpos=robot.joint_qpos.astype(np.int64), joint_dof=robot.joint_dof.astype(np.int64),
                          torso_touch=int(robot.torso_touch_adr), actuator=robot.actuator.astype(np.int64))
         self._alloc(batch_size, n_corrections=1, n_random=1)
+        self._bind()
 
     # ---------------------------------------------------------- state arrays
     def _alloc(self, n: int, n_corrections: int, n_random: int) -> None:
@@ -269,7 +278,8 @@ class RolloutEngine:
                 ("meas_hip", (n, 4, 3), f8), ("meas_hipv", (n, 4, 3), f8), ("meas_foot", (n, 4, 3), f8),
                 ("meas_q", (n, 12), f8), ("meas_qd", (n, 12), f8), ("meas_bias", (n, 12), f8),
                 ("grounded", (n, 4), b1), ("command", (n, 3), f8), ("twist", (n, 6), f8), ("query", (n, 4), b1),
-                ("features", (n, 4, 12), f8), ("foothold", (n, 4, 2), f8), ("learned", (n, 4, 2), f8),
+                ("mirror_signs", (n, 12), f8), ("q_x", (4 * n, 12), f8), ("q_y", (4 * n, 2), f8),
+                ("q_pos", (n, 4), i8), ("foothold", (n, 4, 2), f8),
                 ("support", (n, 4), b1), ("tau", (n, 12), f8), ("ffd", (n, 12), f8), ("qp_h", (n, 12, 12), f8),
                 ("qp_g", (n, 12), f8), ("qp_n", (n,), i8), ("qp_legs", (n, 4), i8), ("qp_todo", (n,), b1),
                 ("prog", (n, K.P_SIZE), f8), ("corr", (n, n_corrections, 2), f8), ("corr_first", (n,), i8),
@@ -286,6 +296,7 @@ class RolloutEngine:
         for name, need in (("corr", n_corrections), ("rnd", n_random)):
             if s[name].shape[1] < need:
                 s[name] = np.zeros((self.batch_size, need, 2))
+        self._bind()
 
     # ---------------------------------------------------------- jobs in and out
     def _start(self, slots: list[int], jobs: list[tuple[Case, FootholdPolicy, Program]]) -> None:
@@ -298,6 +309,7 @@ class RolloutEngine:
         lim = c[K.C_CMD_MAX:K.C_CMD_MAX + 3]
         for i, (case, policy, prog) in zip(slots, jobs):
             policy.reset()
+            policy.start_run(case.run_seed)
             K.gait_reset(i, case.initial_cycle_phase, c, s["gphase"], s["gcycle"], s["gduty"], s["gadapt"],
                          s["in_stance"], s["stance_ph"], s["swing_ph"])
             target = [float(v) for v in case.command]
@@ -324,20 +336,25 @@ class RolloutEngine:
             s["target"][i] = feet
             s["foot_prev"][i] = feet
             s["prog"][i] = prog.row
+            s["mirror_signs"][i] = prog.mirror_signs
             s["corr_n"][i] = len(prog.corrections)
             s["corr_first"][i] = prog.first_event
             if len(prog.corrections):
                 s["corr"][i, :len(prog.corrections)] = prog.corrections
-            if prog.random is not None:
-                sigma, seed = prog.random
-                n = s["rnd"].shape[1]
-                s["rnd"][i] = [sigma * np.random.default_rng((seed, e)).standard_normal(2) for e in range(n)]
+            if prog.draws is not None:
+                n = self._n_events(case)
+                s["rnd"][i, :n] = prog.draws(case.run_seed, n)
                 s["n_rnd"][i] = n
             imp = case.impulse
             s["imp"][i] = (imp.ix_nsec, imp.iy_nsec, imp.time_s, imp.duration_s, 1.0) if imp is not None else 0.0
             s["imp_phase"][i] = math.nan
             s["n_ticks"][i] = int(round(case.end_s / self.dt))
             s["window_tick"][i] = int(round(case.window_start_s / self.dt))
+
+    def _n_events(self, case: Case) -> int:
+        """More swing events than ``case`` can have: four lift-offs per gait cycle at its shortest."""
+        g = self.config.controller.gait
+        return int(4 * case.end_s / min(g.cycle_at_max_s, g.cycle_at_rest_s)) + 16
 
     def _result(self, i: int, case: Case, diverged_in_step: bool) -> RolloutResult:
         s, k = self.s, self._k
@@ -365,6 +382,20 @@ class RolloutEngine:
             events={name: int(s["events"][i, j]) for j, name in enumerate(EVENT_NAMES)},
             first_window_swing_event=int(s["first_window_event"][i]), swing_events=int(s["next_event"][i]))
 
+    def distribute_forces(self, foot_rel: np.ndarray, wrench: np.ndarray) -> np.ndarray:
+        """The engine's contact force distribution for one stance (``foot_rel`` (n, 3), world, m; ``wrench``
+        [F; T]): the compiled unconstrained solve, or quadprog where a constraint is active, as the tick
+        does. Forces (n, 3), N: for the tests against the serial path and the reference solver."""
+        rel = np.zeros((4, 3))
+        n = len(foot_rel)
+        rel[:n] = foot_rel
+        h, g, f = np.zeros((12, 12)), np.zeros(12), np.zeros(12)
+        if not K.force_distribution(n, rel, np.asarray(wrench, dtype=float), self._c, *self._blas, h, g, f):
+            nv = 3 * n
+            f[:nv] = quadprog.solve_qp(np.ascontiguousarray(h[:nv, :nv]), g[:nv].copy(), self._dist._c[n],
+                                       self._dist._b[n], 0)[0]
+        return f[:3 * n].reshape(n, 3)
+
     # ---------------------------------------------------------- the loop
     def run(self, jobs: Sequence[tuple[Case, FootholdPolicy]],
             progress: Callable[[int, RolloutResult], Any] | None = None) -> list[RolloutResult]:
@@ -378,16 +409,18 @@ class RolloutEngine:
             prog = program_of(policy)
             compiled.append(prog)
             n_corr = max(n_corr, len(prog.corrections))
-            if prog.random is not None:  # a table of the random corrections, one per swing event
-                cycle = self.config.controller.gait.cycle_at_max_s
-                n_rnd = max(n_rnd, int(4 * case.end_s / min(cycle, self.config.controller.gait.cycle_at_rest_s)) + 16)
+            if prog.draws is not None:  # a table of the drawn corrections, one per swing event
+                n_rnd = max(n_rnd, self._n_events(case))
         self._grow_tables(n_corr, n_rnd)
         results: list[RolloutResult | None] = [None] * len(jobs)
         queue = deque(range(len(jobs)))
         slot_job = [-1] * self.batch_size
         free = list(range(self.batch_size))
-        s, f, c, k, idx = self.s, self._f, self._c, self._k, self._idx
-        while queue or any(j >= 0 for j in slot_job):
+        wall = self.s["wall"]
+        ids = np.zeros(0, dtype=np.int64)
+        maps: list[tuple[Callable, list[int] | None]] = []
+        changed = True
+        while True:
             if queue and free:
                 starting = []
                 while queue and free:
@@ -395,43 +428,80 @@ class RolloutEngine:
                 self._start([sl for sl, _ in starting], [(jobs[j][0], jobs[j][1], compiled[j]) for _, j in starting])
                 for sl, j in starting:
                     slot_job[sl] = j
-            ids = np.array([sl for sl in range(self.batch_size) if slot_job[sl] >= 0], dtype=np.int64)
+                changed = True
+            if changed:  # the members (and their learned maps) change only when jobs end or start
+                ids = np.array([sl for sl in range(self.batch_size) if slot_job[sl] >= 0], dtype=np.int64)
+                if not len(ids):
+                    break
+                maps = self._maps(ids, [compiled[slot_job[i]] for i in ids])
+                changed = False
             t0 = time.perf_counter()
-            ended_now = self._tick(ids, slot_job, compiled)
-            share = (time.perf_counter() - t0) / max(len(ids), 1)
-            s["wall"][ids] += share
-            for sl, diverged_in_step in ended_now:
-                j = slot_job[sl]
-                results[j] = self._result(sl, jobs[j][0], diverged_in_step)
-                slot_job[sl] = -1
-                free.append(sl)
-                if progress is not None:
-                    progress(j, results[j])
-            free.sort()
+            ended_now = self._tick(ids, maps)
+            wall[ids] += (time.perf_counter() - t0) / len(ids)
+            if ended_now:
+                for sl, diverged_in_step in ended_now:
+                    j = slot_job[sl]
+                    results[j] = self._result(sl, jobs[j][0], diverged_in_step)
+                    slot_job[sl] = -1
+                    free.append(sl)
+                    if progress is not None:
+                        progress(j, results[j])
+                free.sort()
+                changed = True
         return results  # type: ignore[return-value]
 
-    def _tick(self, ids: np.ndarray, slot_job: list[int], compiled: list[Program]) -> list[tuple[int, bool]]:
-        """One control tick of the members ``ids``; returns the members that ended (slot, diverged in step)."""
+    @staticmethod
+    def _maps(ids: np.ndarray, progs: list[Program]) -> list[tuple[Callable, list[int] | None]]:
+        """The learned maps of the members ``ids``: (map, its members, or None when it is the only one)."""
+        groups: dict[int, tuple[Callable, list[int]]] = {}
+        for i, prog in zip(ids, progs):
+            if prog.learned is not None:  # a bound method (e.g. a model's predict_each): its object's identity
+                key = id(getattr(prog.learned, "__self__", prog.learned))
+                groups.setdefault(key, (prog.learned, []))[1].append(int(i))
+        if len(groups) == 1:
+            return [(next(iter(groups.values()))[0], None)]
+        return list(groups.values())
+
+    def _bind(self) -> None:
+        """The kernels' argument tuples (the arrays never move; ``_grow_tables`` rebinds)."""
         s, f, c, k, idx = self.s, self._f, self._c, self._k, self._idx
-        K.impulses(ids, f["time"], self.dt, s["meas_r"], s["imp"], s["imp_state"], s["imp_force"], s["imp_applied"],
-                   f["xfrc_applied"], idx["base_body"], s["gphase"], s["imp_phase"])
-        K.pre(ids, c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"],
-              f["xmat"], f["xpos"], f["site_xpos"], f["sensordata"], f["qpos"], f["qvel"], f["qfrc_bias"], f["time"],
-              idx["base_body"], idx["hip_body"], idx["foot_site"], idx["touch_adr"], idx["joint_qpos"],
-              idx["joint_dof"], s["ticks"], s["gphase"], s["gcycle"], s["gduty"], s["gadapt"], s["in_stance"],
-              s["stance_ph"], s["swing_ph"], s["cmd_target"], s["cmd_current"], s["prev_stance"], s["liftoff_off"],
-              s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"], s["next_event"],
-              s["swing_event"], s["meas_r"], s["meas_base"], s["meas_att"], s["meas_hip"], s["meas_hipv"],
-              s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"], s["twist"],
-              s["query"], s["features"], s["foothold"], s["support"])
-        self._learned(ids, slot_job, compiled)
-        K.post(ids, c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"], f["subtree_com"],
-               idx["base_body"], s["gduty"], s["in_stance"], s["stance_ph"], s["swing_ph"], s["prev_stance"],
-               s["liftoff_off"], s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"],
-               s["swing_event"], s["have_prev"], s["q_des_prev"], s["meas_r"], s["meas_base"], s["meas_att"],
-               s["meas_hip"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"],
-               s["query"], s["learned"], s["foothold"], s["support"], s["tau"], s["ffd"], s["qp_h"], s["qp_g"],
-               s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas)
+        self._impulse_args = (f["time"], self.dt, s["meas_r"], s["imp"], s["imp_state"], s["imp_force"],
+                              s["imp_applied"], f["xfrc_applied"], idx["base_body"], s["gphase"], s["imp_phase"])
+        self._pre_args = (
+            c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"],
+            f["xmat"], f["xpos"], f["site_xpos"], f["sensordata"], f["qpos"], f["qvel"], f["qfrc_bias"], f["time"],
+            idx["base_body"], idx["hip_body"], idx["foot_site"], idx["touch_adr"], idx["joint_qpos"],
+            idx["joint_dof"], s["ticks"], s["gphase"], s["gcycle"], s["gduty"], s["gadapt"], s["in_stance"],
+            s["stance_ph"], s["swing_ph"], s["cmd_target"], s["cmd_current"], s["prev_stance"], s["liftoff_off"],
+            s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"], s["next_event"],
+            s["swing_event"], s["meas_r"], s["meas_base"], s["meas_att"], s["meas_hip"], s["meas_hipv"],
+            s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"], s["twist"],
+            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"])
+        self._post_args = (
+            c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"], f["subtree_com"],
+            idx["base_body"], s["gduty"], s["in_stance"], s["stance_ph"], s["swing_ph"], s["prev_stance"],
+            s["liftoff_off"], s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"],
+            s["swing_event"], s["have_prev"], s["q_des_prev"], s["meas_r"], s["meas_base"], s["meas_att"],
+            s["meas_hip"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"],
+            s["query"], s["q_y"], s["q_pos"], s["foothold"], s["support"], s["tau"], s["ffd"], s["qp_h"], s["qp_g"],
+            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas)
+        self._finish_args = (c, s["meas_r"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["support"],
+                             s["qp_n"], s["qp_legs"], s["ffd"], s["tau"], s["slipping"], s["foot_prev"], s["events"],
+                             s["act_torque"], f["ctrl"], s["ticks"], s["mode"])
+        self._after_args = (k, f["qpos"], f["qvel"], f["sensordata"], idx["torso_touch"], self._warning, self._bad,
+                            f["actuator_force"], idx["actuator"], s["meas_r"], s["meas_q"], s["meas_qd"], s["twist"],
+                            s["meas_base"], s["meas_att"], s["cmd_target"], s["tick"], s["window_tick"], s["n_ticks"],
+                            s["cost_raw"], s["failure"], s["failure_tick"], self.dt, s["next_event"],
+                            s["first_window_event"])
+
+    def _tick(self, ids: np.ndarray, maps: list[tuple[Callable, list[int] | None]]) -> list[tuple[int, bool]]:
+        """One control tick of the members ``ids``; returns the members that ended (slot, diverged in step)."""
+        s = self.s
+        K.impulses(ids, *self._impulse_args)
+        nq = K.pre(ids, *self._pre_args)
+        if nq:
+            self._learned(ids, maps, nq)
+        K.post(ids, *self._post_args)
         ended: list[tuple[int, bool]] = []
         todo = ids[s["qp_todo"][ids]]
         if len(todo):  # the constrained force distributions: quadprog, as the serial path solves them
@@ -441,8 +511,7 @@ class RolloutEngine:
                 nv = 3 * n
                 try:
                     forces = quadprog.solve_qp(np.ascontiguousarray(s["qp_h"][i, :nv, :nv]), s["qp_g"][i, :nv].copy(),
-                                               self._dist._c[n],
-                                               self._dist._b[n], 0)[0]
+                                               self._dist._c[n], self._dist._b[n], 0)[0]
                 except ValueError:  # NaN / inf in the problem: the member diverged inside the controller
                     s["failure"][i] = K.F_DIVERGED
                     s["failure_tick"][i] = s["tick"][i]
@@ -453,13 +522,12 @@ class RolloutEngine:
                     leg = int(s["qp_legs"][i, kk])
                     s["ffd"][i, 3 * leg:3 * leg + 3] = forces[3 * kk:3 * kk + 3]
             ids = ids[keep]
-        K.finish(ids, c, s["meas_r"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["support"],
-                 s["qp_n"], s["qp_legs"], s["ffd"], s["tau"], s["slipping"], s["foot_prev"], s["events"],
-                 s["act_torque"], f["ctrl"], s["ticks"], s["mode"])
+        K.finish(ids, *self._finish_args)
         if not len(ids):
             return ended
-        try:
-            self.batch.step(ids, nstep=self.substeps, stage=mujoco.mjtStage.mjSTAGE_VEL.value)
+        try:  # (None: every member, which spares MuJoCo's check of the ids)
+            self.batch.step(None if len(ids) == self.batch_size else ids, nstep=self.substeps,
+                            stage=mujoco.mjtStage.mjSTAGE_VEL.value)
         except mjbatch.SimulationError as exc:  # MuJoCo raised for some members: they diverged
             bad = set(int(v) for v in exc.ids)
             for i in bad:
@@ -467,31 +535,21 @@ class RolloutEngine:
                 s["failure_tick"][i] = s["tick"][i]
                 ended.append((i, True))
             ids = np.array([i for i in ids if int(i) not in bad], dtype=np.int64)
-        n_end = K.after(ids, k, f["qpos"], f["qvel"], f["sensordata"], idx["torso_touch"], self._warning, self._bad,
-                        f["actuator_force"], idx["actuator"], s["meas_r"], s["meas_q"], s["meas_qd"], s["twist"],
-                        s["meas_base"], s["meas_att"], s["cmd_target"], s["tick"], s["window_tick"], s["n_ticks"],
-                        s["cost_raw"], s["failure"], s["failure_tick"], self.dt, s["next_event"],
-                        s["first_window_event"])
-        if n_end:
+        if K.after(ids, *self._after_args):
+            failure, tick, n_ticks = s["failure"], s["tick"], s["n_ticks"]
             for i in ids:
-                if s["failure"][i] != K.F_NONE or s["tick"][i] >= s["n_ticks"][i]:
+                if failure[i] != K.F_NONE or tick[i] >= n_ticks[i]:
                     ended.append((int(i), False))
         return ended
 
-    def _learned(self, ids: np.ndarray, slot_job: list[int], compiled: list[Program]) -> None:
-        """The learned part of the members' footholds: one call of each learned map on all its queries."""
+    def _learned(self, ids: np.ndarray, maps: list[tuple[Callable, list[int] | None]], nq: int) -> None:
+        """The learned part of the members' footholds: each learned map once, on all its packed queries."""
         s = self.s
-        groups: dict[int, tuple[Callable, list[int]]] = {}
-        for i in ids:
-            prog = compiled[slot_job[i]]
-            if prog.learned is not None:
-                groups.setdefault(id(prog.learned), (prog.learned, []))[1].append(int(i))
-        for fn, members in groups.values():
-            m = np.array(members, dtype=np.int64)
-            q = s["query"][m]
-            rows, legs = np.nonzero(q)
-            if not len(rows):
-                continue
-            X = s["features"][m[rows], legs]
-            Y = fn(X, legs)
-            s["learned"][m[rows], legs] = Y
+        if len(maps) == 1 and maps[0][1] is None:  # one map for the whole batch (the usual case)
+            s["q_y"][:nq] = maps[0][0](s["q_x"][:nq])
+            return
+        query, q_pos = s["query"], s["q_pos"]
+        for fn, members in maps:
+            rows = [int(q_pos[i, leg]) for i in members for leg in range(4) if query[i, leg]]
+            if rows:
+                s["q_y"][rows] = fn(s["q_x"][rows])

@@ -51,8 +51,9 @@ P_GX, P_GY, P_CLAMP_IP = 0, 1, 2
 P_S1, P_S1_OUT, P_S1_FF, P_S1_FH, P_S1_CLAMP = 3, 4, 5, 6, 7
 P_LEARNED, P_LEARNED_DIRECT, P_LEARNED_CLAMP = 8, 9, 10
 P_S2, P_S2_OUT, P_S2_FF, P_S2_FH, P_S2_CLAMP = 11, 12, 13, 14, 15
-P_CORR, P_RANDOM, P_RANDOM_CLAMP = 16, 17, 18
-P_SIZE = 19
+P_CORR, P_RANDOM, P_RANDOM_CLAMP, P_RANDOM_MIRROR = 16, 17, 18, 19
+P_LEARNED_MIRROR = 20  # the learned map works in the left legs' frame: mirror the right legs' features and y
+P_SIZE = 21
 
 # ---- failure codes (engine.FAILURE_REASONS)
 F_NONE, F_DIVERGED, F_TORSO, F_LOW, F_TILT = 0, 1, 2, 3, 4
@@ -98,11 +99,14 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
         ticks, gphase, gcycle, gduty, gadapt, in_stance, stance_ph, swing_ph, cmd_target, cmd_current,
         prev_stance, liftoff_off, target, early, late, grounded_prev, mode, events, next_event, swing_event,
         meas_r, meas_base, meas_att, meas_hip, meas_hipv, meas_foot, meas_q, meas_qd, meas_bias, grounded,
-        command, twist, query, features, foothold, support):
+        command, twist, query, foothold, support, mirror_signs, q_x, q_pos):
     """Measure, command and gait, the leg state machine up to the foothold queries, the footholds of the
-    rule-based part of every member's program (the learned part is added by the caller between
-    :func:`pre` and :func:`post`), and each queried leg's 12 features (unmirrored)."""
+    rule-based part of every member's program, and for the members with a learned part the queried
+    legs' 12 features (the paper's X, mirrored for the right legs where the map wants it), packed into
+    ``q_x`` (row ``q_pos[i, leg]``; the caller evaluates the map between :func:`pre` and :func:`post`).
+    Returns the number of rows packed."""
     dt = c[C_DT]
+    nq = 0
     for i in ids:
         # ---- measure (TrotController._measure)
         b = base_body
@@ -248,10 +252,15 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
             foothold[i, leg, 0] = ax
             foothold[i, leg, 1] = ay
             if p[P_LEARNED] != 0.0:  # the paper's 12 features (FootholdState.features)
-                features[i, leg, 0] = vbx; features[i, leg, 1] = vby; features[i, leg, 2] = vbz
-                features[i, leg, 3] = wbx; features[i, leg, 4] = wby; features[i, leg, 5] = wbz
-                features[i, leg, 6] = base_height; features[i, leg, 7] = roll; features[i, leg, 8] = pitch
-                features[i, leg, 9] = cvx; features[i, leg, 10] = cwz; features[i, leg, 11] = phi
+                x = q_x[nq]
+                x[0] = vbx; x[1] = vby; x[2] = vbz; x[3] = wbx; x[4] = wby; x[5] = wbz
+                x[6] = base_height; x[7] = roll; x[8] = pitch; x[9] = cvx; x[10] = cwz; x[11] = phi
+                if p[P_LEARNED_MIRROR] != 0.0 and (leg == 1 or leg == 3):
+                    for kk in range(12):
+                        x[kk] = x[kk] * mirror_signs[i, kk]
+                q_pos[i, leg] = nq
+                nq += 1
+    return nq
 
 
 @njit(cache=True)
@@ -273,8 +282,8 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
          gduty, in_stance, stance_ph, swing_ph, prev_stance, liftoff_off, target, early, late,
          grounded_prev, mode, events, swing_event, have_prev, q_des_prev,
          meas_r, meas_base, meas_att, meas_hip, meas_foot, meas_q, meas_qd, meas_bias, grounded, command,
-         query, learned, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv):
-    """The rest of the program (learned output from ``learned``, offsets, corrections, random), swing
+         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv):
+    """The rest of the program (the learned map's output from ``q_y``, offsets, corrections, random), swing
     targets, position-mode legs (IK + PD), virtual model control and the force distribution's
     unconstrained solve; ``qp_todo[i]`` marks members whose QP needs the active-set solver (the caller's
     quadprog), ``qp_h`` / ``qp_g`` hold their problem."""
@@ -290,12 +299,16 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
             ax = foothold[i, leg, 0]
             ay = foothold[i, leg, 1]
             if p[P_LEARNED] != 0.0:  # SLFNFootholdPolicy: clip(model + base)
+                lx = q_y[q_pos[i, leg], 0]
+                ly = q_y[q_pos[i, leg], 1]
+                if p[P_LEARNED_MIRROR] != 0.0 and (leg == 1 or leg == 3):
+                    ly = -ly
                 if p[P_LEARNED_DIRECT] != 0.0:
-                    ax = learned[i, leg, 0]
-                    ay = learned[i, leg, 1]
+                    ax = lx
+                    ay = ly
                 else:
-                    ax = learned[i, leg, 0] + ax
-                    ay = learned[i, leg, 1] + ay
+                    ax = lx + ax
+                    ay = ly + ay
                 ax = _clamp(ax, p[P_LEARNED_CLAMP])
                 ay = _clamp(ay, p[P_LEARNED_CLAMP])
             if p[P_S2] != 0.0:
@@ -305,13 +318,17 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                 if 0 <= kk < corr_n[i]:
                     ax = ax + corr[i, kk, 0]
                     ay = ay + corr[i, kk, 1]
-            if p[P_RANDOM] != 0.0:  # RandomCorrectionIPPolicy: clip(IP + N(0, sigma^2) of this swing)
+            if p[P_RANDOM] != 0.0:  # a drawn correction per swing (RandomCorrectionIPPolicy, the null model)
                 ev = swing_event[i, leg]
                 if ev < 0 or ev >= n_rnd[i]:
-                    ax = math.nan  # not drawn: the engine's table is too short (it raises before this)
+                    ax = math.nan  # not drawn: the engine's table is too short (it is sized to the case)
                 else:
-                    ax = _clamp(ax + rnd[i, ev, 0], p[P_RANDOM_CLAMP])
-                    ay = _clamp(ay + rnd[i, ev, 1], p[P_RANDOM_CLAMP])
+                    rx = rnd[i, ev, 0]
+                    ry = rnd[i, ev, 1]
+                    if p[P_RANDOM_MIRROR] != 0.0 and (leg == 1 or leg == 3):
+                        ry = -ry  # drawn in the left legs' frame
+                    ax = _clamp(ax + rx, p[P_RANDOM_CLAMP])
+                    ay = _clamp(ay + ry, p[P_RANDOM_CLAMP])
             foothold[i, leg, 0] = ax
             foothold[i, leg, 1] = ay
             phi = swing_ph[i, leg]
@@ -384,45 +401,64 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                                                 meas_att, meas_foot, command, subtree_com, base_body)
         px = meas_base[i, 0]; py = meas_base[i, 1]; pz = meas_base[i, 2]
         nv = 3 * n
-        # A^T (3n x 6): identity blocks and the cross-product entries; A^T 2S; then H = (A^T 2S) A and
-        # g = (A^T 2S) w with numpy's own BLAS calls, as ContactForceDistribution.solve_list makes them
-        at = np.zeros((12, 6))
-        as_ = np.zeros((12, 6))
-        wr = np.empty(6)
+        rel = np.empty((4, 3))
         for kk in range(n):
             leg = qp_legs[i, kk]
-            x = meas_foot[i, leg, 0] - px
-            y = meas_foot[i, leg, 1] - py
-            z = meas_foot[i, leg, 2] - pz
-            jr = 3 * kk
-            at[jr, 0] = 1.0; at[jr + 1, 1] = 1.0; at[jr + 2, 2] = 1.0
-            at[jr, 4] = z; at[jr, 5] = -y
-            at[jr + 1, 3] = -z; at[jr + 1, 5] = x
-            at[jr + 2, 3] = y; at[jr + 2, 4] = -x
-        for a in range(nv):
-            for cc in range(6):
-                as_[a, cc] = at[a, cc] * (2.0 * c[C_S + cc])
+            rel[kk, 0] = meas_foot[i, leg, 0] - px
+            rel[kk, 1] = meas_foot[i, leg, 1] - py
+            rel[kk, 2] = meas_foot[i, leg, 2] - pz
+        wr = np.empty(6)
         wr[0] = w0; wr[1] = w1; wr[2] = w2; wr[3] = w3; wr[4] = w4; wr[5] = w5
-        h = qp_h[i]
-        gv = qp_g[i]
-        dgemm(101, 111, 112, nv, nv, 6, 1.0, as_.ctypes, 6, at.ctypes, 6, 0.0, h.ctypes, 12)
-        dgemv(101, 111, nv, 6, 1.0, as_.ctypes, 6, wr.ctypes, 1, 0.0, gv.ctypes, 1)
-        reg = 2.0 * c[C_REG]
-        for a in range(nv):  # + 2 w I, every entry (x + 0.0 turns -0.0 into 0.0, as np.add does)
-            for bb in range(nv):
-                h[a, bb] = h[a, bb] + (reg if a == bb else 0.0)
-        # four legs: the serial path calls quadprog itself (its unconstrained step differs in the last bits
-        # from the straight-line one for 12 variables), so the engine does too
-        if n == 4 or not _unconstrained(i, nv, c, qp_h, qp_g, ffd, qp_legs):
+        f = np.empty(12)
+        solved = force_distribution(n, rel, wr, c, dgemm, dgemv, qp_h[i], qp_g[i], f)
+        if solved:
+            for kk in range(n):
+                leg = qp_legs[i, kk]
+                for a in range(3):
+                    ffd[i, 3 * leg + a] = f[3 * kk + a]
+        else:
             qp_todo[i] = True
 
 
 @njit(cache=True)
-def _unconstrained(i, nv, c, qp_h, qp_g, ffd, qp_legs):
+def force_distribution(n, rel, wrench, c, dgemm, dgemv, h, g, f):
+    """The contact force distribution of ``n`` stance feet at ``rel`` (foot minus torso origin, world, m)
+    for the torso wrench ``wrench`` [F; T]: its QP's H (into ``h``, 12 x 12, top-left 3n x 3n) and g (into
+    ``g``), formed as ContactForceDistribution.solve_list forms them (numpy's own BLAS calls ``dgemm`` /
+    ``dgemv``: A^T 2S, then H = (A^T 2S) A + 2 w I and g = (A^T 2S) w), and the unconstrained minimum
+    into ``f`` (3n). True when that minimum is the QP's solution (no constraint active); False when the
+    caller must solve the QP with quadprog (a constraint is active, H is not positive definite, or four
+    legs: the serial path calls quadprog itself for those, whose unconstrained step rounds differently)."""
+    nv = 3 * n
+    at = np.zeros((12, 6))
+    as_ = np.zeros((12, 6))
+    for kk in range(n):
+        x = rel[kk, 0]; y = rel[kk, 1]; z = rel[kk, 2]
+        jr = 3 * kk
+        at[jr, 0] = 1.0; at[jr + 1, 1] = 1.0; at[jr + 2, 2] = 1.0
+        at[jr, 4] = z; at[jr, 5] = -y
+        at[jr + 1, 3] = -z; at[jr + 1, 5] = x
+        at[jr + 2, 3] = y; at[jr + 2, 4] = -x
+    for a in range(nv):
+        for cc in range(6):
+            as_[a, cc] = at[a, cc] * (2.0 * c[C_S + cc])
+    dgemm(101, 111, 112, nv, nv, 6, 1.0, as_.ctypes, 6, at.ctypes, 6, 0.0, h.ctypes, 12)
+    dgemv(101, 111, nv, 6, 1.0, as_.ctypes, 6, wrench.ctypes, 1, 0.0, g.ctypes, 1)
+    reg = 2.0 * c[C_REG]
+    for a in range(nv):  # + 2 w I, every entry (x + 0.0 turns -0.0 into 0.0, as np.add does)
+        for bb in range(nv):
+            h[a, bb] = h[a, bb] + (reg if a == bb else 0.0)
+    if n == 4:
+        return False
+    return _unconstrained(nv, c, h, g, f)
+
+
+@njit(cache=True)
+def _unconstrained(nv, c, h, g, out):
     """The unconstrained minimum H^-1 g, computed as quadprog computes it (LINPACK-style Cholesky
     H = R^T R, R^T y = g, R x = y), if it satisfies the friction pyramid and the minimum normal force as
-    quadprog tests them (sim_bridge.force_distribution._unconstrained_solver); the forces go to
-    ``ffd`` (world, per leg). False when a constraint is violated or H is not positive definite."""
+    quadprog tests them: then it is quadprog's solution, bit for bit. Into ``out``; False when a
+    constraint is violated or H is not positive definite."""
     r = np.zeros((12, 12))
     b = np.zeros(12)
     for j in range(nv):
@@ -430,11 +466,11 @@ def _unconstrained(i, nv, c, qp_h, qp_g, ffd, qp_legs):
             acc = 0.0
             for ii in range(k):
                 acc = acc + r[ii, k] * r[ii, j]
-            r[k, j] = (qp_h[i, k, j] - acc) / r[k, k]
+            r[k, j] = (h[k, j] - acc) / r[k, k]
         acc = 0.0
         for ii in range(j):
             acc = acc + r[ii, j] * r[ii, j]
-        s = qp_h[i, j, j] - acc
+        s = h[j, j] - acc
         if s <= 0.0:
             return False
         r[j, j] = math.sqrt(s)
@@ -442,7 +478,7 @@ def _unconstrained(i, nv, c, qp_h, qp_g, ffd, qp_legs):
         acc = 0.0
         for ii in range(k):
             acc = acc + r[ii, k] * b[ii]
-        b[k] = (qp_g[i, k] - acc) / r[k, k]
+        b[k] = (g[k] - acc) / r[k, k]
     for k in range(nv - 1, -1, -1):
         b[k] /= r[k, k]
         nb = -b[k]
@@ -457,10 +493,8 @@ def _unconstrained(i, nv, c, qp_h, qp_g, ffd, qp_legs):
         if (z - fmin <= neg_vsmall or m - x <= neg_vsmall or m + x <= neg_vsmall or m - y <= neg_vsmall
                 or m + y <= neg_vsmall):
             return False
-    for k in range(nv // 3):
-        leg = qp_legs[i, k]
-        for a in range(3):
-            ffd[i, 3 * leg + a] = b[3 * k + a]
+    for k in range(nv):
+        out[k] = b[k]
     return True
 
 

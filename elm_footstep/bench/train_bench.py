@@ -1,4 +1,5 @@
-"""Trainer throughput on one core: rollouts per second (the paper preset's optimisation window), the
+"""Trainer throughput on one core: rollouts per second (the paper preset's optimisation window) of the
+batched rollout engine beside today's serial path and bare MuJoCo (target: engine >= 0.6 x bare), the
 median case optimisation (CMA-ES + final rollouts + bag) of a preset, with and without warm starts,
 the OP-ELM fit time, and from these the time the ``paper`` preset needs.
 
@@ -15,11 +16,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", help="write the figures to this JSON file")
     parser.add_argument("--preset", default="tiny", help="preset whose case optimisation is timed (default tiny)")
     parser.add_argument("--cases", type=int, default=4, help="cases optimised, cold and warm (default 4)")
-    parser.add_argument("--rollouts", type=int, default=6, help="rollouts timed for the rollout rate (default 6)")
+    parser.add_argument("--rollouts", type=int, default=10,
+                        help="rollouts timed for each rollout rate: engine, serial, bare MuJoCo (default 10)")
     parser.add_argument("--fit-tuples", type=int, default=10000, help="tuples of the timed OP-ELM fit")
     parser.add_argument("--fit-pool", type=int, default=3000, help="sigmoid pool of the timed fit")
     parser.add_argument("--fit-kernels", type=int, default=300, help="kernels of the timed fit")
-    parser.add_argument("--cores", type=int, default=4, help="cores of the paper-preset estimate (the paper: 4)")
+    parser.add_argument("--cores", type=int, default=2, help="cores of the paper-preset estimate (default 2: this "
+                                                         "machine; the paper: 4)")
     parser.add_argument("--seed", type=int, default=1)
 
 
@@ -43,18 +46,47 @@ def run(args: argparse.Namespace) -> int:
     preset = load_preset(args.preset)
     sim = current_worker().simulation()
 
-    # 1. rollout rate at the paper preset's optimisation window (IP rule, one core)
-    cases = [c.case for c in sample_campaign(replace(paper, n_cases=args.rollouts), args.seed)]
-    sim.run(replace(cases[0], duration_s=0.2))  # warm caches
+    # 1. rollout rates on one core, the same cases (one rollout = a paper-preset case: the warm-up and the
+    # 5 s window after the push), the shipped model's policy: the rollout engine at the trainer's batch
+    # (one CMA-ES generation of the paper preset: popsize members), today's serial path (one
+    # Simulation), and bare MuJoCo on the same model for the same simulated time with zero control
+    import mujoco
+
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.policies import make_policy
+    from sim_bridge import Simulation
+    from sim_bridge.engine import RolloutEngine
+
+    model_path = shipped_model()
+    policy_name = str(model_path) if model_path is not None else "ip"
+    cases = [replace(c.case, duration_s=paper.opt_duration_s)
+             for c in sample_campaign(replace(paper, n_cases=args.rollouts), args.seed)]
+    engine = RolloutEngine(sim.config, batch_size=paper.popsize)
+    policy = make_policy(policy_name)
+    engine.run([(replace(cases[0], duration_s=0.1), policy)])  # compile / load the kernels
     t0 = time.perf_counter()
-    sim_s = 0.0
-    for c in cases:
-        r = sim.run(replace(c, duration_s=paper.opt_duration_s))
-        sim_s += r.sim_time_s
-    rollout_wall = (time.perf_counter() - t0) / len(cases)
-    rate = 1.0 / rollout_wall
-    log.info("rollouts of the paper window (%.1f s after the impulse): %.2f /s/core (real-time factor %.1f)",
-             paper.opt_duration_s, rate, sim_s / (rollout_wall * len(cases)))
+    results = engine.run([(c, policy) for c in cases])
+    engine_wall = (time.perf_counter() - t0) / len(cases)
+    sim_s = sum(r.sim_time_s for r in results) / len(cases)
+    serial = Simulation(sim.config, policy=make_policy(policy_name))
+    serial.run(replace(cases[0], duration_s=0.2))
+    t0 = time.perf_counter()
+    serial_results = [serial.run(c) for c in cases]
+    serial_wall = (time.perf_counter() - t0) / len(cases)
+    same = all(a.cost == b.cost and a.failed == b.failed for a, b in zip(results, serial_results))
+    bare_model = engine.model
+    d = mujoco.MjData(bare_model)
+    n_steps = int(round(sim_s / bare_model.opt.timestep))
+    t0 = time.perf_counter()
+    for _ in cases:
+        mujoco.mj_resetDataKeyframe(bare_model, d, bare_model.key("stand").id)
+        for _ in range(n_steps):
+            mujoco.mj_step(bare_model, d)
+    bare_wall = (time.perf_counter() - t0) / len(cases)
+    rate, rate_serial, rate_bare = 1.0 / engine_wall, 1.0 / serial_wall, 1.0 / bare_wall
+    rollout_wall = engine_wall
+    log.info("rollouts of %.1f s: engine %.2f /s/core (batch %d), serial %.2f, bare MuJoCo %.2f; engine = serial: %s",
+             sim_s, rate, paper.popsize, rate_serial, rate_bare, same)
 
     # 2. case optimisation, cold then warm (leave-one-out neighbours), on the preset's cases
     bench_cases = sample_campaign(replace(preset, n_cases=args.cases), args.seed)
@@ -92,6 +124,14 @@ def run(args: argparse.Namespace) -> int:
     paper_fit_s = mrsr_s * nm * (1000 / args.fit_kernels) + max(fit_s - mrsr_s, 0.0) * nm
     figures = {
         "rollouts_per_s_per_core": rate,
+        "rollouts_per_s_per_core_serial": rate_serial,
+        "bare_mujoco_rollouts_per_s_per_core": rate_bare,
+        "engine_over_bare_mujoco": rate / rate_bare,
+        "engine_over_serial": rate / rate_serial,
+        "engine_equals_serial": same,
+        "rollout_policy": policy_name,
+        "rollout_batch_size": paper.popsize,
+        "rollout_simulated_s": sim_s,
         "rollout_window_s": paper.opt_duration_s,
         "case_optimisation_s": case_s,
         "case_optimisation_preset": preset.name,
@@ -117,6 +157,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"{k:32s} {v:.4g}" if isinstance(v, float) else f"{k:32s} {v}")
     print(f"paper preset ({paper.n_cases} cases, <= {paper.max_evals} rollouts of {paper.opt_duration_s:.0f} s each, "
           f"{args.cores} cores): about {figures['paper_estimate_h']:.1f} h expected "
-          f"({figures['paper_estimate_h_max_evals']:.1f} h if every case uses its whole budget); the paper: 3 days")
+          f"({figures['paper_estimate_h_max_evals']:.1f} h if every case uses its whole budget; target <= 2.5 h on 2 cores); "
+          f"the paper: 3 days on 4 cores")
+    print(f"rollouts per s per core: engine {rate:.2f} (batch {paper.popsize}), serial {rate_serial:.2f}, bare MuJoCo "
+          f"{rate_bare:.2f}: engine / bare = {rate / rate_bare:.2f} (target >= 0.6), engine / serial = "
+          f"{rate / rate_serial:.2f}; engine rollouts equal the serial ones: {same}")
     write_json(args.json, figures)
     return 0

@@ -204,9 +204,14 @@ class SLFN:
         if not exact:
             return np.array([self.predict_one(x) for x in X]).reshape(n, self.n_outputs)
         k = self.kernels.n_sigmoid
-        xb = np.ones((n, self._d + 1), dtype=np.float32)
+        bufs = getattr(self._tls, "each", None)  # per-thread buffers, grown to the largest batch seen
+        if bufs is None or bufs[0].shape[0] < n:
+            cap = max(n, 2 * bufs[0].shape[0] if bufs is not None else 16)
+            bufs = self._tls.each = (np.ones((cap, self._d + 1), dtype=np.float32),
+                                     np.ones((cap, k + 1), dtype=np.float32))
+        xb, hb = bufs[0][:n], bufs[1][:n]
         xb[:, :self._d] = X
-        hb = np.ones((n, k + 1), dtype=np.float32)
+        hb[:, k] = 1.0
         out = np.empty((n, self.n_outputs))
         _first_layer(sgemv, xb, self._one_WbT, hb)
         np.tanh(hb[:, :k], out=hb[:, :k])  # row by row over k contiguous values, as predict_one's call

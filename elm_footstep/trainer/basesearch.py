@@ -7,8 +7,8 @@ numbers of the ``ip-stance`` rule (:data:`elm_footstep.policies.FAMILIES`: every
 ``outward_m`` outward and ``forward_front_m`` / ``forward_hind_m`` forward, on the IP rule with the
 forward and lateral feedback gains ``gain_x`` / ``gain_y``), minimising the mean eq. (9) cost of the
 cases, failures included (their failure cost), so a rule cannot look cheap by falling in the hard
-cases. Every candidate runs the same cases (common random numbers), in a process pool that keeps one
-Simulation per worker.
+cases. Every candidate runs the same cases (common random numbers), in a process pool whose workers run them on
+their rollout engine (sim_bridge.engine).
 
 The result's ``mean`` (CMA-ES's distribution mean) is the estimate to use: the best sample of a
 generation is partly luck of the particular cases. The trainer presets take it as ``base_outward_m``,
@@ -31,7 +31,7 @@ from sim_bridge.footholds import STANCE_RULE_PARAMETERS
 
 from ..policies import stance_name
 from ..protocol import ProtocolParameters, sample_cases
-from ..worker import current as current_worker, init_worker
+from ..worker import BATCH_SIZE, current as current_worker, init_worker
 
 logger = logging.getLogger(__name__)
 
@@ -70,10 +70,10 @@ class Score:
                 "failure_rate": self.failure_rate, "mean_cost_success": self.mean_cost_success}
 
 
-def _run(arg: tuple[str, SimConfig, Case]) -> tuple[float, bool]:
-    spec, config, case = arg
-    r = current_worker(config).run(case, spec)
-    return float(r.cost), bool(r.failed)
+def _run(arg: tuple[SimConfig, list[tuple[str, Case]]]) -> list[tuple[float, bool]]:
+    """(cost, failed) of each (rule, case) job of a chunk, on the worker's rollout engine."""
+    config, jobs = arg
+    return [(float(r.cost), bool(r.failed)) for r in current_worker(config).run_many([(c, spec) for spec, c in jobs])]
 
 
 class _Runner:
@@ -88,11 +88,13 @@ class _Runner:
             self.pool = ProcessPoolExecutor(max_workers=workers, initializer=init_worker, initargs=(config,))
 
     def score(self, xs: Sequence[Sequence[float]]) -> list[Score]:
-        args = [(stance_spec(x), self.config, c) for x in xs for c in self.cases]
+        jobs = [(stance_spec(x), c) for x in xs for c in self.cases]
+        size = max(1, min(4 * BATCH_SIZE, -(-len(jobs) // (4 * self.workers))))
+        chunks = [(self.config, jobs[s:s + size]) for s in range(0, len(jobs), size)]
         if self.pool is None:
-            res = [_run(a) for a in args]
+            res = [r for ch in chunks for r in _run(ch)]
         else:
-            res = list(self.pool.map(_run, args, chunksize=max(1, len(args) // (8 * self.workers))))
+            res = [r for part in self.pool.map(_run, chunks) for r in part]
         n = len(self.cases)
         out = []
         for i, x in enumerate(xs):

@@ -175,12 +175,14 @@ def evals_to_fraction(history: Sequence[float], fraction: float = 0.95) -> int:
 
 def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: float, bound: float,
              popsize: int, max_evals: int, patience: int, min_improvement: float, seed: int,
-             initial_cost: float, abort: Callable[[], bool] | None = None) -> tuple[np.ndarray, float, list[float]]:
+             initial_cost: float, abort: Callable[[], bool] | None = None,
+             costs_of: Callable[[list[np.ndarray]], list[float]] | None = None) -> tuple[np.ndarray, float, list[float]]:
     """CMA-ES (``cma`` package) from ``x0`` within ±``bound``; returns (best x, best cost, best-so-far history).
 
     ``initial_cost`` is the cost of the IP rule (x = 0), counted as the first evaluation; when ``x0`` is
     a warm start it is evaluated too. Stops after ``max_evals`` rollouts or ``patience`` generations
-    without a relative improvement of ``min_improvement``.
+    without a relative improvement of ``min_improvement``. ``costs_of`` (a generation's candidates at
+    once: the rollout engine's batch) gives the same numbers as ``cost_of`` candidate by candidate.
     """
     import cma
 
@@ -202,9 +204,11 @@ def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: flo
         n = min(popsize, max_evals - len(history))
         xs = es.ask()
         fs = []
+        evaluated = (costs_of([np.asarray(x) for x in xs[:n]]) if costs_of is not None
+                     else [cost_of(np.asarray(x)) for x in xs[:n]])
         for i, x in enumerate(xs):
             if i < n:
-                f = cost_of(np.asarray(x))
+                f = evaluated[i]
                 if f < best_f:
                     best_x, best_f = np.asarray(x, dtype=float).copy(), f
                 history.append(best_f)
@@ -257,7 +261,8 @@ def solve_case(task: CaseTask) -> CaseResult:
     t0 = time.perf_counter()
     parent = os.getppid()
     p = task.preset
-    sim = current_worker().simulation()
+    worker = current_worker()
+    sim = worker.simulation()  # records the bag
     base_pol = base_policy(p)  # the IP rule unless the preset names another base
     case = task.case
     opt_case = replace(case, duration_s=p.opt_duration_s)
@@ -265,21 +270,26 @@ def solve_case(task: CaseTask) -> CaseResult:
     rollout_s = 0.0
 
     def run(c: Case, policy: Any) -> Any:
+        return run_many([(c, policy)])[0]
+
+    def run_many(jobs: list[tuple[Case, Any]]) -> list[Any]:
         nonlocal rollouts, rollout_s
-        sim.policy = policy
-        r = sim.run(c)
-        rollouts += 1
-        rollout_s += r.wall_time_s
-        return r
+        results = worker.run_many(jobs)  # the rollout engine: a generation in one batch
+        rollouts += len(results)
+        rollout_s += sum(r.wall_time_s for r in results)
+        return results
 
     base = run(opt_case, base_pol)
     first_event = max(0, base.first_window_swing_event - p.events_before_impact)
 
     def cost_of(x: np.ndarray) -> float:
+        return costs_of([x])[0]
+
+    def costs_of(xs: list[np.ndarray]) -> list[float]:
         # eq. (9) plus a small quadratic penalty: corrections that do not pay are driven back to zero, so
         # the dataset does not learn the optimiser's noise
-        penalty = p.correction_penalty * float(x @ x)
-        return float(run(opt_case, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event)).cost) + penalty
+        results = run_many([(opt_case, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event)) for x in xs])
+        return [float(r.cost) + p.correction_penalty * float(x @ x) for x, r in zip(xs, results)]
 
     x0 = np.zeros(p.dimension) if task.x0 is None else np.asarray(task.x0, dtype=float)
     if x0.size != p.dimension:
@@ -287,7 +297,7 @@ def solve_case(task: CaseTask) -> CaseResult:
     sigma = p.sigma_cold_m if task.x0 is None else p.sigma_warm_m
     best_x, best_f, history = optimise(cost_of, x0, sigma, p.correction_bound_m, p.popsize, p.max_evals,
                                        p.patience_generations, p.min_improvement, task.seed * 100003 + task.index,
-                                       base.cost, abort=lambda: os.getppid() != parent)
+                                       base.cost, abort=lambda: os.getppid() != parent, costs_of=costs_of)
     if p.prune_tolerance > 0 and np.any(best_x != 0):
         best_x, best_f = prune(cost_of, best_x, best_f, p.prune_tolerance, history)
     policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)

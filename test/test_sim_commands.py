@@ -20,7 +20,7 @@ def test_trot_and_sim_benchmarks_write_their_keys(tmp_path):
     js = tmp_path / "trot.json"
     assert main(["bench", "trot", "--duration", "2.5", "--settle", "1.5", "--workers", "2", "--json", str(js)]) == 0
     f = json.loads(js.read_text())
-    assert f["cases"] == 7 and f["falls"] == 0 and 0.0 <= f["max_tracking_rms"] < 0.3
+    assert f["cases"] == 9 and f["falls"] == 0 and 0.0 <= f["max_tracking_rms"] < 0.3
     assert f["policy"] == "ip" and f["mean_cost_per_5s"] > 0.0
     js_wide = tmp_path / "trot_wide.json"  # another policy, same cases: other footholds, other figures
     assert main(["bench", "trot", "--duration", "2.5", "--settle", "1.5", "--workers", "2", "--policy", "ip-wide:0.1",

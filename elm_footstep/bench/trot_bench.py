@@ -1,20 +1,43 @@
-"""Undisturbed trotting of the simulated StarlETH under a foothold policy (default: the IP rule).
+"""Undisturbed trotting of the simulated StarlETH under a foothold policy, with the IP rule beside it.
 
-60 s of simulated time at each of v_x in {0, 0.2, 0.4, 0.6, 0.8} m/s and at omega_z = -+0.5 rad/s
-with v_x = 0.3 m/s. Tracking error after 2 s of settling: e = (v_x - v_x*, v_y - v_y*,
-r_hip (omega_z - omega_z*)) in the body frame, r_hip = 0.31 m. ``max_tracking_rms`` is the RMS of e
-averaged over each gait cycle (what "following the command" means for a trot: the intra-stride
-sway of a trot is not a tracking error); ``max_tracking_rms_instantaneous`` is the RMS of the raw
-per-tick e, reported alongside. ``--policy`` takes what ``evaluate --policy`` takes (a learned model,
-``ip-wide:0.12``, ...): a foothold policy must not cost undisturbed walking. Keys: falls,
-max_tracking_rms, cases, mean_cost_per_5s (eq. (9) over the window, per 5 s), ...
+Every case is run for ``--policy`` and, in the same run, for the IP rule (``ip``): ``--duration``
+(default 60 s) of simulated time at each of v_x in {0, 0.2, 0.4, 0.6, 0.8} m/s, at omega_z = -+0.5
+rad/s with v_x = 0.3 m/s (tracking) and at omega_z = -+0.3 rad/s with v_x = 0.3 m/s (speed ratios).
+The first ``--settle`` seconds (default 2) are the warm-up: nothing is measured there.
+
+Tracking error: e = (v_x - v_x*, v_y - v_y*, r_hip (omega_z - omega_z*)) in the body frame, r_hip =
+0.31 m. ``max_tracking_rms`` is the RMS of e averaged over each gait cycle (what "following the
+command" means for a trot: the intra-stride sway of a trot is not a tracking error);
+``max_tracking_rms_instantaneous`` is the RMS of the raw per-tick e, reported alongside.
+
+Nominal walking (a foothold policy must not cost undisturbed walking):
+- ``drift_in_place_m_per_min``: zero command; horizontal distance of the torso from the end of the
+  settling to the end of the run, per minute of measured time.
+- ``speed_ratio_min`` / ``speed_ratio_max``: achieved / commanded over v_x in {0.2, 0.4, 0.6} m/s and
+  omega_z = -+0.3 rad/s at v_x = 0.3 m/s. Achieved: the mean over the whole gait cycles after settling
+  (cycle duration of the commanded speed; an unfinished last cycle is dropped) of the body-frame
+  forward velocity v_x for the straight cases, of the body-frame yaw rate omega_z for the turning ones
+  (whose ratio is of yaw rates). Per case: ``speed_ratio_vx0.2_wz+0.0``, ...
+- ``cost_per_5s_standing`` / ``cost_per_5s_walking``: eq. (9) cost over the measured window, per 5 s,
+  of the zero-command case / mean over all other cases; ``cost_ratio_standing`` /
+  ``cost_ratio_walking``: the policy's divided by the IP rule's.
+- ``slips``: slip events of the controller (``slipping``) after settling, summed over all cases.
+Every figure is written for the policy (plain key) and for the IP rule (``ip_`` + key); with
+``--policy ip`` both are the same run. Other keys: falls (all cases), cases, mean_cost_per_5s,
+min_mean_height_m, rms_vx0.2_wz+0.0, ... ``--policy`` takes what ``evaluate --policy`` takes.
 """
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
+#: (v_x m/s, omega_z rad/s) of every case run.
 CASES: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.2, 0.0), (0.4, 0.0), (0.6, 0.0), (0.8, 0.0),
-                                          (0.3, -0.5), (0.3, 0.5))
+                                          (0.3, -0.5), (0.3, 0.5), (0.3, -0.3), (0.3, 0.3))
+#: The cases of the speed ratios (a subset of CASES): straight ones by v_x, turning ones by omega_z.
+SPEED_CASES: tuple[tuple[float, float], ...] = ((0.2, 0.0), (0.4, 0.0), (0.6, 0.0), (0.3, -0.3), (0.3, 0.3))
+#: The reference the policy is compared with, run in the same call.
+REFERENCE = "ip"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -24,7 +47,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="simulated seconds per case (default 60)")
     parser.add_argument("--settle", type=float, default=2.0, help="seconds excluded at the start (default 2)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    parser.add_argument("--policy", default="ip", help=help_text() + " (default 'ip', the IP rule)")
+    parser.add_argument("--policy", default="ip", help=help_text() + " (default 'ip', the IP rule; the IP rule "
+                        "is always run beside it)")
+
+
+def _tag(vx: float, wz: float) -> str:
+    return f"vx{vx:.1f}_wz{wz:+.1f}"
 
 
 def _run_case(args: tuple[float, float, float, float, str]) -> dict:
@@ -35,7 +63,16 @@ def _run_case(args: tuple[float, float, float, float, str]) -> dict:
 
     vx, wz, duration, settle, policy = args
     sim = Simulation(policy=make_policy(policy))
-    res = sim.run(Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle), log_every_ticks=1)
+    dt = sim.controller.dt
+    settle_tick = int(round(settle / dt))
+    at_settle: dict[str, int] = {}
+
+    def snapshot(tick: int, _failure: str | None) -> None:
+        if tick == settle_tick:
+            at_settle.update(sim.controller.events)
+
+    res = sim.run(Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle), log_every_ticks=1,
+                  on_tick=snapshot)
     log = res.log
     t = log["time_s"]
     sel = t >= settle
@@ -44,18 +81,61 @@ def _run_case(args: tuple[float, float, float, float, str]) -> dict:
     r_hip = sim.config.cost.hip_radius_m
     err = np.column_stack([vb[:, 0] - vx, vb[:, 1], r_hip * (wb[:, 2] - wz)])
     rms_inst = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else float("nan")
-    # cycle averages (cycle duration of the commanded speed)
+    # cycle averages (cycle duration of the commanded speed); whole cycles only
     cycle = sim.controller.gait.cycle_duration_s(vx)
-    n = max(1, int(round(cycle / sim.controller.dt)))
+    n = max(1, int(round(cycle / dt)))
     k = len(err) // n
     cyc = err[:k * n].reshape(k, n, 3).mean(axis=1) if k else err
     rms_cycle = float(np.sqrt(np.mean(np.sum(cyc ** 2, axis=1)))) if len(cyc) else float("nan")
+    whole = slice(0, k * n) if k else slice(None)
+    achieved_vx = float(vb[whole, 0].mean()) if len(vb) else float("nan")
+    achieved_wz = float(wb[whole, 2].mean()) if len(wb) else float("nan")
     pos = log["base_position"]
-    dist = float(np.hypot(*(pos[-1, :2] - pos[np.argmax(sel), :2])))
-    return {"vx": vx, "wz": wz, "fell": res.failed, "reason": res.failure_reason, "rms": rms_cycle,
+    dist = float(np.hypot(*(pos[-1, :2] - pos[np.argmax(sel), :2]))) if sel.any() else float("nan")
+    measured_s = max(float(t[-1]) + dt - settle, 1e-9) if sel.any() else float("nan")
+    slips = res.events["slipping"] - at_settle.get("slipping", res.events["slipping"])  # none: fell before
+    return {"vx": vx, "wz": wz, "policy": policy, "fell": res.failed, "reason": res.failure_reason, "rms": rms_cycle,
             "rms_inst": rms_inst, "height": float(pos[sel, 2].mean()) if sel.any() else float("nan"),
-            "distance": dist, "rtf": res.sim_time_s / res.wall_time_s, "events": res.events,
+            "distance": dist, "measured_s": measured_s, "achieved_vx": achieved_vx, "achieved_wz": achieved_wz,
+            "whole_cycles": k, "slips": int(slips), "rtf": res.sim_time_s / res.wall_time_s, "events": res.events,
             "cost_per_5s": res.cost * 5.0 / max(duration - settle, 1e-9)}
+
+
+def speed_ratio(row: dict) -> float:
+    """Achieved / commanded: forward velocities for a straight case, yaw rates for a turning one."""
+    return row["achieved_wz"] / row["wz"] if row["wz"] != 0.0 else row["achieved_vx"] / row["vx"]
+
+
+def policy_figures(rows: list[dict], duration_s: float, settle_s: float) -> dict[str, Any]:
+    """The figures of one policy's rows (one per case of CASES), keys as the module docstring names them."""
+    by_case = {(r["vx"], r["wz"]): r for r in rows}
+    stand = by_case[(0.0, 0.0)]
+    walking = [r for r in rows if (r["vx"], r["wz"]) != (0.0, 0.0)]
+    ratios = {c: speed_ratio(by_case[c]) for c in SPEED_CASES}
+    figures: dict[str, Any] = {
+        "falls": sum(r["fell"] for r in rows),
+        "max_tracking_rms": max(r["rms"] for r in rows),
+        "max_tracking_rms_instantaneous": max(r["rms_inst"] for r in rows),
+        "cases": len(rows),
+        "duration_s": duration_s,
+        "settle_s": settle_s,
+        "min_mean_height_m": min(r["height"] for r in rows),
+        "mean_cost_per_5s": sum(r["cost_per_5s"] for r in rows) / len(rows),
+        "drift_in_place_m_per_min": stand["distance"] / stand["measured_s"] * 60.0,
+        "speed_ratio_min": min(ratios.values()),
+        "speed_ratio_max": max(ratios.values()),
+        "cost_per_5s_standing": stand["cost_per_5s"],
+        "cost_per_5s_walking": sum(r["cost_per_5s"] for r in walking) / len(walking),
+        "slips": sum(r["slips"] for r in rows),
+    }
+    for r in rows:
+        tag = _tag(r["vx"], r["wz"])
+        figures[f"rms_{tag}"] = r["rms"]
+        figures[f"rms_inst_{tag}"] = r["rms_inst"]
+        figures[f"slips_{tag}"] = r["slips"]
+    for (vx, wz), ratio in ratios.items():
+        figures[f"speed_ratio_{_tag(vx, wz)}"] = ratio
+    return figures
 
 
 def run(args: argparse.Namespace) -> int:
@@ -70,35 +150,41 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:
         print(f"bench trot: --policy: {exc}")
         return 2
-    jobs = [(vx, wz, args.duration, args.settle, args.policy) for vx, wz in CASES]
+    if not 0.0 <= args.settle < args.duration:
+        print("bench trot: --settle must lie in [0, --duration)")
+        return 2
+    policies = [args.policy] if args.policy == REFERENCE else [args.policy, REFERENCE]
+    jobs = [(vx, wz, args.duration, args.settle, p) for p in policies for vx, wz in CASES]
     workers = args.workers or os.cpu_count() or 1
     with ProcessPoolExecutor(max_workers=workers) as pool:
         rows = list(pool.map(_run_case, jobs))
-    table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",
-              f"{r['rms']:.3f}", f"{r['rms_inst']:.3f}", f"{r['height']:.3f}", f"{r['distance']:.1f}",
-              str(r["events"]["late_touchdown"]), str(r["events"]["slipping"]), f"{r['cost_per_5s']:.0f}")
-             for r in rows]
-    print(f"policy: {args.policy}")
-    print(format_table(table, ("v_x m/s", "w_z rad/s", "result", "rms cycle m/s", "rms inst m/s", "height m",
-                               "distance m", "late TD", "slips", "cost / 5 s")))
-    falls = sum(r["fell"] for r in rows)
-    figures = {
-        "falls": falls,
-        "max_tracking_rms": max(r["rms"] for r in rows),
-        "max_tracking_rms_instantaneous": max(r["rms_inst"] for r in rows),
-        "cases": len(rows),
-        "duration_s": args.duration,
-        "settle_s": args.settle,
-        "min_mean_height_m": min(r["height"] for r in rows),
-        "mean_cost_per_5s": sum(r["cost_per_5s"] for r in rows) / len(rows),
-        "policy": args.policy,
-    }
-    for r in rows:
-        tag = f"vx{r['vx']:.1f}_wz{r['wz']:+.1f}"
-        figures[f"rms_{tag}"] = r["rms"]
-        figures[f"rms_inst_{tag}"] = r["rms_inst"]
+    per_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
+    for p, prow in per_policy.items():
+        table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",
+                  f"{r['rms']:.3f}", f"{r['rms_inst']:.3f}", f"{r['height']:.3f}", f"{r['distance']:.2f}",
+                  f"{speed_ratio(r):.3f}" if (r["vx"], r["wz"]) in SPEED_CASES else "",
+                  str(r["events"]["late_touchdown"]), str(r["slips"]), f"{r['cost_per_5s']:.0f}")
+                 for r in prow]
+        print(f"policy: {p}")
+        print(format_table(table, ("v_x m/s", "w_z rad/s", "result", "rms cycle m/s", "rms inst m/s", "height m",
+                                   "distance m", "speed ratio", "late TD", "slips", "cost / 5 s")))
+    mine = policy_figures(per_policy[args.policy], args.duration, args.settle)
+    ref = policy_figures(per_policy[REFERENCE], args.duration, args.settle)
+    figures: dict[str, Any] = dict(mine)
+    figures["policy"] = args.policy
+    figures.update({f"ip_{k}": v for k, v in ref.items()})
+    for what in ("standing", "walking"):
+        base = ref[f"cost_per_5s_{what}"]
+        figures[f"cost_ratio_{what}"] = mine[f"cost_per_5s_{what}"] / base if base > 0 else float("nan")
+    summary = ("falls", "max_tracking_rms", "drift_in_place_m_per_min", "speed_ratio_min", "speed_ratio_max",
+               "cost_per_5s_standing", "cost_per_5s_walking", "slips")
+    side = [(k, f"{mine[k]:.3g}", f"{ref[k]:.3g}",
+             f"{figures['cost_ratio_' + k[len('cost_per_5s_'):]]:.3f}" if k.startswith("cost_per_5s_") else "")
+            for k in summary]
+    print(format_table(side, ("figure", args.policy, "IP rule", "ratio")))
     write_json(args.json, figures)
-    print(f"falls = {falls}, max_tracking_rms = {figures['max_tracking_rms']:.3f} m/s "
-          f"(instantaneous {figures['max_tracking_rms_instantaneous']:.3f}), "
-          f"mean cost {figures['mean_cost_per_5s']:.0f} per 5 s")
+    print(f"falls = {mine['falls']}, max_tracking_rms = {mine['max_tracking_rms']:.3f} m/s "
+          f"(instantaneous {mine['max_tracking_rms_instantaneous']:.3f}), drift in place "
+          f"{mine['drift_in_place_m_per_min']:.2f} m/min (IP rule {ref['drift_in_place_m_per_min']:.2f}), cost ratio "
+          f"standing {figures['cost_ratio_standing']:.2f}, walking {figures['cost_ratio_walking']:.2f}")
     return 0

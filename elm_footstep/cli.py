@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("elm_footstep.commands.render", "render a disturbed rollout (push + ball) to MP4, PNG and plots"),
     "tune-base": ("elm_footstep.commands.tune_base", "search the base foothold rule (stance offsets, IP gains) over a population of pushes"),
     "train": ("elm_footstep.commands.train", "offline trainer: disturbed trajectory optimisations -> bags -> OP-ELM foothold model"),
+    "figures": ("elm_footstep.commands.figures", "the paper's Fig. 3 (training data, IP rule, learned map) and Fig. 2 (one push) for a campaign"),
 }
 
 # bench name -> (module, one-line help)
@@ -31,6 +32,7 @@ BENCHMARKS: dict[str, tuple[str, str]] = {
     "latency": ("elm_footstep.bench.latency_bench", "state -> foothold round trip over DDS between the sim bridge and policy nodes"),
     "sim": ("elm_footstep.bench.sim_bench", "real-time factor of simulation + controller on one core"),
     "train": ("elm_footstep.bench.train_bench", "trainer throughput: rollouts/s/core, case optimisation time, fit time, paper estimate"),
+    "optimise": ("elm_footstep.bench.optimise_bench", "optimisation quality: cost reduction, rescues, repeatability across optimiser seeds, neighbour consistency"),
     "faults": ("elm_footstep.bench.faults_bench", "faults injected into the nodes, fuzzed inputs and load: what survived"),
 }
 

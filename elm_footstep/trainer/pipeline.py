@@ -2,7 +2,8 @@
 
 :func:`train` is what ``elm-footstep train`` and the trainer node run. It writes, under the campaign
 directory: ``campaign.json`` (the campaign and its progress), ``results/`` (one JSON per solved
-case), ``bags/case_NNNNN/`` (rosbag2 MCAP bags), ``model.xml`` / ``model.slfn`` (with the card) and
+case), ``bags/case_NNNNN/`` (rosbag2 MCAP bags), ``model.xml`` / ``model.slfn`` (with the card), the
+paper's Fig. 3 and Fig. 2 (``fig3_training_data.png``, ``fig2_push_*.png``, :mod:`elm_footstep.figures`) and
 ``summary.json`` (every figure of the run, flat).
 """
 from __future__ import annotations
@@ -79,6 +80,19 @@ def _campaign_base(campaign_dir: Path) -> str | None:
         return None
 
 
+def _write_figures(root: Path, model_path: Path) -> str:
+    """The paper's Fig. 3 and Fig. 2 next to the model (:mod:`elm_footstep.figures`); a figure that cannot be
+    made is logged, never fails the training run. Returns the written paths, '; '-joined."""
+    from elm_footstep.figures import write_campaign_figures
+
+    try:
+        done = write_campaign_figures(root, model_path=model_path)
+    except Exception as exc:  # noqa: BLE001 - the model is saved; the figures are extra
+        logger.warning("the campaign figures were not written: %s", exc)
+        return ""
+    return "; ".join(p.name for p in done.paths)
+
+
 def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, workers: int = 0,
           scheduler: str = "", command: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
           mp_context: Any = None, extra_campaigns: Sequence[str | os.PathLike[str]] = ()) -> dict[str, Any]:
@@ -128,6 +142,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
                     "train_rmse_mm": fit.train_rmse_mm, "model_kernels": fit.n_kernels,
                     "model_xml": str(fit.xml_path), "model_binary": str(fit.binary_path),
                     "model_xml_bytes": fit.xml_path.stat().st_size})
+    summary["figures"] = _write_figures(root, fit.binary_path)
     if preset.eval_cases > 0:
         summary.update(quick_evaluation(fit.xml_path, preset.eval_cases, impulse_scale=preset.protocol.impulse_scale))
     summary["total_wall_s"] = time.perf_counter() - t0

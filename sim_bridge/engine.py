@@ -285,7 +285,7 @@ class RolloutEngine:
                 ("prog", (n, K.P_SIZE), f8), ("corr", (n, n_corrections, 2), f8), ("corr_first", (n,), i8),
                 ("corr_n", (n,), i8), ("rnd", (n, n_random, 2), f8), ("n_rnd", (n,), i8),
                 ("imp", (n, 5), f8), ("imp_state", (n, 3), i8), ("imp_force", (n, 3), f8),
-                ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8),
+                ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8), ("imp_r", (n, 9), f8),
                 ("tick", (n,), i8), ("window_tick", (n,), i8), ("n_ticks", (n,), i8), ("cost_raw", (n, 8), f8),
                 ("failure", (n,), i8), ("failure_tick", (n,), i8), ("first_window_event", (n,), i8),
                 ("wall", (n,), f8)):
@@ -331,7 +331,7 @@ class RolloutEngine:
                 s[name][i] = False
             s["mode"][i] = K.SUPPORT
             s["swing_event"][i] = -1
-            s["meas_r"][i] = f["xmat"][i, self._idx["base_body"]]  # what a first impulse would see
+            s["meas_r"][i] = s["imp_r"][i] = f["xmat"][i, self._idx["base_body"]]  # what a first impulse sees
             feet = f["site_xpos"][i][self._idx["foot_site"]]
             s["target"][i] = feet
             s["foot_prev"][i] = feet
@@ -465,7 +465,9 @@ class RolloutEngine:
     def _bind(self) -> None:
         """The kernels' argument tuples (the arrays never move; ``_grow_tables`` rebinds)."""
         s, f, c, k, idx = self.s, self._f, self._c, self._k, self._idx
-        self._impulse_args = (f["time"], self.dt, s["meas_r"], s["imp"], s["imp_state"], s["imp_force"],
+        # the torso rotation an impulse's heading comes from: the serial loop applies it before the tick's
+        # kinematics, on the xmat of the last physics step's start (the previous tick's, with one substep)
+        self._impulse_args = (f["time"], self.dt, s["meas_r"] if self.substeps == 1 else s["imp_r"], s["imp"], s["imp_state"], s["imp_force"],
                               s["imp_applied"], f["xfrc_applied"], idx["base_body"], s["gphase"], s["imp_phase"])
         self._pre_args = (
             c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"],
@@ -526,8 +528,14 @@ class RolloutEngine:
         if not len(ids):
             return ended
         try:  # (None: every member, which spares MuJoCo's check of the ids)
-            self.batch.step(None if len(ids) == self.batch_size else ids, nstep=self.substeps,
-                            stage=mujoco.mjtStage.mjSTAGE_VEL.value)
+            which = None if len(ids) == self.batch_size else ids
+            vel = mujoco.mjtStage.mjSTAGE_VEL.value
+            if self.substeps > 1:  # the last substep's start: its kinematics for the next impulse (see _bind)
+                self.batch.step(which, nstep=self.substeps - 1, stage=vel)
+                s["imp_r"][ids] = self._f["xmat"][ids, self._idx["base_body"]]
+                self.batch.step(which, nstep=1, stage=vel)
+            else:
+                self.batch.step(which, nstep=1, stage=vel)
         except mjbatch.SimulationError as exc:  # MuJoCo raised for some members: they diverged
             bad = set(int(v) for v in exc.ids)
             for i in bad:

@@ -11,7 +11,7 @@ import pytest
 
 from elm_footstep.bench.optimise_bench import quality_figures, settings
 
-REPO = Path(__file__).resolve().parents[1]
+from repo_paths import REPO  # noqa: E402
 
 
 def _result(x, ip_cost=100.0, cost=80.0, ip_failed=False, failed=False):

@@ -7,11 +7,14 @@ Topics and conventions (REP 103/105, SI units):
 |---|---|---|
 | ``/clock`` | rosgraph_msgs/Clock | simulation time |
 | ``joint_states`` | sensor_msgs/JointState | LF_HAA … RH_KFE: position (rad), velocity (rad/s), effort (N m) |
-| ``odom`` | nav_msgs/Odometry | pose of ``base`` in ``odom``; twist in ``base`` (child frame) |
-| ``imu/data`` | sensor_msgs/Imu | base orientation in ``odom``, angular velocity and proper linear acceleration in ``base`` |
+| ``odom`` | nav_msgs/Odometry | pose of ``base`` in ``odom``; twist in ``base`` (child frame); diagonal covariances (``ODOM_*_COVARIANCE``) |
+| ``imu/data`` | sensor_msgs/Imu | base orientation in ``odom``, angular velocity and proper linear acceleration in ``base``; diagonal covariances (``IMU_*_COVARIANCE``) |
 | ``gait_state`` | sensor_msgs/JointState | name LF, RF, LH, RH; position = swing phase, velocity = stance phase (0..1, 0 when not in that phase), effort = foot normal force (N) |
 | ``footholds`` | geometry_msgs/PoseArray | 4 poses in leg order LF, RF, LH, RH: position x, y = foothold relative to the leg's hip (HAA) in the heading frame (x along the torso's heading on the ground, y left), z = 0; ``frame_id`` ``heading``; stamp = the state it answers |
 | ``footholds/markers`` | visualization_msgs/MarkerArray | footholds in ``odom`` for RViz/Foxglove |
+| ``footholds/swing`` | visualization_msgs/MarkerArray | the swing legs' planned trajectories (LINE_STRIP per leg) in ``odom`` |
+| ``/robot_description`` | std_msgs/String | the URDF (``elm_footstep.frames``), transient local |
+| ``/tf`` | tf2_msgs/TFMessage | ``odom`` → ``base``, ``odom`` → ``heading``, every link, the feet (``elm_footstep.frames``) |
 | ``impulse`` | geometry_msgs/Vector3Stamped | an impulse on the torso in N s; ``frame_id`` ``base``/``heading``/empty = heading frame, ``odom``/``world`` = world |
 | ``ball/pose`` | geometry_msgs/PoseStamped | the thrown ball's position in ``odom`` (published while it flies) |
 | ``throw_ball`` | geometry_msgs/Vector3Stamped | the 4 kg ball's velocity (m/s; its norm is the speed); same frames as ``impulse`` |
@@ -65,11 +68,37 @@ def joint_state(snap: Any, frame_id: str = "base", msg: Any = None) -> Any:
     return msg
 
 
+#: 1-sigma of the published state, the diagonals of the covariances on ``odom`` and ``imu/data``. The
+#: simulator's state is exact; these are nominal, small values (a well-calibrated real robot's order
+#: of magnitude), nonzero because an all-zero covariance means "unknown" in nav_msgs/sensor_msgs.
+POSITION_SIGMA_M = 1e-3
+ORIENTATION_SIGMA_RAD = 1e-3
+LINEAR_VELOCITY_SIGMA_MPS = 1e-2
+ANGULAR_VELOCITY_SIGMA_RADPS = 1e-3
+LINEAR_ACCELERATION_SIGMA_MPS2 = 1e-2
+
+
+def _diagonal(*sigmas: float) -> list[float]:
+    """Row-major covariance matrix with the variances ``sigma**2`` on its diagonal."""
+    n = len(sigmas)
+    return [sigmas[i] ** 2 if i == j else 0.0 for i in range(n) for j in range(n)]
+
+
+ODOM_POSE_COVARIANCE = _diagonal(*(POSITION_SIGMA_M,) * 3, *(ORIENTATION_SIGMA_RAD,) * 3)
+ODOM_TWIST_COVARIANCE = _diagonal(*(LINEAR_VELOCITY_SIGMA_MPS,) * 3, *(ANGULAR_VELOCITY_SIGMA_RADPS,) * 3)
+IMU_ORIENTATION_COVARIANCE = _diagonal(*(ORIENTATION_SIGMA_RAD,) * 3)
+IMU_ANGULAR_VELOCITY_COVARIANCE = _diagonal(*(ANGULAR_VELOCITY_SIGMA_RADPS,) * 3)
+IMU_LINEAR_ACCELERATION_COVARIANCE = _diagonal(*(LINEAR_ACCELERATION_SIGMA_MPS2,) * 3)
+
+
 def odometry(snap: Any, odom_frame: str = "odom", base_frame: str = "base", msg: Any = None) -> Any:
+    """``msg``: an earlier Odometry to refill (its covariances are set when it is made)."""
     if msg is None:
         from nav_msgs.msg import Odometry
 
         msg = Odometry()
+        msg.pose.covariance = ODOM_POSE_COVARIANCE
+        msg.twist.covariance = ODOM_TWIST_COVARIANCE
     msg.header.stamp = time_msg(snap.time_s)
     msg.header.frame_id = odom_frame
     msg.child_frame_id = base_frame
@@ -84,10 +113,14 @@ def odometry(snap: Any, odom_frame: str = "odom", base_frame: str = "base", msg:
 
 
 def imu(snap: Any, frame_id: str = "base", msg: Any = None) -> Any:
+    """``msg``: an earlier Imu to refill (its covariances are set when it is made)."""
     if msg is None:
         from sensor_msgs.msg import Imu
 
         msg = Imu()
+        msg.orientation_covariance = IMU_ORIENTATION_COVARIANCE
+        msg.angular_velocity_covariance = IMU_ANGULAR_VELOCITY_COVARIANCE
+        msg.linear_acceleration_covariance = IMU_LINEAR_ACCELERATION_COVARIANCE
     msg.header.stamp = time_msg(snap.time_s)
     msg.header.frame_id = frame_id
     q = snap.base_quaternion_wxyz
@@ -95,7 +128,6 @@ def imu(snap: Any, frame_id: str = "base", msg: Any = None) -> Any:
     w, a = snap.base_angular_velocity_body, snap.base_linear_acceleration_body
     msg.angular_velocity.x, msg.angular_velocity.y, msg.angular_velocity.z = (float(v) for v in w)
     msg.linear_acceleration.x, msg.linear_acceleration.y, msg.linear_acceleration.z = (float(v) for v in a)
-    # a simulated IMU: exact, so the covariances are zero (REP 145: 0 = unknown is also -1 for "absent")
     return msg
 
 
@@ -228,6 +260,35 @@ def foothold_markers(points_world: np.ndarray, t_s: float, ns: str, rgba: Sequen
         m.scale.x = m.scale.y = m.scale.z = scale_m
         m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in rgba)
         m.text = leg
+        arr.markers.append(m)
+    return arr
+
+
+def swing_markers(paths: Sequence[np.ndarray | None], t_s: float, frame_id: str = "odom",
+                  rgba: Sequence[float] = (0.2, 0.6, 1.0, 0.9), width_m: float = 0.01) -> Any:
+    """One LINE_STRIP per leg (id = leg index, namespace ``swing_paths``): the rest of each swinging
+    leg's planned trajectory (``TrotController.planned_swing_paths``, (k, 3) m in ``frame_id``);
+    a leg not in swing gets a DELETE of its line."""
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    arr = MarkerArray()
+    for i, (leg, path) in enumerate(zip(LEGS, paths)):
+        m = Marker()
+        m.header.stamp = time_msg(t_s)
+        m.header.frame_id = frame_id
+        m.ns = "swing_paths"
+        m.id = i
+        m.text = leg
+        if path is None:
+            m.action = Marker.DELETE
+        else:
+            m.type = Marker.LINE_STRIP
+            m.action = Marker.ADD
+            m.pose.orientation.w = 1.0
+            m.scale.x = width_m
+            m.color.r, m.color.g, m.color.b, m.color.a = (float(c) for c in rgba)
+            m.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in np.asarray(path, dtype=float)]
         arr.markers.append(m)
     return arr
 

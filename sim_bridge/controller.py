@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Sequence
 
 import numpy as np
 
@@ -84,6 +85,23 @@ def _rows_view(array: np.ndarray, index: np.ndarray):
         view = array[rows]
         return lambda: view
     return lambda: array[rows]
+
+
+def swing_offset(sw: SwingParameters, phi: float, liftoff_offset: Sequence[float], ax: float, ay: float
+                 ) -> tuple[float, float, float]:
+    """The swing trajectory at swing phase ``phi``: the foot target's horizontal offset from the hip
+    (heading frame, m: blended from the lift-off offset to the foothold ``ax, ay``) and its height
+    above the ground (m: up to the apex and back down). The one definition for the controller's
+    targets and the planned paths it shows (:meth:`TrotController.planned_swing_paths`)."""
+    wx = min(phi / sw.heading_blend_end_phase, 1.0)
+    wy = min(max((phi - sw.lateral_blend_start_phase) / sw.lateral_blend_span, 0.0), 1.0)
+    ox = (1.0 - wx) * liftoff_offset[0] + wx * ax
+    oy = (1.0 - wy) * liftoff_offset[1] + wy * ay
+    if phi < sw.apex_phase:
+        h = sw.apex_height_m * phi / sw.apex_phase
+    else:
+        h = sw.apex_height_m * (1.0 - phi) / (1.0 - sw.apex_phase)
+    return ox, oy, h
 
 
 # leg modes (for logs): support (torque), swing (position), searching (planned stance, no contact)
@@ -182,6 +200,7 @@ class TrotController:
         self.command = VelocityCommand(self.params.command)
         self._prev_planned_stance = [True] * 4
         self._liftoff_offset = [[0.0, 0.0] for _ in range(4)]  # foot - hip at lift-off, heading frame (m)
+        self._swing_foothold = [(0.0, 0.0)] * 4  # the foothold each swing heads for (hip-relative, heading frame, m)
         self._target = self.robot.foot_positions.tolist()  # position-mode targets (world)
         self._early = [False] * 4  # latched early touchdown in this swing
         self._late = [False] * 4  # late lift-off counted in this swing
@@ -206,6 +225,27 @@ class TrotController:
     def next_swing_event(self) -> int:
         """Index the next lift-off will get (= number of swing events so far in this run)."""
         return self._next_event
+
+    def planned_swing_paths(self, points: int = 12) -> list[np.ndarray | None]:
+        """Per leg (LEGS order): the rest of the planned swing trajectory of a leg in swing, from its
+        phase now to touchdown, as ``points`` positions (world, m) with the hip and heading where they
+        are now; None for a leg not in swing. For display (the swing markers): asks no policy."""
+        st, sw = self.state, self.params.swing
+        cy, sy = math.cos(st.yaw_rad), math.sin(st.yaw_rad)
+        ground_z = st.terrain_height_m + self._foot_r
+        hips = self.robot.hip_positions
+        paths: list[np.ndarray | None] = []
+        for leg in range(4):
+            if self._mode[leg] != SWING:
+                paths.append(None)
+                continue
+            ax, ay = self._swing_foothold[leg]
+            path = np.empty((points, 3))
+            for i, phi in enumerate(np.linspace(float(self.gait.swing_phase[leg]), 1.0, points)):
+                ox, oy, h = swing_offset(sw, float(phi), self._liftoff_offset[leg], ax, ay)
+                path[i] = (hips[leg][0] + cy * ox - sy * oy, hips[leg][1] + sy * ox + cy * oy, ground_z + h)
+            paths.append(path)
+        return paths
 
     def set_command(self, vx_mps: float, vy_mps: float = 0.0, wz_radps: float = 0.0,
                     immediate: bool = False) -> None:
@@ -322,6 +362,7 @@ class TrotController:
         foothold_xy = self._foothold_xy
         prev_stance, grounded_prev = self._prev_planned_stance, self._grounded_prev
         early, late = self._early, self._late
+        swing_foothold = self._swing_foothold
         st.set_tick_floats((hip, hip_vel, vx, vy, cy, sy))  # the policy's fast view, this tick only
         try:
             for leg in range(4):
@@ -368,25 +409,18 @@ class TrotController:
                     continue
                 mode[leg] = SWING
                 ax, ay = foothold_xy(st, leg)
+                swing_foothold[leg] = (ax, ay)
                 if record_leg:
                     recorder.record(st, leg, (ax, ay))
+                ox, oy, h = swing_offset(sw, phi, self._liftoff_offset[leg], ax, ay)
                 if g and phi <= p.late_liftoff_phase:
                     # still on the ground early in swing: the horizontal target stays frozen
                     if phi >= 0.1 and not late[leg]:
                         events["late_liftoff"] += 1
                         late[leg] = True
                 else:
-                    wx = min(phi / sw.heading_blend_end_phase, 1.0)
-                    wy = min(max((phi - sw.lateral_blend_start_phase) / sw.lateral_blend_span, 0.0), 1.0)
-                    lo = self._liftoff_offset[leg]
-                    ox = (1.0 - wx) * lo[0] + wx * ax
-                    oy = (1.0 - wy) * lo[1] + wy * ay
                     target[leg][0] = hl[0] + cy * ox - sy * oy
                     target[leg][1] = hl[1] + sy * ox + cy * oy
-                if phi < sw.apex_phase:
-                    h = sw.apex_height_m * phi / sw.apex_phase
-                else:
-                    h = sw.apex_height_m * (1.0 - phi) / (1.0 - sw.apex_phase)
                 target[leg][2] = ground_z + h
         finally:
             st.clear_tick_floats()

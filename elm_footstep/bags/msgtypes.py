@@ -102,9 +102,19 @@ def _find_interface_file(type_name: str, suffix: str) -> Path | None:
     return None
 
 
+#: ``.msg`` texts of the types the package writes that the PyPI wheels do not ship (no ``tf2_msgs``
+#: wheel): used only where no installed ``.msg`` file is found (a full ROS install has its own).
+#: Verbatim from ros2/geometry2 (Jazzy) tf2_msgs/msg/TFMessage.msg.
+BUNDLED_MSG_TEXT: dict[str, str] = {
+    "tf2_msgs/msg/TFMessage": "geometry_msgs/TransformStamped[] transforms\n",
+}
+
+
 @functools.lru_cache(maxsize=None)
 def _msg_text(type_name: str) -> str:
     path = _find_interface_file(type_name, ".msg")
+    if path is None and normalize_type_name(type_name) in BUNDLED_MSG_TEXT:
+        return BUNDLED_MSG_TEXT[normalize_type_name(type_name)]
     if path is None:
         pkg, ns, name = split_type_name(type_name)
         searched = ", ".join(str(d / ns) for d in _share_dirs(pkg))

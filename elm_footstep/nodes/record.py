@@ -6,7 +6,8 @@ are stored as received (CDR), stamped with the node's clock (``use_sim_time`` ho
 publishers' offered QoS; the subscription adapts to them as rosbag2 does (reliable only if every
 publisher is, transient_local only if every one is), re-subscribing when new publishers need it. The bag is finished (MCAP summary + metadata.yaml, then renamed from
 ``.partial``) on SIGINT, SIGTERM or after ``max_duration_s``; chunks are flushed to disk every
-``flush_period_s`` so a recorder killed outright still leaves a readable (truncated) bag.
+``flush_period_s`` so a recorder killed outright still leaves a readable (truncated) bag. With
+``tf_from_state`` it also writes ``/tf``, derived from the recorded ``/odom`` and ``/joint_states``.
 """
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ import datetime as _dt
 from typing import Any, Iterable, Sequence
 
 from elm_footstep.bags import UnknownMessageTypeError, message_class, message_definition, normalize_type_name
+from elm_footstep.frames import DEFAULT_TF_RATE_HZ
 from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
 
 PARAMS = (
@@ -27,6 +29,10 @@ PARAMS = (
     Param("flush_period_s", 1.0, "write the chunk in progress to disk at least this often, s (0 = only when full)"),
     Param("overwrite", False, "replace an existing bag at 'output'"),
     Param("trim_padding", True, "drop bytes past a message's end, which strict readers (rosbags) reject"),
+    Param("tf_from_state", False, "also write /tf (tf2_msgs/TFMessage: every link's pose by MuJoCo's kinematics, "
+          "elm_footstep.frames) derived from the recorded /odom and /joint_states: for graphs where no node "
+          "publishes /tf (pip-only installs have no tf2_msgs)"),
+    Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of the derived /tf, Hz of the states' stamps (0 = every state)"),
 )
 
 

@@ -5,6 +5,7 @@ only when it builds the node.
 """
 from __future__ import annotations
 
+import struct
 import sys
 from typing import Any
 
@@ -19,6 +20,8 @@ from elm_footstep.bags.errors import BagError
 from elm_footstep.nodes.common import StartupError, declare_parameters, wall_timer
 from elm_footstep.nodes.record import (PARAMS, default_output, parse_topic_list, qos_dict,
                                        subscription_policy)
+
+ODOM_TOPIC, JOINTS_TOPIC = "/odom", "/joint_states"  # the state /tf is derived from (tf_from_state)
 
 
 class Recorder(Node):
@@ -47,6 +50,12 @@ class Recorder(Node):
         self._warned: set[str] = set()
         self._trim_failed: set[str] = set()
         self._dirty = False
+        self._frames = None
+        if self.p.tf_from_state:
+            if self.explicit and not {ODOM_TOPIC, JOINTS_TOPIC} <= set(self.explicit):
+                raise StartupError(f"parameter 'tf_from_state' needs {ODOM_TOPIC} and {JOINTS_TOPIC} among the topics")
+            from elm_footstep.frames import StateFrames
+            self._frames = StateFrames(self.p.tf_rate_hz)
         for topic, type_name in self.explicit.items():
             if type_name is not None:
                 self._subscribe(topic, type_name)
@@ -132,6 +141,26 @@ class Recorder(Node):
                 self.get_logger().warning(f"{topic}: payload not trimmed ({exc}); stored as received")
         self.writer.write_serialized(topic, data, stamp, publish_time_ns=int(sent) if sent else None)
         self._dirty = True
+        if self._frames is not None and topic in (ODOM_TOPIC, JOINTS_TOPIC):
+            self._derive_tf(topic, data, stamp)
+
+    def _derive_tf(self, topic: str, data: bytes, stamp: int) -> None:
+        """/tf of the state this odom/joint_states message completes (``tf_from_state``), logged at
+        the same receive time."""
+        from elm_footstep.frames import TF_TOPIC, TF_TYPE
+
+        try:
+            if topic == JOINTS_TOPIC:
+                self._frames.joint_states(data)
+                return
+            out = self._frames.odom(data)
+        except (ValueError, struct.error) as exc:
+            self._warn_once("tf_from_state", f"cannot derive /tf from {topic}: {exc}")
+            return
+        if out is not None:
+            if TF_TOPIC not in self.writer.topics:
+                self.writer.add_topic(TF_TOPIC, TF_TYPE)
+            self.writer.write_serialized(TF_TOPIC, out[1], stamp)
 
     def _flush(self) -> None:
         if self._dirty and not self.writer.closed:

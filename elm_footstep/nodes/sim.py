@@ -2,8 +2,10 @@
 
 Steps the simulation in real time times ``rate_factor`` (0 = as fast as possible) in its own thread
 and publishes, every ``publish_every_ticks`` control ticks (400 Hz at 1): ``/clock``,
-``joint_states``, ``odom``, ``imu/data``, ``gait_state``, and ``footholds/markers`` at
-``marker_rate_hz``. Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_vel_stamped``),
+``joint_states``, ``odom``, ``imu/data``, ``gait_state``; ``footholds/markers`` and
+``footholds/swing`` (the planned swing trajectories) at ``marker_rate_hz``; ``/tf`` at ``tf_rate_hz``
+where tf2_msgs is installed (elsewhere the recorder and the viewer derive it from the state); the
+URDF once on ``/robot_description`` (transient local). Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_vel_stamped``),
 ``footholds`` (PoseArray from the policy node), ``impulse`` and ``throw_ball`` (Vector3Stamped).
 Watchdogs: a ``cmd_vel`` silent for ``cmd_vel_timeout_s`` decays the command to zero; footholds
 older than ``foothold_timeout_s`` fall back to the built-in IP rule (throttled warning; the policy
@@ -18,12 +20,16 @@ from __future__ import annotations
 
 from typing import Sequence
 
+from elm_footstep.frames import DEFAULT_TF_RATE_HZ
 from elm_footstep.nodes.common import EXECUTOR_PARAM, NodeSpec, Param, run_node
 
 PARAMS = (
     Param("rate_factor", 1.0, "simulated seconds per wall-clock second (0 = as fast as possible)"),
     Param("publish_every_ticks", 1, "publish the state every N control ticks (1 = 400 Hz)"),
-    Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz of simulated time (0 = off)"),
+    Param("marker_rate_hz", 20.0, "rate of footholds/markers and footholds/swing (the planned swing trajectories), "
+                                  "Hz of simulated time (0 = off)"),
+    Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of /tf (every link's pose; published where tf2_msgs is installed, "
+                                            "a full ROS install), Hz of simulated time (0 = off; 400 = every state)"),
     Param("command_rate_hz", 20.0, "rate of cmd_vel/applied (the bounded, rate-limited command the controller "
                                    "follows), Hz of simulated time (0 = off)"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),

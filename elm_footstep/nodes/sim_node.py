@@ -18,12 +18,14 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseArray, PoseStamped, Twist, TwistStamped, Vector3Stamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
+from std_msgs.msg import String
 from visualization_msgs.msg import MarkerArray
 
+from elm_footstep import frames as F
 from elm_footstep import messages as M
 from elm_footstep.nodes.common import StartupError, Window, declare_parameters, input_file, output_file
 from elm_footstep.nodes.sim import PARAMS
@@ -70,6 +72,19 @@ class SimBridge(Node):
         self.pub_imu = self.create_publisher(Imu, "imu/data", qos)
         self.pub_gait = self.create_publisher(JointState, "gait_state", qos)
         self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers", 10)
+        self.pub_swing = self.create_publisher(MarkerArray, "footholds/swing", 10)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.pub_description = self.create_publisher(String, F.ROBOT_DESCRIPTION_TOPIC, latched)
+        self.pub_description.publish(F.robot_description_message())
+        # /tf where tf2_msgs is installed (a full ROS install); rclpy publishes the package's own
+        # serialisation (frames.TfPayload) as it is. Pip-only installs have no tf2_msgs: there the
+        # recorder and the viewer derive the same transforms from odom + joint_states.
+        tf_class = F.tf_message_class()
+        self.pub_tf = None
+        if tf_class is not None and p.tf_rate_hz > 0:
+            self.pub_tf = self.create_publisher(tf_class, F.TF_TOPIC, 100)
+            self._frames = F.RobotFrames(p.odom_frame, p.base_frame)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_ball = self.create_publisher(PoseStamped, "ball/pose", 10)
         self.pub_command = self.create_publisher(TwistStamped, "cmd_vel/applied", 10)
@@ -156,6 +171,7 @@ class SimBridge(Node):
         p, live = self.p, self.live
         dt = live.dt_s
         marker_every = int(round(1.0 / (p.marker_rate_hz * dt))) if p.marker_rate_hz > 0 else 0
+        tf_every = max(1, int(round(1.0 / (p.tf_rate_hz * dt)))) if self.pub_tf is not None else 0
         command_every = max(1, int(round(1.0 / (p.command_rate_hz * dt)))) if p.command_rate_hz > 0 else 0
         wall0, sim0 = time.perf_counter(), live.time_s
         tick = 0
@@ -179,14 +195,23 @@ class SimBridge(Node):
                     delay = live.counters.last_fallback_delay_s
                     applied = tuple(live.sim.controller.command.current) if command_every and \
                         tick % command_every == 0 else None
+                    publish_state = snap is not None
+                    markers_due = marker_every and tick % marker_every == 0
+                    tf_due = tf_every and tick % tf_every == 0
+                    if (markers_due or tf_due) and snap is None:
+                        snap = live.snapshot()
+                    swing = live.sim.controller.planned_swing_paths() if markers_due else None
                 if applied is not None:
                     self._publish_command(applied, live.time_s)
-                if snap is not None:
+                if publish_state:
                     self._publish_state(snap)
-                if marker_every and tick % marker_every == 0:
+                if tf_due:
+                    self.pub_tf.publish(self._frames.payload(snap.time_s, snap.base_position_world,
+                                                             snap.base_quaternion_wxyz, snap.joint_positions))
+                if markers_due:
                     self.pub_markers.publish(M.foothold_markers(
-                        snap.foot_target_world if snap is not None else live.snapshot().foot_target_world,
-                        live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9)))
+                        snap.foot_target_world, live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9)))
+                    self.pub_swing.publish(M.swing_markers(swing, live.time_s, self.p.odom_frame))
                 if fallbacks != self._fallbacks_warned:
                     self._fallbacks_warned = fallbacks
                     self.get_logger().warning(

@@ -19,6 +19,7 @@ CONSOLE_SCRIPTS = [
     "sim_bridge = elm_footstep.nodes.sim:main",
     "policy = elm_footstep.nodes.policy:main",
     "trainer = elm_footstep.nodes.trainer:main",
+    "viewer = elm_footstep.nodes.viewer:main",
 ]
 
 setup(
@@ -59,7 +60,11 @@ setup(
         "ros-ament-index-python",
     ],
     extras_require={
-        "test": ["pytest", "hypothesis", "scikit-learn", "rosbags", "colcon-common-extensions", "setuptools"],
+        # the viewer node's Foxglove WebSocket server
+        "viewer": ["foxglove-sdk"],
+        # foxglove-sdk for the viewer's test, websockets as its client, yourdfpy to load the URDF
+        "test": ["pytest", "hypothesis", "scikit-learn", "rosbags", "colcon-common-extensions", "setuptools",
+                 "foxglove-sdk", "websockets", "yourdfpy"],
         "bench": ["hpelm", "osqp"],
     },
     zip_safe=True,

@@ -12,6 +12,9 @@
       - /cmd_vel
       - /footholds
       - /footholds/markers
+      - /footholds/swing
+      - /robot_description          # the URDF (transient local)
+      - /tf                         # published by the sim bridge where tf2_msgs is installed
       - /impulse
       - /throw_ball
     exclude: ["/rosout", "/parameter_events"]   # only used when topics is []
@@ -22,3 +25,5 @@
     flush_period_s: 1.0
     overwrite: false
     trim_padding: true
+    tf_from_state: false            # true on pip-only installs (no tf2_msgs): /tf derived from /odom + /joint_states
+    tf_rate_hz: 50.0

@@ -4,7 +4,8 @@
   ros__parameters:
     rate_factor: 1.0            # simulated s per wall s; 0 = as fast as possible
     publish_every_ticks: 1      # state every control tick: 400 Hz
-    marker_rate_hz: 20.0
+    marker_rate_hz: 20.0        # footholds/markers and footholds/swing (planned swing trajectories)
+    tf_rate_hz: 50.0            # /tf where tf2_msgs is installed (full ROS); 0 = off, 400 = every state
     cmd_vel_stamped: false      # true: geometry_msgs/TwistStamped on cmd_vel
     cmd_vel_timeout_s: 0.5      # silent cmd_vel -> command decays to zero
     foothold_timeout_s: 0.1     # stale footholds -> the built-in IP rule steps

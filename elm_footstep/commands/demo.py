@@ -5,7 +5,9 @@ domain, drives them through a scripted command sequence (including v_x = 0.4 m/s
 ω_z = 0.25 rad/s, the paper's ball test), pushes the robot several times and throws the 4 kg ball
 at 6 m/s, then writes into ``--out``: the bag (``bag/``), an MP4 and a contact sheet rendered from
 the recorded states (where an OpenGL backend exists), PNG plots (velocity tracking, footholds of
-the policy against the IP rule on the same states, disturbances) and ``summary.json``.
+the policy against the IP rule on the same states, disturbances) and ``summary.json``. The bag
+holds ``/tf`` and ``/robot_description`` too (``record_arguments``). ``--live`` also starts the
+viewer node and prints the ``ws://`` URL that shows the run in Foxglove as it happens.
 """
 from __future__ import annotations
 
@@ -40,7 +42,24 @@ TOPICS = ["/clock:rosgraph_msgs/msg/Clock", "/joint_states:sensor_msgs/msg/Joint
           "/footholds:geometry_msgs/msg/PoseArray", "/footholds/markers:visualization_msgs/msg/MarkerArray",
           "/cmd_vel:geometry_msgs/msg/Twist", "/impulse:geometry_msgs/msg/Vector3Stamped",
           "/throw_ball:geometry_msgs/msg/Vector3Stamped", "/ball/pose:geometry_msgs/msg/PoseStamped",
-          "/diagnostics:diagnostic_msgs/msg/DiagnosticArray"]
+          "/diagnostics:diagnostic_msgs/msg/DiagnosticArray", "/footholds/swing:visualization_msgs/msg/MarkerArray",
+          "/robot_description:std_msgs/msg/String"]
+LIVE_PORT = 8765  # Foxglove's default
+
+
+def record_arguments(bag_dir: Path) -> list[str]:
+    """The recorder's parameters: TOPICS, plus /tf. Where tf2_msgs is installed (a full ROS install)
+    the sim bridge publishes /tf and the recorder records it; on pip-only installs the recorder
+    derives it from /odom and /joint_states (``tf_from_state``): the bag holds /tf either way."""
+    from ..frames import TF_TOPIC, TF_TYPE, tf_message_class
+
+    topics = list(TOPICS)
+    extra: list[str] = []
+    if tf_message_class() is not None:
+        topics.append(f"{TF_TOPIC}:{TF_TYPE}")
+    else:
+        extra = ["-p", "tf_from_state:=true"]
+    return ["-p", f"output:={bag_dir}", "-p", "topics:=[" + ",".join(f"'{t}'" for t in topics) + "]", *extra]
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -52,6 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fps", type=int, default=25, help="video frame rate")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4 (plots and bag only)")
     parser.add_argument("--viewer", action="store_true", help="also open the MuJoCo viewer on the recorded run (needs a display)")
+    parser.add_argument("--live", action="store_true", help="also serve the run live to Foxglove (the viewer node, "
+                        "pip install '.[viewer]'): prints the ws:// URL to open")
+    parser.add_argument("--live-port", type=int, default=LIVE_PORT, help=f"port of the live view (default {LIVE_PORT})")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS domain (default: a private one)")
     parser.add_argument("--json", metavar="PATH", help="also write summary.json here")
 
@@ -136,6 +158,21 @@ def _drive(script: dict, domain_id: int, progress) -> dict:
     return sent
 
 
+def _start_viewer(port: int, env: dict[str, str], logs: Path, progress) -> "NodeProcess":
+    """Start the viewer node and wait until it serves; prints the URL to open in Foxglove."""
+    from ..nodes.launcher import NodeProcess
+
+    viewer = NodeProcess("viewer", ["-p", f"port:={port}"], env, logs)
+    deadline = time.monotonic() + 60
+    while "Foxglove WebSocket server at" not in viewer.output():
+        if not viewer.alive() or time.monotonic() > deadline:
+            viewer.stop()
+            raise RuntimeError(f"the viewer did not start:\n{viewer.output()[-1500:]}")
+        time.sleep(0.2)
+    progress(f"live view: Foxglove -> Open connection -> Foxglove WebSocket -> ws://localhost:{port}")
+    return viewer
+
+
 def run(args: argparse.Namespace) -> int:
     from ..nodes.launcher import NodeProcess, private_domain_id, ros_environment
     from ..report import write_json
@@ -158,11 +195,12 @@ def run(args: argparse.Namespace) -> int:
     procs = []
     try:
         procs.append(NodeProcess("policy", ["-p", f"model:={args.model}"] if args.model else [], env, logs))
-        procs.append(NodeProcess("record", ["-p", f"output:={bag_dir}", "-p", "topics:=[" + ",".join(
-            f"'{t}'" for t in TOPICS) + "]"], env, logs))
+        procs.append(NodeProcess("record", record_arguments(bag_dir), env, logs))
         sim = NodeProcess("sim_bridge", ["-p", f"rate_factor:={args.rate}", "-p", f"stats_file:={stats}",
                                          "-p", "reset_on_fall:=true"], env, logs)
         procs.append(sim)
+        if args.live:
+            procs.append(_start_viewer(args.live_port, env, logs, progress))
         sent = _drive(script, domain, progress)
     except Exception as exc:
         for p in procs:
@@ -172,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
             print(f"--- {p.name} log (tail) ---\n{p.output()[-1500:]}", file=sys.stderr)
         return 1
     progress("script done: stopping the recorder, the sim bridge and the policy node")
-    for p in (procs[1], procs[2], procs[0]):  # recorder first: it finishes the bag while the others still run
+    for p in (procs[1], procs[2], procs[0], *procs[3:]):  # recorder first: it finishes the bag while the others run
         p.stop()
     if not (bag_dir / "metadata.yaml").is_file():
         print(f"[demo] the recorder left no finished bag in {bag_dir}:\n{procs[1].output()[-2000:]}", file=sys.stderr)

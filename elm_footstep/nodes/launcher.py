@@ -22,6 +22,7 @@ NODE_MODULES = {
     "record": "elm_footstep.nodes.record",
     "replay": "elm_footstep.nodes.replay",
     "teleop": "elm_footstep.nodes.teleop",
+    "viewer": "elm_footstep.nodes.viewer",
 }
 
 

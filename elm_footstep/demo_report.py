@@ -23,14 +23,21 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
     from sim_bridge.footholds import InvertedPendulumPolicy
     from sim_bridge.robot import JOINT_NAMES
 
-    from .bags import BagReader
+    from .bags import BagReader, UnknownMessageTypeError, message_class
     from .features import StateError, state_from_messages
+
+    def installed(type_name: str) -> bool:
+        try:
+            message_class(type_name)
+        except UnknownMessageTypeError:  # /tf on pip-only installs (no tf2_msgs): not analysed here
+            return False
+        return True
 
     odom, gait, foot, joints, ball, cmd_recv, odom_recv = {}, {}, [], [], [], [], []
     latency = float("nan")
-    count = 0
-    for topic, _type, recv_ns, msg in BagReader(bag_dir).messages():
-        count += 1
+    reader = BagReader(bag_dir)
+    count = sum(info.message_count for info in reader.topics.values())
+    for topic, _type, recv_ns, msg in reader.messages([t for t, i in reader.topics.items() if installed(i.type)]):
         if topic == "/odom":
             t = _t(msg.header.stamp)
             odom[(msg.header.stamp.sec, msg.header.stamp.nanosec)] = msg

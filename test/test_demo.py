@@ -1,6 +1,7 @@
 """The main job end to end (short script, no video): nodes in processes, bag, plots, summary."""
 from __future__ import annotations
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -14,8 +15,10 @@ pytestmark = pytest.mark.ros
 
 def test_short_demo_writes_bag_plots_and_summary(tmp_path):
     out = tmp_path / "demo"
+    live = ["--live", "--live-port", "0"] if importlib.util.find_spec("foxglove") else []
     run = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "demo", "--script", "short", "--no-video",
-                          "--out", str(out), "--rate", "1.5"], cwd=REPO, capture_output=True, text=True, timeout=300)
+                          "--out", str(out), "--rate", "1.5", *live], cwd=REPO, capture_output=True, text=True,
+                         timeout=300)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text())
     for key in ("distance_m", "falls", "footholds_received", "policy_latency_us_p50", "bag_path"):
@@ -33,6 +36,20 @@ def test_short_demo_writes_bag_plots_and_summary(tmp_path):
 
     with AnyReader([Path(summary["bag_path"])]) as reader:
         topics = {c.topic: c.msgcount for c in reader.connections}
-    for topic in ("/odom", "/joint_states", "/gait_state", "/footholds", "/cmd_vel", "/impulse", "/throw_ball", "/clock"):
+    for topic in ("/odom", "/joint_states", "/gait_state", "/footholds", "/cmd_vel", "/impulse", "/throw_ball", "/clock",
+                  "/tf", "/robot_description", "/footholds/swing"):
         assert topics.get(topic, 0) > 0, topics
+    # /tf and the URDF decode with rosbags (its own tf2_msgs definition): the robot in the bag
+    with AnyReader([Path(summary["bag_path"])]) as reader:
+        wanted = [c for c in reader.connections if c.topic in ("/tf", "/robot_description")]
+        seen: dict[str, object] = {}
+        for conn, _, raw in reader.messages(connections=wanted):
+            seen.setdefault(conn.topic, reader.deserialize(raw, conn.msgtype))
+            if len(seen) == 2:
+                break
+    assert '<robot name="starleth">' in seen["/robot_description"].data
+    children = {t.child_frame_id for t in seen["/tf"].transforms}
+    assert {"base", "heading", "LF_HIP", "RH_SHANK", "LF_FOOT"} <= children
+    if live:
+        assert "live view: Foxglove" in run.stdout, run.stdout[-2000:]
     assert "[demo] output:" in run.stdout

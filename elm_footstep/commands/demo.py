@@ -73,7 +73,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--viewer", action="store_true", help="also open the MuJoCo viewer on the recorded run (needs a display)")
     parser.add_argument("--live", action="store_true", help="also serve the run live to Foxglove (the viewer node, "
                         "pip install '.[viewer]'): prints the ws:// URL to open")
-    parser.add_argument("--live-port", type=int, default=LIVE_PORT, help=f"port of the live view (default {LIVE_PORT})")
+    parser.add_argument("--live-port", type=int, default=LIVE_PORT, help=f"port of the live view (default {LIVE_PORT}; 0 = any free port)")
     parser.add_argument("--domain-id", type=int, default=None, help="ROS domain (default: a private one)")
     parser.add_argument("--json", metavar="PATH", help="also write summary.json here")
 
@@ -162,14 +162,16 @@ def _start_viewer(port: int, env: dict[str, str], logs: Path, progress) -> "Node
     """Start the viewer node and wait until it serves; prints the URL to open in Foxglove."""
     from ..nodes.launcher import NodeProcess
 
+    import re
+
     viewer = NodeProcess("viewer", ["-p", f"port:={port}"], env, logs)
     deadline = time.monotonic() + 60
-    while "Foxglove WebSocket server at" not in viewer.output():
+    while (found := re.search(r"Foxglove WebSocket server at (ws://\S+)", viewer.output())) is None:
         if not viewer.alive() or time.monotonic() > deadline:
             viewer.stop()
             raise RuntimeError(f"the viewer did not start:\n{viewer.output()[-1500:]}")
         time.sleep(0.2)
-    progress(f"live view: Foxglove -> Open connection -> Foxglove WebSocket -> ws://localhost:{port}")
+    progress(f"live view: Foxglove -> Open connection -> Foxglove WebSocket -> {found.group(1)}")
     return viewer
 
 

@@ -166,3 +166,58 @@ def test_tf_payload_decodes_with_rosbags_to_the_frame_tree():
         assert [q.w, q.x, q.y, q.z] == list(tree.rotations_wxyz[i])
     heading = msg.transforms[tree.children.index("heading")].transform
     assert heading.translation.z == 0.0 and heading.rotation.x == 0.0 and heading.rotation.y == 0.0
+
+
+def test_state_frames_derive_tf_from_odom_and_joint_states_at_the_rate():
+    """What the recorder (tf_from_state) and the viewer do on pip-only installs: the odom of a state
+    whose joint_states came first yields that state's TFMessage, at most tf_rate_hz."""
+    from rclpy.serialization import serialize_message
+
+    from elm_footstep import messages as M
+    from elm_footstep.frames import RobotFrames, StateFrames
+    from sim_bridge.live import LiveSimulation
+
+    live = LiveSimulation()
+    live.set_command(0.3, 0.0, 0.0)
+    frames = StateFrames(rate_hz=100.0)  # every 4th state at 400 Hz
+    reference = RobotFrames()
+    out = []
+    for _ in range(40):
+        live.step()
+        snap = live.snapshot()
+        frames.joint_states(serialize_message(M.joint_state(snap)))
+        got = frames.odom(serialize_message(M.odometry(snap)))
+        if got is not None:
+            out.append(got)
+            stamp = M.time_msg(snap.time_s)
+            assert got[0] == stamp.sec * 1_000_000_000 + stamp.nanosec
+            assert got[1] == reference.payload(got[0] * 1e-9, snap.base_position_world, snap.base_quaternion_wxyz,
+                                               snap.joint_positions)
+    assert len(out) == 10
+    # an odom without its joint_states (those of another state came last) yields nothing
+    live.step()
+    assert frames.odom(serialize_message(M.odometry(live.snapshot()))) is None
+
+
+def test_planned_swing_paths_end_on_the_ground_at_the_footholds():
+    from sim_bridge.live import LiveSimulation
+
+    live = LiveSimulation()
+    live.set_command(0.4, 0.0, 0.2)
+    for _ in range(600):
+        live.step()
+    c = live.sim.controller
+    paths = c.planned_swing_paths(points=8)
+    swinging = [leg for leg, p in enumerate(paths) if p is not None]
+    assert len(swinging) == 2  # a trot swings a diagonal pair
+    yaw = c.state.yaw_rad
+    rot = np.array([[np.cos(yaw), -np.sin(yaw)], [np.sin(yaw), np.cos(yaw)]])
+    for leg in swinging:
+        path = paths[leg]
+        assert path.shape == (8, 3)
+        np.testing.assert_allclose(path[0], c._target[leg], atol=0.02)  # starts about where the foot is commanded now
+        end_xy = live.sim.robot.hip_positions[leg][:2] + rot @ np.array(c._swing_foothold[leg])
+        np.testing.assert_allclose(path[-1][:2], end_xy, atol=1e-12)
+        ground = c.state.terrain_height_m + live.sim.robot.geometry.foot_radius_m
+        assert path[-1][2] == pytest.approx(ground)
+        assert np.all(path[:, 2] >= ground - 1e-12) and np.all(path[:, 2] <= ground + c.params.swing.apex_height_m + 1e-12)

@@ -52,15 +52,23 @@ class Replay(Node):
         if info is not None and self.p.start_offset_s * 1e9 > info.duration_ns:
             raise StartupError(f"start_offset_s {self.p.start_offset_s} is past the end of {self.p.bag} "
                                f"(duration {info.duration_ns * 1e-9:.3f} s)")
-        self.selected = selected
-        self.pubs: dict[str, Any] = {}
+        classes: dict[str, type] = {}
+        unplayable: dict[str, str] = {}
         for topic in selected:
-            meta = available[topic]
             try:
-                cls = message_class(meta.type)
+                classes[topic] = message_class(available[topic].type)
             except UnknownMessageTypeError as exc:
-                raise StartupError(f"cannot play {topic}: {exc}") from None
-            self.pubs[topic] = self.create_publisher(cls, topic, self._qos(meta.offered_qos_profiles))
+                unplayable[topic] = str(exc)
+        if unplayable and (self.p.topics or not classes):
+            topic, why = next(iter(unplayable.items()))
+            raise StartupError(f"cannot play {topic}: {why}")
+        for topic, why in unplayable.items():
+            # all topics: one whose type is not installed (/tf of a pip-only install: no tf2_msgs) is left out
+            self.get_logger().warning(f"{topic} not played: {why}")
+        self.selected = [t for t in selected if t in classes]
+        self.pubs: dict[str, Any] = {}
+        for topic, cls in classes.items():
+            self.pubs[topic] = self.create_publisher(cls, topic, self._qos(available[topic].offered_qos_profiles))
         self.clock_pub = self.create_publisher(Clock, "/clock", 10) if self.p.clock else None
         self.finished = Future()
         self.exit_code = 0

@@ -8,8 +8,9 @@ installed, else derived from ``/odom`` + ``/joint_states`` with MuJoCo's kinemat
 recorder's ``tf_from_state``), ``/robot_description`` (the URDF, sent again to every client that
 subscribes), and ``/scene`` (foxglove.SceneUpdate: the robot's primitives in their link frames and
 the thrown ball), so the 3D panel shows the robot walking, its footholds and swing paths and the
-ball without any set-up. Time is the simulation's: messages are logged at their sim-time stamps
-and the server broadcasts the ``/clock`` time (Foxglove's ``time`` capability). Works the same on a
+ball without any set-up. Time is the simulation's: messages are logged at their own stamps (those
+without one at the latest ``/odom`` stamp) and the server broadcasts the ``/odom`` time (Foxglove's
+``time`` capability). Works the same on a
 bag played by the ``replay`` node. Needs the optional extra: ``pip install '.[viewer]'``
 (foxglove-sdk).
 """
@@ -37,7 +38,8 @@ PARAMS = (
                                "(derived from /odom + /joint_states), 'auto' (graph where tf2_msgs is installed, "
                                "else state), 'off'"),
     Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of /tf derived from the state, Hz of simulated time (0 = every state)"),
-    Param("time_rate_hz", 50.0, "how often the server broadcasts the simulation time to its clients, Hz of sim time"),
+    Param("time_rate_hz", 50.0, "how often the server broadcasts the simulation time (the /odom stamps) to its "
+                                "clients, Hz of sim time"),
 )
 
 SPEC = NodeSpec(

@@ -63,6 +63,7 @@ class Viewer(Node):
             name="elm_footstep", host=p.host, port=p.port, capabilities=[foxglove.Capability.Time],
             server_listener=_listener(self, foxglove))
         self.channels: dict[str, Any] = {}
+        self._time_topic = "/odom" if "/odom" in topics else "/clock"
         self._stamped: dict[str, bool] = {}
         best_effort = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)  # never slows a publisher
         for topic, type_name in topics.items():
@@ -104,7 +105,11 @@ class Viewer(Node):
 
     # ------------------------------------------------------------------ data
     def _on_message(self, topic: str, channel: Any, data: bytes, stamp_ns: int | None, latch: bool) -> None:
-        if stamp_ns is not None and stamp_ns > self.sim_ns:
+        if topic == self._time_topic and stamp_ns is not None:
+            # the viewer's clock: the state's stamps (a replayed bag's /clock may run on another time base;
+            # a replay that loops goes back in time, and so does the clock)
+            if stamp_ns < self.sim_ns:
+                self._next_time_ns = 0
             self.sim_ns = stamp_ns
             if self._time_period_ns and stamp_ns >= self._next_time_ns:
                 self._next_time_ns = stamp_ns + self._time_period_ns

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import struct
 import time
 
@@ -100,3 +101,43 @@ def test_viewer_serves_frames_odom_and_the_urdf_to_a_websocket_client(ros):
         assert np.hypot(np.hypot(foot.x, foot.y), foot.z) == pytest.approx(0.215)
     assert matched >= 1, "no /tf stamp matched a received /odom stamp"
     stores["/joint_states"].deserialize_cdr(received["/joint_states"][0][1], "sensor_msgs/msg/JointState")
+
+
+def test_sim_bridge_publishes_tf_and_the_urdf_where_tf2_msgs_is_installed(ros, tmp_path):
+    """The full-install route of /tf (tf2_msgs present): here without tf2_msgs, its publisher stands
+    in as a std_msgs/String one (rclpy publishes the serialised TFMessage as it is), and the bytes
+    that arrive decode as a tf2_msgs/TFMessage; /robot_description arrives latched."""
+    import subprocess
+    import sys
+
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.typesys import Stores, get_typestore
+    from std_msgs.msg import String
+
+    ctx, _, env = ros
+    script = tmp_path / "sim_with_tf.py"
+    script.write_text(
+        "import elm_footstep.frames as F\n"
+        "from std_msgs.msg import String\n"
+        "F.tf_message_class = lambda: String\n"
+        "from elm_footstep.nodes.sim import main\n"
+        "raise SystemExit(main(['sim_bridge', '--ros-args', '-p', 'tf_rate_hz:=100.0']))\n")
+    log = open(tmp_path / "sim_with_tf.log", "wb")
+    sim = subprocess.Popen([sys.executable, str(script)], env=env, cwd=tmp_path, stdout=log, stderr=subprocess.STDOUT)
+    try:
+        tf: list[bytes] = []
+        urdf: list = []
+        ctx.node.create_subscription(String, "/tf", tf.append, 100, raw=True)
+        latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        ctx.node.create_subscription(String, "/robot_description", urdf.append, latched)
+        wait_for(lambda: len(tf) >= 5 and urdf, 60, "/tf and /robot_description", ctx.spin)
+        store = get_typestore(Stores.ROS2_JAZZY)
+        msgs = [store.deserialize_cdr(data, "tf2_msgs/msg/TFMessage") for data in tf]
+        stamps = [m.transforms[0].header.stamp.sec + 1e-9 * m.transforms[0].header.stamp.nanosec for m in msgs]
+        assert all(b - a == pytest.approx(0.01) for a, b in zip(stamps, stamps[1:])), stamps  # tf_rate_hz 100
+        assert {t.child_frame_id for t in msgs[-1].transforms} >= {"base", "heading", "LF_FOOT", "RH_HIP"}
+        assert '<robot name="starleth">' in urdf[0].data
+    finally:
+        sim.send_signal(signal.SIGINT)
+        sim.wait(20)
+        log.close()

@@ -195,12 +195,13 @@ class SimBridge(Node):
                     delay = live.counters.last_fallback_delay_s
                     applied = tuple(live.sim.controller.command.current) if command_every and \
                         tick % command_every == 0 else None
-                    publish_state = snap is not None
-                    markers_due = marker_every and tick % marker_every == 0
-                    tf_due = tf_every and tick % tf_every == 0
-                    if (markers_due or tf_due) and snap is None:
-                        snap = live.snapshot()
-                    swing = live.sim.controller.planned_swing_paths() if markers_due else None
+                publish_state = snap is not None
+                markers_due = marker_every and tick % marker_every == 0
+                tf_due = tf_every and tick % tf_every == 0
+                # outside the lock, as the markers were: only this thread steps the simulation
+                if (markers_due or tf_due) and snap is None:
+                    snap = live.snapshot()
+                swing = live.sim.controller.planned_swing_paths() if markers_due else None
                 if applied is not None:
                     self._publish_command(applied, live.time_s)
                 if publish_state:

@@ -59,12 +59,18 @@ class Viewer(Node):
         self._latched: dict[str, bytes] = {}
         self._decode_pose = None
         self._scene_sent = False
-        self.server = foxglove.start_server(
-            name="elm_footstep", host=p.host, port=p.port, capabilities=[foxglove.Capability.Time],
-            server_listener=_listener(self, foxglove))
+        if tf_source == "state":
+            for needed in ("/odom", "/joint_states"):
+                if needed not in topics:
+                    raise StartupError(f"tf_source 'state' needs {needed} among the topics")
+        try:
+            self.server = foxglove.start_server(
+                name="elm_footstep", host=p.host, port=p.port, capabilities=[foxglove.Capability.Time],
+                server_listener=_listener(self, foxglove))
+        except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types (address in use, ...)
+            raise StartupError(f"cannot serve on {p.host}:{p.port}: {exc}") from None
         self.channels: dict[str, Any] = {}
         self._time_topic = "/odom" if "/odom" in topics else "/clock"
-        self._stamped: dict[str, bool] = {}
         best_effort = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)  # never slows a publisher
         for topic, type_name in topics.items():
             self._forward(topic, type_name, best_effort)
@@ -76,9 +82,6 @@ class Viewer(Node):
         elif tf_source == "state":
             self._state_frames = F.StateFrames(p.tf_rate_hz)
             self.channels[F.TF_TOPIC] = self._channel(F.TF_TOPIC, F.TF_TYPE)
-            for needed in ("/odom", "/joint_states"):
-                if needed not in self.channels:
-                    raise StartupError(f"tf_source 'state' needs {needed} among the topics")
         from foxglove.channels import SceneUpdateChannel
 
         self.scene = SceneUpdateChannel(SCENE_TOPIC)

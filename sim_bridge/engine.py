@@ -46,6 +46,11 @@ from .robot import STAND_KEYFRAME, StarlETH, load_model
 from .simulation import _BAD_WARNINGS, Case, RolloutResult, SimConfig
 
 FAILURE_REASONS = (None, "diverged", "torso_contact", "low_height", "tilt")
+#: What ``RolloutEngine.run(log=True)`` records every tick (Simulation's log keys of the same name, and
+#: ``slips``: the running count of slipping events)
+LOG_KEYS = ("time_s", "base_position", "base_linear_velocity_body", "base_angular_velocity_body", "rpy", "command",
+            "slips")
+_LOG_WIDTH = 17
 
 
 class UnsupportedPolicy(ValueError):
@@ -258,6 +263,7 @@ class RolloutEngine:
                          joint_qpos=robot.joint_qpos.astype(np.int64), joint_dof=robot.joint_dof.astype(np.int64),
                          torso_touch=int(robot.torso_touch_adr), actuator=robot.actuator.astype(np.int64))
         self._alloc(batch_size, n_corrections=1, n_random=1)
+        self._log: np.ndarray | None = None
         self._bind()
 
     # ---------------------------------------------------------- state arrays
@@ -351,6 +357,12 @@ class RolloutEngine:
             s["n_ticks"][i] = int(round(case.end_s / self.dt))
             s["window_tick"][i] = int(round(case.window_start_s / self.dt))
 
+    def _log_of(self, i: int, ticks: int) -> dict[str, np.ndarray]:
+        rows = self._log[i, :ticks].copy()
+        return {"time_s": rows[:, 0], "base_position": rows[:, 1:4], "base_linear_velocity_body": rows[:, 4:7],
+                "base_angular_velocity_body": rows[:, 7:10], "rpy": rows[:, 10:13], "command": rows[:, 13:16],
+                "slips": rows[:, 16].astype(np.int64)}
+
     def _n_events(self, case: Case) -> int:
         """More swing events than ``case`` can have: four lift-offs per gait cycle at its shortest."""
         g = self.config.controller.gait
@@ -398,9 +410,12 @@ class RolloutEngine:
 
     # ---------------------------------------------------------- the loop
     def run(self, jobs: Sequence[tuple[Case, FootholdPolicy]],
-            progress: Callable[[int, RolloutResult], Any] | None = None) -> list[RolloutResult]:
+            progress: Callable[[int, RolloutResult], Any] | None = None, log: bool = False) -> list[RolloutResult]:
         """Run every (case, policy) job; results in job order. ``progress(job_index, result)`` is called as
-        each job ends. UnsupportedPolicy for a job the engine cannot run (checked before anything runs)."""
+        each job ends. UnsupportedPolicy for a job the engine cannot run (checked before anything runs).
+
+        ``log``: each result's ``log`` holds every tick of :data:`LOG_KEYS` (the same numbers as the serial
+        path's ``log_every_ticks=1`` for those keys, plus the running ``slips`` count)."""
         compiled = []
         n_corr, n_rnd = 1, 1
         for case, policy in jobs:
@@ -412,6 +427,8 @@ class RolloutEngine:
             if prog.draws is not None:  # a table of the drawn corrections, one per swing event
                 n_rnd = max(n_rnd, self._n_events(case))
         self._grow_tables(n_corr, n_rnd)
+        self._log = np.zeros((self.batch_size, max(int(round(c.end_s / self.dt)) for c, _ in jobs), _LOG_WIDTH)) \
+            if log and jobs else None
         results: list[RolloutResult | None] = [None] * len(jobs)
         queue = deque(range(len(jobs)))
         slot_job = [-1] * self.batch_size
@@ -442,6 +459,8 @@ class RolloutEngine:
                 for sl, diverged_in_step in ended_now:
                     j = slot_job[sl]
                     results[j] = self._result(sl, jobs[j][0], diverged_in_step)
+                    if self._log is not None:
+                        results[j].log = self._log_of(sl, int(self.s["tick"][sl]))
                     slot_job[sl] = -1
                     free.append(sl)
                     if progress is not None:
@@ -543,6 +562,17 @@ class RolloutEngine:
                 s["failure_tick"][i] = s["tick"][i]
                 ended.append((i, True))
             ids = np.array([i for i in ids if int(i) not in bad], dtype=np.int64)
+        if self._log is not None:  # the tick as the serial _Log records it (after the step)
+            s_, f_ = self.s, self._f
+            t = s_["tick"][ids]
+            row = self._log[ids, t]
+            row[:, 0] = t * self.dt
+            row[:, 1:4] = f_["qpos"][ids, 0:3]
+            row[:, 4:10] = s_["twist"][ids]
+            row[:, 10:13] = s_["meas_att"][ids, 0:3]
+            row[:, 13:16] = s_["cmd_target"][ids]
+            row[:, 16] = s_["events"][ids, K.E_SLIP]
+            self._log[ids, t] = row
         if K.after(ids, *self._after_args):
             failure, tick, n_ticks = s["failure"], s["tick"], s["n_ticks"]
             for i in ids:

@@ -186,7 +186,6 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
         stance_dur = gduty[i] * gcycle[i]
         # ---- leg state machine, first part (TrotController._leg_state_machine)
         ground_z = c[C_TERRAIN] + c[C_FOOT_R]
-        t_now = time[i]
         for leg in range(4):
             query[i, leg] = False
             support[i, leg] = False
@@ -400,7 +399,6 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
         w0, w1, w2, w3, w4, w5 = _virtual_model(i, c, gduty, in_stance, stance_ph, swing_ph, meas_r, meas_base,
                                                 meas_att, meas_foot, command, subtree_com, base_body)
         px = meas_base[i, 0]; py = meas_base[i, 1]; pz = meas_base[i, 2]
-        nv = 3 * n
         rel = np.empty((4, 3))
         for kk in range(n):
             leg = qp_legs[i, kk]

@@ -31,6 +31,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+import numpy as np
+
 #: (v_x m/s, omega_z rad/s) of every case run.
 CASES: tuple[tuple[float, float], ...] = ((0.0, 0.0), (0.2, 0.0), (0.4, 0.0), (0.6, 0.0), (0.8, 0.0),
                                           (0.3, -0.5), (0.3, 0.5), (0.3, -0.3), (0.3, 0.3))
@@ -55,34 +57,42 @@ def _tag(vx: float, wz: float) -> str:
     return f"vx{vx:.1f}_wz{wz:+.1f}"
 
 
-def _run_case(args: tuple[float, float, float, float, str]) -> dict:
-    import numpy as np
-
+def _run_policy(args: tuple[float, float, str]) -> list[dict]:
+    """Every case of :data:`CASES` under one policy, on one rollout engine (a member per case)."""
     from elm_footstep.policies import make_policy
     from sim_bridge import Case, Simulation
+    from sim_bridge.engine import RolloutEngine, supports
 
-    vx, wz, duration, settle, policy = args
-    sim = Simulation(policy=make_policy(policy))
-    dt = sim.controller.dt
+    duration, settle, policy = args
+    pol = make_policy(policy)
+    cases = [Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle) for vx, wz in CASES]
+    if supports(pol):
+        results = RolloutEngine(batch_size=len(cases)).run([(c, pol) for c in cases], log=True)
+    else:  # a policy the engine cannot run: the serial path, which logs the same keys
+        sim = Simulation(policy=pol)
+        results = [sim.run(c, log_every_ticks=1) for c in cases]
+        for r in results:  # the running slip count the engine logs
+            r.log["slips"] = np.full(len(r.log["time_s"]), -1)
+    return [_figures(vx, wz, duration, settle, policy, res) for (vx, wz), res in zip(CASES, results)]
+
+
+def _figures(vx: float, wz: float, duration: float, settle: float, policy: str, res: Any) -> dict:
+    """One case's figures from its rollout's log."""
+    from sim_bridge import ControllerParameters, CostWeights
+    from sim_bridge.gait import GaitPattern
+
+    dt = ControllerParameters().control_period_s
     settle_tick = int(round(settle / dt))
-    at_settle: dict[str, int] = {}
-
-    def snapshot(tick: int, _failure: str | None) -> None:
-        if tick == settle_tick:
-            at_settle.update(sim.controller.events)
-
-    res = sim.run(Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle), log_every_ticks=1,
-                  on_tick=snapshot)
     log = res.log
     t = log["time_s"]
     sel = t >= settle
     vb = log["base_linear_velocity_body"][sel]
     wb = log["base_angular_velocity_body"][sel]
-    r_hip = sim.config.cost.hip_radius_m
+    r_hip = CostWeights().hip_radius_m
     err = np.column_stack([vb[:, 0] - vx, vb[:, 1], r_hip * (wb[:, 2] - wz)])
     rms_inst = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else float("nan")
     # cycle averages (cycle duration of the commanded speed); whole cycles only
-    cycle = sim.controller.gait.cycle_duration_s(vx)
+    cycle = GaitPattern().cycle_duration_s(vx)
     n = max(1, int(round(cycle / dt)))
     k = len(err) // n
     cyc = err[:k * n].reshape(k, n, 3).mean(axis=1) if k else err
@@ -93,12 +103,16 @@ def _run_case(args: tuple[float, float, float, float, str]) -> dict:
     pos = log["base_position"]
     dist = float(np.hypot(*(pos[-1, :2] - pos[np.argmax(sel), :2]))) if sel.any() else float("nan")
     measured_s = max(float(t[-1]) + dt - settle, 1e-9) if sel.any() else float("nan")
-    slips = res.events["slipping"] - at_settle.get("slipping", res.events["slipping"])  # none: fell before
+    slips_log = log["slips"]
+    if len(slips_log) > settle_tick and slips_log[settle_tick] >= 0:
+        slips = res.events["slipping"] - int(slips_log[settle_tick])
+    else:  # fell before settling, or a serial run (no running count): from the start
+        slips = res.events["slipping"] if len(slips_log) > settle_tick else 0
     return {"vx": vx, "wz": wz, "policy": policy, "fell": res.failed, "reason": res.failure_reason, "rms": rms_cycle,
             "rms_inst": rms_inst, "height": float(pos[sel, 2].mean()) if sel.any() else float("nan"),
             "distance": dist, "measured_s": measured_s, "achieved_vx": achieved_vx, "achieved_wz": achieved_wz,
-            "whole_cycles": k, "slips": int(slips), "rtf": res.sim_time_s / res.wall_time_s, "events": res.events,
-            "cost_per_5s": res.cost * 5.0 / max(duration - settle, 1e-9)}
+            "whole_cycles": k, "slips": int(slips), "rtf": res.sim_time_s / max(res.wall_time_s, 1e-9),
+            "events": res.events, "cost_per_5s": res.cost * 5.0 / max(duration - settle, 1e-9)}
 
 
 def speed_ratio(row: dict) -> float:
@@ -154,10 +168,9 @@ def run(args: argparse.Namespace) -> int:
         print("bench trot: --settle must lie in [0, --duration)")
         return 2
     policies = [args.policy] if args.policy == REFERENCE else [args.policy, REFERENCE]
-    jobs = [(vx, wz, args.duration, args.settle, p) for p in policies for vx, wz in CASES]
-    workers = args.workers or os.cpu_count() or 1
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        rows = list(pool.map(_run_case, jobs))
+    workers = min(args.workers or os.cpu_count() or 1, len(policies))
+    with ProcessPoolExecutor(max_workers=workers) as pool:  # one process (one rollout engine) per policy
+        rows = [r for part in pool.map(_run_policy, [(args.duration, args.settle, p) for p in policies]) for r in part]
     per_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
     for p, prow in per_policy.items():
         table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",

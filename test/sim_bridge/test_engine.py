@@ -147,3 +147,16 @@ def test_the_force_distribution_is_the_serial_paths_and_quadprogs():
         constrained += bool(active.any())
         fast += not active.any()
     assert fast > 50 and constrained > 20  # both kinds of stance were tried
+
+
+def test_the_engine_logs_what_the_serial_path_logs(serial):
+    """``run(log=True)``: every tick of the keys bench trot reads, equal to Simulation's log."""
+    from sim_bridge.engine import LOG_KEYS
+
+    case = Case(command=(0.4, 0.0, 0.2), impulse=Impulse(20.0, 10.0, time_s=1.2), warmup_s=1.0, duration_s=1.0)
+    got = RolloutEngine(batch_size=2).run([(case, InvertedPendulumPolicy())], log=True)[0]
+    serial.policy = InvertedPendulumPolicy()
+    want = serial.run(case, log_every_ticks=1)
+    for key in LOG_KEYS[:-1]:
+        np.testing.assert_array_equal(got.log[key], want.log[key], err_msg=key)
+    assert got.log["slips"][-1] == want.events["slipping"] and len(got.log["slips"]) == len(want.log["time_s"])

@@ -19,8 +19,9 @@ from sim_bridge.engine import RolloutEngine, UnsupportedPolicy, supports
 
 #: Policies kept per worker (the base-rule search names a new rule in every generation).
 MAX_POLICIES = 32
-#: Simulations a worker's rollout engine steps together (elm-footstep bench train measures the choice).
-BATCH_SIZE = 16
+#: Simulations a worker's rollout engine steps together: a trainer task's round (CASES_PER_TASK cases x a
+#: CMA-ES generation of up to 10 candidates) fits in one batch (elm-footstep bench train measures it).
+BATCH_SIZE = 40
 
 
 class RolloutWorker:

@@ -16,8 +16,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", help="write the figures to this JSON file")
     parser.add_argument("--preset", default="tiny", help="preset whose case optimisation is timed (default tiny)")
     parser.add_argument("--cases", type=int, default=4, help="cases optimised, cold and warm (default 4)")
-    parser.add_argument("--rollouts", type=int, default=10,
-                        help="rollouts timed for each rollout rate: engine, serial, bare MuJoCo (default 10)")
+    parser.add_argument("--rollouts", type=int, default=40,
+                        help="rollouts timed for the engine's rate (default 40: one batch); the serial path and "
+                             "bare MuJoCo are timed on the first 10")
     parser.add_argument("--fit-tuples", type=int, default=10000, help="tuples of the timed OP-ELM fit")
     parser.add_argument("--fit-pool", type=int, default=3000, help="sigmoid pool of the timed fit")
     parser.add_argument("--fit-kernels", type=int, default=300, help="kernels of the timed fit")
@@ -46,10 +47,11 @@ def run(args: argparse.Namespace) -> int:
     preset = load_preset(args.preset)
     sim = current_worker().simulation()
 
-    # 1. rollout rates on one core, the same cases (one rollout = a paper-preset case: the warm-up and the
-    # 5 s window after the push), the shipped model's policy: the rollout engine at the trainer's batch
-    # (one CMA-ES generation of the paper preset: popsize members), today's serial path (one
-    # Simulation), and bare MuJoCo on the same model for the same simulated time with zero control
+    # 1. rollout rates on one core (one rollout = a paper-preset case: the warm-up and the 5 s window after
+    # the push), the shipped model's policy: the rollout engine at the trainer's batch (a task's round: a
+    # CMA-ES generation of the paper preset for each of CASES_PER_TASK cases), today's serial path (one
+    # Simulation) and bare MuJoCo on the same model for the same simulated time with zero control, the
+    # latter two on the first cases
     import mujoco
 
     from elm_footstep.nodes.policy import shipped_model
@@ -61,7 +63,10 @@ def run(args: argparse.Namespace) -> int:
     policy_name = str(model_path) if model_path is not None else "ip"
     cases = [replace(c.case, duration_s=paper.opt_duration_s)
              for c in sample_campaign(replace(paper, n_cases=args.rollouts), args.seed)]
-    engine = RolloutEngine(sim.config, batch_size=paper.popsize)
+    from elm_footstep.trainer.campaign import CASES_PER_TASK
+
+    batch = CASES_PER_TASK * paper.popsize
+    engine = RolloutEngine(sim.config, batch_size=batch)
     policy = make_policy(policy_name)
     engine.run([(replace(cases[0], duration_s=0.1), policy)])  # compile / load the kernels
     t0 = time.perf_counter()
@@ -71,22 +76,23 @@ def run(args: argparse.Namespace) -> int:
     serial = Simulation(sim.config, policy=make_policy(policy_name))
     serial.run(replace(cases[0], duration_s=0.2))
     t0 = time.perf_counter()
-    serial_results = [serial.run(c) for c in cases]
-    serial_wall = (time.perf_counter() - t0) / len(cases)
+    few = cases[:min(len(cases), 10)]
+    serial_results = [serial.run(c) for c in few]
+    serial_wall = (time.perf_counter() - t0) / len(few)
     same = all(a.cost == b.cost and a.failed == b.failed for a, b in zip(results, serial_results))
     bare_model = engine.model
     d = mujoco.MjData(bare_model)
     n_steps = int(round(sim_s / bare_model.opt.timestep))
     t0 = time.perf_counter()
-    for _ in cases:
+    for _ in few:
         mujoco.mj_resetDataKeyframe(bare_model, d, bare_model.key("stand").id)
         for _ in range(n_steps):
             mujoco.mj_step(bare_model, d)
-    bare_wall = (time.perf_counter() - t0) / len(cases)
+    bare_wall = (time.perf_counter() - t0) / len(few)
     rate, rate_serial, rate_bare = 1.0 / engine_wall, 1.0 / serial_wall, 1.0 / bare_wall
     rollout_wall = engine_wall
     log.info("rollouts of %.1f s: engine %.2f /s/core (batch %d), serial %.2f, bare MuJoCo %.2f; engine = serial: %s",
-             sim_s, rate, paper.popsize, rate_serial, rate_bare, same)
+             sim_s, rate, batch, rate_serial, rate_bare, same)
 
     # 2. case optimisation, cold then warm (leave-one-out neighbours), on the preset's cases
     bench_cases = sample_campaign(replace(preset, n_cases=args.cases), args.seed)
@@ -130,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
         "engine_over_serial": rate / rate_serial,
         "engine_equals_serial": same,
         "rollout_policy": policy_name,
-        "rollout_batch_size": paper.popsize,
+        "rollout_batch_size": batch,
         "rollout_simulated_s": sim_s,
         "rollout_window_s": paper.opt_duration_s,
         "case_optimisation_s": case_s,
@@ -159,7 +165,7 @@ def run(args: argparse.Namespace) -> int:
           f"{args.cores} cores): about {figures['paper_estimate_h']:.1f} h expected "
           f"({figures['paper_estimate_h_max_evals']:.1f} h if every case uses its whole budget; target <= 2.5 h on 2 cores); "
           f"the paper: 3 days on 4 cores")
-    print(f"rollouts per s per core: engine {rate:.2f} (batch {paper.popsize}), serial {rate_serial:.2f}, bare MuJoCo "
+    print(f"rollouts per s per core: engine {rate:.2f} (batch {batch}), serial {rate_serial:.2f}, bare MuJoCo "
           f"{rate_bare:.2f}: engine / bare = {rate / rate_bare:.2f} (target >= 0.6), engine / serial = "
           f"{rate / rate_serial:.2f}; engine rollouts equal the serial ones: {same}")
     write_json(args.json, figures)

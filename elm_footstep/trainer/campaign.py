@@ -7,7 +7,8 @@ case definition; the campaign seed differs from the evaluation's), sorted by gro
 solutions of already solved cases (the ``neighbours`` nearest in (I_x, I_y, gait phase, command)),
 so parallel workers get warm starts and the result does not depend on the number of workers.
 
-A task (:func:`solve_case`, run in a worker process that never starts rclpy) runs the IP rule once,
+A task (:func:`solve_cases`: a few cases of a wave, their rollouts sharing the worker's engine batches; run in
+a worker process that never starts rclpy) runs, for each case, the IP rule once,
 optimises ``n_events`` correction vectors of a :class:`~sim_bridge.footholds.CorrectedPolicy` from
 the swing event ``events_before_impact`` before the first one inside the costed window, re-runs the
 best solution over the full window, and writes ``results/case_NNNNN.json`` and the bag
@@ -27,7 +28,7 @@ import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait, FIRST_COMPLETED
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any, Callable, Generator, Iterable, Sequence
 
 import numpy as np
 
@@ -45,6 +46,8 @@ MANIFEST = "campaign.json"
 BAGS_DIR = "bags"
 RESULTS_DIR = "results"
 WORK_DIR = ".work"
+#: Cases a worker optimises together (their CMA-ES generations share its rollout engine's batches).
+CASES_PER_TASK = 4
 FORMAT_VERSION = 2  # 2: the preset holds its protocol (ProtocolParameters) as one block
 
 
@@ -184,13 +187,33 @@ def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: flo
     without a relative improvement of ``min_improvement``. ``costs_of`` (a generation's candidates at
     once: the rollout engine's batch) gives the same numbers as ``cost_of`` candidate by candidate.
     """
+    batch = costs_of if costs_of is not None else (lambda xs: [cost_of(x) for x in xs])
+    return _drive(_optimise_steps(x0, sigma0, bound, popsize, max_evals, patience, min_improvement, seed,
+                                  initial_cost, abort), batch)
+
+
+def _drive(steps: Generator[list[np.ndarray], list[float], Any], costs_of: Callable[[list[np.ndarray]], list[float]]):
+    """Run a step generator (yields candidates, is sent their costs) to its return value."""
+    try:
+        xs = next(steps)
+        while True:
+            xs = steps.send(costs_of(xs))
+    except StopIteration as stop:
+        return stop.value
+
+
+def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, max_evals: int, patience: int,
+                    min_improvement: float, seed: int, initial_cost: float,
+                    abort: Callable[[], bool] | None = None) -> Generator[list[np.ndarray], list[float], tuple]:
+    """:func:`optimise` as a generator: yields each batch of candidates (the warm start, then each
+    generation), is sent their costs, returns (best x, best cost, history)."""
     import cma
 
     dim = x0.size
     best_x, best_f = np.zeros(dim), float(initial_cost)
     history = [best_f]
     if np.any(x0 != 0):
-        f0 = cost_of(x0)
+        f0 = (yield [x0])[0]
         if f0 < best_f:
             best_x, best_f = x0.copy(), f0
         history.append(best_f)
@@ -204,8 +227,7 @@ def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: flo
         n = min(popsize, max_evals - len(history))
         xs = es.ask()
         fs = []
-        evaluated = (costs_of([np.asarray(x) for x in xs[:n]]) if costs_of is not None
-                     else [cost_of(np.asarray(x)) for x in xs[:n]])
+        evaluated = yield [np.asarray(x) for x in xs[:n]]
         for i, x in enumerate(xs):
             if i < n:
                 f = evaluated[i]
@@ -235,6 +257,12 @@ def prune(cost_of: Callable[[np.ndarray], float], x: np.ndarray, f: float, toler
     a change is kept when its cost (penalty included) is within ``tolerance`` (relative) of the cost
     so far. One rollout per try; returns (x, its cost).
     """
+    return _drive(_prune_steps(x, f, tolerance, history), lambda xs: [cost_of(v) for v in xs])
+
+
+def _prune_steps(x: np.ndarray, f: float, tolerance: float,
+                 history: list[float] | None = None) -> Generator[list[np.ndarray], list[float], tuple]:
+    """:func:`prune` as a generator (one candidate per step)."""
     x = np.asarray(x, dtype=float).copy()
     n = x.size // 2
     tries = [("zero", k) for k in reversed(range(n))] + [("halve", -1)]
@@ -248,7 +276,7 @@ def prune(cost_of: Callable[[np.ndarray], float], x: np.ndarray, f: float, toler
             if not np.any(trial):
                 break
             trial *= 0.5
-        ft = cost_of(trial)
+        ft = (yield [trial])[0]
         if history is not None:
             history.append(min(history[-1], ft) if history else ft)
         if ft <= f + tolerance * abs(f):
@@ -258,10 +286,47 @@ def prune(cost_of: Callable[[np.ndarray], float], x: np.ndarray, f: float, toler
 
 def solve_case(task: CaseTask) -> CaseResult:
     """Optimise one case and write its result JSON and bag (the executor's task; never starts rclpy)."""
-    t0 = time.perf_counter()
-    parent = os.getppid()
-    p = task.preset
+    return solve_cases([task])[0]
+
+
+def solve_cases(tasks: Sequence[CaseTask]) -> list[CaseResult]:
+    """Optimise cases together and write each one's result JSON and bag (an executor task; never starts
+    rclpy): every step of every case's optimisation -- a CMA-ES generation, a pruning try, the final
+    rollouts -- goes into one batch of the worker's rollout engine with the other cases' steps, so the
+    batch holds several generations at once. Each case's numbers are those of solving it alone."""
     worker = current_worker()
+    parent = os.getppid()
+    steps = [_solve_steps(task, worker, parent) for task in tasks]
+    results: list[CaseResult | None] = [None] * len(tasks)
+    jobs: dict[int, list] = {}
+    for k, g in enumerate(steps):
+        try:
+            jobs[k] = next(g)
+        except StopIteration as stop:  # pragma: no cover - every case rolls out at least once
+            results[k] = stop.value
+    while jobs:
+        if os.getppid() != parent:
+            raise RuntimeError("the campaign process is gone: task abandoned")
+        order = list(jobs)
+        flat = [job for k in order for job in jobs[k]]
+        done = worker.run_many(flat)
+        pos = 0
+        for k in order:
+            part = done[pos:pos + len(jobs[k])]
+            pos += len(jobs[k])
+            try:
+                jobs[k] = steps[k].send(part)
+            except StopIteration as stop:
+                results[k] = stop.value
+                del jobs[k]
+    return results  # type: ignore[return-value]
+
+
+def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, list, CaseResult]:
+    """One case's optimisation as a generator: yields (case, policy) rollout jobs, is sent their results,
+    returns the CaseResult (after writing the bag, when the task records one)."""
+    t0 = time.perf_counter()
+    p = task.preset
     sim = worker.simulation()  # records the bag
     base_pol = base_policy(p)  # the IP rule unless the preset names another base
     case = task.case
@@ -269,40 +334,45 @@ def solve_case(task: CaseTask) -> CaseResult:
     rollouts = 0
     rollout_s = 0.0
 
-    def run(c: Case, policy: Any) -> Any:
-        return run_many([(c, policy)])[0]
-
-    def run_many(jobs: list[tuple[Case, Any]]) -> list[Any]:
+    def counted(results: list) -> list:
         nonlocal rollouts, rollout_s
-        results = worker.run_many(jobs)  # the rollout engine: a generation in one batch
         rollouts += len(results)
         rollout_s += sum(r.wall_time_s for r in results)
         return results
 
-    base = run(opt_case, base_pol)
+    base = counted((yield [(opt_case, base_pol)]))[0]
     first_event = max(0, base.first_window_swing_event - p.events_before_impact)
 
-    def cost_of(x: np.ndarray) -> float:
-        return costs_of([x])[0]
-
-    def costs_of(xs: list[np.ndarray]) -> list[float]:
-        # eq. (9) plus a small quadratic penalty: corrections that do not pay are driven back to zero, so
-        # the dataset does not learn the optimiser's noise
-        results = run_many([(opt_case, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event)) for x in xs])
-        return [float(r.cost) + p.correction_penalty * float(x @ x) for x, r in zip(xs, results)]
+    def costed(inner: Generator) -> Generator[list, list, Any]:
+        """An optimiser's steps (candidates in, costs out) as rollout jobs: eq. (9) plus a small quadratic
+        penalty, so that corrections that do not pay are driven back to zero and the dataset does not
+        learn the optimiser's noise."""
+        try:
+            xs = next(inner)
+            while True:
+                results = counted((yield [(opt_case, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event))
+                                          for x in xs]))
+                xs = inner.send([float(r.cost) + p.correction_penalty * float(x @ x) for x, r in zip(xs, results)])
+        except StopIteration as stop:
+            return stop.value
 
     x0 = np.zeros(p.dimension) if task.x0 is None else np.asarray(task.x0, dtype=float)
     if x0.size != p.dimension:
         raise ValueError(f"warm start has {x0.size} numbers, the preset optimises {p.dimension}")
     sigma = p.sigma_cold_m if task.x0 is None else p.sigma_warm_m
-    best_x, best_f, history = optimise(cost_of, x0, sigma, p.correction_bound_m, p.popsize, p.max_evals,
-                                       p.patience_generations, p.min_improvement, task.seed * 100003 + task.index,
-                                       base.cost, abort=lambda: os.getppid() != parent, costs_of=costs_of)
+    best_x, best_f, history = yield from costed(_optimise_steps(
+        x0, sigma, p.correction_bound_m, p.popsize, p.max_evals, p.patience_generations, p.min_improvement,
+        task.seed * 100003 + task.index, base.cost, abort=lambda: os.getppid() != parent))
     if p.prune_tolerance > 0 and np.any(best_x != 0):
-        best_x, best_f = prune(cost_of, best_x, best_f, p.prune_tolerance, history)
+        best_x, best_f = yield from costed(_prune_steps(best_x, best_f, p.prune_tolerance, history))
     policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
-    full_ip = run(case, base_pol) if p.opt_duration_s < p.protocol.duration_s else base
-    final = run(case, policy) if p.opt_duration_s < p.protocol.duration_s or np.any(best_x != 0) else full_ip
+    full_window = p.opt_duration_s < p.protocol.duration_s
+    if full_window or np.any(best_x != 0):
+        finals = counted((yield ([(case, base_pol)] if full_window else []) + [(case, policy)]))
+        full_ip = finals[0] if full_window else base
+        final = finals[-1]
+    else:
+        full_ip = final = base
     if final.cost > full_ip.cost and np.any(best_x != 0):
         # better over the optimisation window but worse over the full one: keep the IP footholds, so the
         # dataset never learns a correction that does not pay
@@ -485,8 +555,12 @@ def make_executor(workers: int, scheduler: str = "", mp_context: Any = None) -> 
 
 def run_campaign(campaign_dir: str | os.PathLike[str], preset: TrainerPreset, seed: int,
                  executor: Executor, progress: Callable[[dict[str, Any]], None] | None = None,
-                 command: str = "") -> CampaignSummary:
-    """Run (or resume) the campaign in ``campaign_dir`` on ``executor``; see the module docstring."""
+                 command: str = "", cases_per_task: int = CASES_PER_TASK) -> CampaignSummary:
+    """Run (or resume) the campaign in ``campaign_dir`` on ``executor``; see the module docstring.
+    ``cases_per_task`` cases of a wave go to a worker together (:func:`solve_cases`: their rollouts share
+    the worker's engine batches); the results do not depend on it."""
+    if cases_per_task < 1:
+        raise ValueError(f"cases_per_task must be >= 1, got {cases_per_task}")
     t0 = time.perf_counter()
     root = Path(campaign_dir)
     root.mkdir(parents=True, exist_ok=True)
@@ -511,26 +585,27 @@ def run_campaign(campaign_dir: str | os.PathLike[str], preset: TrainerPreset, se
     solved_now = 0
     for w, wave in enumerate(waves):
         solved = [(keys[i], r.solution()) for i, r in done.items()] if preset.warm_start else []
-        pending: dict[Future, CampaignCase] = {}
-        for c in wave:
-            if c.index in done:
-                continue
+        pending: dict[Future, list[CampaignCase]] = {}
+        todo = [c for c in wave if c.index not in done]
+        tasks = []
+        for c in todo:
             x0 = warm_start(keys[c.index], solved, preset.neighbours)
-            task = CaseTask(str(root), c.index, c.case, preset, seed, None if x0 is None else tuple(x0.tolist()))
-            pending[executor.submit(solve_case, task)] = c
+            tasks.append(CaseTask(str(root), c.index, c.case, preset, seed, None if x0 is None else tuple(x0.tolist())))
+        for s in range(0, len(tasks), cases_per_task):  # cases one worker optimises together (one engine batch)
+            pending[executor.submit(solve_cases, tasks[s:s + cases_per_task])] = todo[s:s + cases_per_task]
         while pending:
             finished, _ = wait(list(pending), return_when=FIRST_COMPLETED)
             for fut in finished:
-                c = pending.pop(fut)
-                result = fut.result()  # a failing task fails the campaign (resumable)
-                done[c.index] = result
-                solved_now += 1
-                manifest["finished"] = sorted(done)
-                atomic_write_json(root / MANIFEST, manifest)
-                if progress is not None:
-                    progress({"done": len(done), "total": len(cases), "wave": w + 1, "waves": len(waves),
-                              "case": c.index, "result": result, "elapsed_s": time.perf_counter() - t0,
-                              "solved_now": solved_now})
+                group = pending.pop(fut)
+                for c, result in zip(group, fut.result()):  # a failing task fails the campaign (resumable)
+                    done[c.index] = result
+                    solved_now += 1
+                    manifest["finished"] = sorted(done)
+                    atomic_write_json(root / MANIFEST, manifest)
+                    if progress is not None:
+                        progress({"done": len(done), "total": len(cases), "wave": w + 1, "waves": len(waves),
+                                  "case": c.index, "result": result, "elapsed_s": time.perf_counter() - t0,
+                                  "solved_now": solved_now})
     manifest["finished_unix"] = time.time()
     atomic_write_json(root / MANIFEST, manifest)
     results = [done[c.index] for c in cases]

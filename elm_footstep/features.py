@@ -33,7 +33,8 @@ ACTION_NAMES: tuple[str, ...] = ("foothold_x_heading_m", "foothold_y_heading_m")
 ACTION_UNITS: tuple[str, ...] = ("m", "m")
 
 __all__ = ["ACTION_NAMES", "ACTION_UNITS", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "LEGS", "StateError",
-           "hip_offsets_base", "mirror_features", "mirror_action", "state_from_messages", "RIGHT_LEGS"]
+           "hip_offsets_base", "mirror_features", "mirror_action", "state_from_fields", "state_from_messages",
+           "RIGHT_LEGS"]
 
 
 
@@ -70,16 +71,37 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
 
     The gait's planned stance/swing durations follow the speed adaptation law of the controller's
     gait pattern (``sim_bridge.gait``) at the commanded speed. Plain float arithmetic: this runs for
-    every state message (400 Hz) in the policy node.
+    every state message (400 Hz) in the policy node. The messages' fields go to
+    :func:`state_from_fields`, which does the work.
     """
-    st = state if state is not None else FootholdState()
     pp = odom.pose.pose
     p, q = pp.position, pp.orientation
-    px, py, pz = p.x, p.y, p.z
-    qw, qx, qy, qz = q.w, q.x, q.y, q.z
     lin, ang = odom.twist.twist.linear, odom.twist.twist.angular
-    vbx, vby, vbz = lin.x, lin.y, lin.z
-    wbx, wby, wbz = ang.x, ang.y, ang.z
+    return state_from_fields(odom.header.stamp.sec + 1e-9 * odom.header.stamp.nanosec, (p.x, p.y, p.z),
+                             (q.w, q.x, q.y, q.z), (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z),
+                             gait_state.name, gait_state.position, gait_state.velocity, command, state,
+                             terrain_height_m, gravity_mps2)
+
+
+def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz: Sequence[float],
+                      linear_body: Sequence[float], angular_body: Sequence[float], leg_names: Sequence[str],
+                      swing_phase: Sequence[float], stance_phase: Sequence[float], command: Sequence[float],
+                      state: FootholdState | None = None, terrain_height_m: float = 0.0,
+                      gravity_mps2: float = 9.81, tick_floats: bool = False) -> FootholdState:
+    """:func:`state_from_messages` from the messages' fields themselves: the stamp (s), the odom pose
+    (position, orientation w x y z) and twist (base frame), the gait state's ``name``, ``position``
+    (swing phase) and ``velocity`` (stance phase), and the command. What the policy node calls with
+    the fields it reads straight from the serialised messages.
+
+    ``tick_floats``: also hand the state's hip positions and velocities, base velocity and heading to
+    the policy as Python floats (:meth:`FootholdState.set_tick_floats`, the controller's fast view:
+    the same numbers as the arrays); the caller clears them (``clear_tick_floats``) once it has asked
+    the policy, before anything else may change the state."""
+    st = state if state is not None else FootholdState()
+    px, py, pz = position
+    qw, qx, qy, qz = orientation_wxyz
+    vbx, vby, vbz = linear_body
+    wbx, wby, wbz = angular_body
     _check_finite("odom position", (px, py, pz))
     _check_finite("odom orientation", (qw, qx, qy, qz))
     _check_finite("odom linear velocity", (vbx, vby, vbz))
@@ -88,8 +110,8 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
         raise StateError(f"command must be (v_x, v_y, omega_z), got {len(command)} values")
     cvx, cvy, cwz = (float(c) for c in command)
     _check_finite("command", (cvx, cvy, cwz))
-    names = list(gait_state.name)
-    pos, vel = gait_state.position, gait_state.velocity
+    names = leg_names if leg_names is _LEG_LIST else list(leg_names)
+    pos, vel = swing_phase, stance_phase
     if len(names) != 4 or len(pos) != 4 or len(vel) != 4:
         raise StateError(f"gait_state must carry 4 legs (name, position, velocity), got "
                          f"{len(names)}/{len(pos)}/{len(vel)}")
@@ -123,7 +145,7 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
         hips += (px + rx, py + ry, pz + rz)
         hip_vel += (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx)
 
-    st.time_s = odom.header.stamp.sec + 1e-9 * odom.header.stamp.nanosec
+    st.time_s = time_s
     flat = [px, py, pz, vx, vy, vz, vbx, vby, vbz, wbx, wby, wbz]
     flat += swing
     flat += stance
@@ -146,6 +168,9 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
     st.swing_duration_s = (1.0 - duty) * cycle
     st.terrain_height_m = terrain_height_m
     st.gravity_mps2 = gravity_mps2
+    if tick_floats:
+        st.set_tick_floats(([hips[i:i + 3] for i in (0, 3, 6, 9)], [hip_vel[i:i + 3] for i in (0, 3, 6, 9)],
+                            vx, vy, math.cos(st.yaw_rad), math.sin(st.yaw_rad)))
     return st
 
 

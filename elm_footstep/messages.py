@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import functools
 import math
+import struct
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -30,14 +31,36 @@ from sim_bridge.robot import LEGS
 HEADING_FRAME = "heading"
 
 
-def time_msg(t_s: float) -> Any:
-    from builtin_interfaces.msg import Time
+#: The seconds a ``builtin_interfaces/Time`` stamp can carry (``sec`` is an int32; ``nanosec`` a uint32,
+#: below 10^9 in a valid stamp).
+STAMP_SEC_MIN, STAMP_SEC_MAX = -2**31, 2**31 - 1
 
+
+def stamp_parts(t_s: float) -> tuple[int, int]:
+    """(sec, nanosec) of time ``t_s`` rounded to the nanosecond; ValueError for a time no stamp can carry
+    (not finite, or beyond the int32 seconds: 2147483647.9999999995 s rounds up to 2^31 s)."""
+    if not math.isfinite(t_s):
+        raise ValueError(f"time {t_s} s is not finite: no stamp carries it")
     sec = int(math.floor(t_s))
     nsec = int(round((t_s - sec) * 1e9))
     if nsec >= 1_000_000_000:
         sec, nsec = sec + 1, nsec - 1_000_000_000
+    if not STAMP_SEC_MIN <= sec <= STAMP_SEC_MAX:
+        raise ValueError(f"time {t_s!r} s is beyond the int32 seconds of a stamp")
+    return sec, nsec
+
+
+def time_msg(t_s: float) -> Any:
+    """The ``builtin_interfaces/Time`` of ``t_s`` (:func:`stamp_parts`: ValueError when none carries it)."""
+    from builtin_interfaces.msg import Time
+
+    sec, nsec = stamp_parts(t_s)
     return Time(sec=sec, nanosec=nsec)
+
+
+def stamp_key(stamp: Any) -> int:
+    """A stamp as one integer (nanoseconds): exact, unlike the float seconds of :func:`stamp_s`."""
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
 def stamp_s(stamp: Any) -> float:
@@ -154,8 +177,6 @@ class FootholdsPayload:
     _SEC, _NSEC = 0x5A5A5A5A, 0x3C3C3C3C  # a stamp no serialisation of the rest can contain
 
     def __init__(self, frame_id: str = HEADING_FRAME) -> None:
-        import struct
-
         from rclpy.serialization import serialize_message
 
         marks = 1.0e300 + np.arange(8.0) * 1e290  # distinctive doubles, one per position component
@@ -175,9 +196,18 @@ class FootholdsPayload:
         self._xy = np.ndarray((4, 2), dtype="<f8", buffer=buf, offset=at[0], strides=(stride, 8))
 
     def payload(self, xy: np.ndarray, t_s: float) -> bytes:
-        """The serialised PoseArray of footholds ``xy`` (4, 2) stamped ``t_s``."""
-        stamp = time_msg(t_s)
-        self._stamp.pack_into(self._buf, self._stamp_at, stamp.sec, stamp.nanosec)
+        """The serialised PoseArray of footholds ``xy`` (4, 2) stamped ``t_s`` (ValueError for a time no
+        stamp carries, :func:`stamp_parts`)."""
+        return self.payload_stamped(xy, *stamp_parts(t_s))
+
+    def payload_stamped(self, xy: np.ndarray, sec: int, nanosec: int) -> bytes:
+        """The same stamped exactly ``(sec, nanosec)``: the stamp of the state it answers, copied as it
+        came (no float round trip, which cannot hold every stamp: 2^31 s has no room for nanoseconds in
+        a double). ValueError for a ``sec`` outside int32 or a ``nanosec`` outside uint32."""
+        try:
+            self._stamp.pack_into(self._buf, self._stamp_at, sec, nanosec)
+        except struct.error as exc:
+            raise ValueError(f"stamp ({sec}, {nanosec}) does not fit builtin_interfaces/Time: {exc}") from None
         self._xy[:] = xy
         return bytes(self._buf)
 
@@ -195,6 +225,132 @@ def raw_decoder(msg_class: type) -> Callable[[bytes], Any]:
 
     name = type_name_of(msg_class)
     return functools.partial(codec_for(name, message_definition(name)).decode, ros=False)
+
+
+def _align(offset: int, n: int) -> int:
+    """``offset`` (from the start of a payload, its 4-byte encapsulation header included) aligned to
+    ``n`` bytes of the CDR body, which starts after that header."""
+    return 4 + (-(-(offset - 4) // n)) * n
+
+
+class StateFieldReader:
+    """The fields of a state's two halves, ``odom`` and ``gait_state``, read straight from their
+    serialised (CDR) bytes: what the policy node does 1,000 times a second, without building a message
+    object per half (the generated decoder makes about 15 objects of an Odometry and its two 36-double
+    covariances, none of which the feature map reads).
+
+    ``odom(data)`` gives ``(sec, nanosec, pose, twist)``: the stamp, ``pose`` = position x y z then
+    orientation x y z w, ``twist`` = linear x y z then angular x y z (base frame). ``gait(data)`` gives
+    ``(sec, nanosec, names, swing_phase, stance_phase)``. The fast path reads the numbers at offsets that
+    follow from the string lengths, and only for a payload whose strings (frame ids, leg names) are byte
+    for byte those of a payload the full decoder (:func:`raw_decoder`) already accepted, and which gave
+    the same fields; anything else goes through the full decoder, so a malformed payload raises the same
+    ``ValueError`` (``CodecError``) it always did and every field read is the one the decoder reads.
+    """
+
+    _U32 = struct.Struct("<I")
+    _STAMP = struct.Struct("<iI")
+    _POSE = struct.Struct("<7d")
+    _TWIST = struct.Struct("<6d")
+    _FOUR = struct.Struct("<4d")
+    _ODOM_TAIL = (7 + 36 + 6 + 36) * 8  # pose, its covariance, twist, its covariance
+    _LEGS = list(LEGS)
+
+    def __init__(self) -> None:
+        from nav_msgs.msg import Odometry
+        from sensor_msgs.msg import JointState
+
+        self._decode_odom = raw_decoder(Odometry)
+        self._decode_gait = raw_decoder(JointState)
+        # the bytes from the frame id to the numbers (pose; swing phases) of an accepted payload, and
+        # where those numbers start: a payload with the same bytes there has the same layout
+        self._odom_strings, self._odom_at = b"\x00", 0  # (matches no payload: 0 bytes)
+        self._gait_strings, self._gait_at = b"\x00", 0
+        self.fast = 0  # halves read on the fast path (a test's and a profiler's figure)
+
+    # -- odom --
+    def _odom_layout(self, data: bytes) -> int:
+        """Offset of the pose in ``data`` (-1 when the payload is too short to tell)."""
+        n = len(data)
+        if n < 16 or data[0] != 0 or data[1] != 1:
+            return -1
+        o = 16 + self._U32.unpack_from(data, 12)[0]  # after header.frame_id
+        o = _align(o, 4)
+        if o + 4 > n:
+            return -1
+        o = _align(o + 4 + self._U32.unpack_from(data, o)[0], 8)  # after child_frame_id
+        return o if o + self._ODOM_TAIL <= n else -1
+
+    def odom(self, data: bytes) -> tuple[int, int, tuple[float, ...], tuple[float, ...]]:
+        at = self._odom_at
+        # the same strings as an accepted payload (so the same layout), and long enough for it
+        if data[12:at] == self._odom_strings and len(data) >= at + self._ODOM_TAIL and data[:2] == b"\x00\x01":
+            self.fast += 1
+            sec, nsec = self._STAMP.unpack_from(data, 4)
+            return sec, nsec, self._POSE.unpack_from(data, at), self._TWIST.unpack_from(data, at + 43 * 8)
+        at = self._odom_layout(data)
+        msg = self._decode_odom(data)
+        pp, tw = msg.pose.pose, msg.twist.twist
+        p, q, lin, ang = pp.position, pp.orientation, tw.linear, tw.angular
+        fields = (msg.header.stamp.sec, msg.header.stamp.nanosec, (p.x, p.y, p.z, q.x, q.y, q.z, q.w),
+                  (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+        if at > 0 and fields[2:] == (self._POSE.unpack_from(data, at), self._TWIST.unpack_from(data, at + 43 * 8)):
+            self._odom_strings, self._odom_at = bytes(data[12:at]), at
+        return fields
+
+    # -- gait_state --
+    def _gait_layout(self, data: bytes) -> tuple[int, int]:
+        """Offsets of the swing and the stance phases (-1, -1 unless 4 legs, in bounds)."""
+        n = len(data)
+        if n < 16 or data[0] != 0 or data[1] != 1:
+            return -1, -1
+        u32 = self._U32.unpack_from
+        o = _align(16 + u32(data, 12)[0], 4)  # after header.frame_id: the name sequence
+        if o + 4 > n:
+            return -1, -1
+        count = u32(data, o)[0]
+        o += 4
+        if count != 4:
+            return -1, -1
+        for _ in range(4):
+            o = _align(o, 4)
+            if o + 4 > n:
+                return -1, -1
+            o += 4 + u32(data, o)[0]
+        arrays = []
+        for _ in range(3):  # position, velocity, effort
+            o = _align(o, 4)
+            if o + 4 > n:
+                return -1, -1
+            count = u32(data, o)[0]
+            o = _align(o + 4, 8)
+            arrays.append((o, count))
+            o += 8 * count
+        if o > n or arrays[0][1] != 4 or arrays[1][1] != 4:
+            return -1, -1
+        return arrays[0][0], arrays[1][0]
+
+    def gait(self, data: bytes) -> tuple[int, int, list[str], tuple[float, ...], tuple[float, ...]]:
+        swing_at = self._gait_at
+        # the same strings as an accepted payload, so the same layout up to the swing phases; then 4
+        # stance phases and an effort sequence that ends within the payload
+        if data[12:swing_at] == self._gait_strings and data[:2] == b"\x00\x01":
+            n = len(data)
+            stance_at = swing_at + 40  # 4 doubles, the stance count, 4 bytes of alignment
+            if stance_at + 36 <= n and self._U32.unpack_from(data, swing_at + 32)[0] == 4:
+                if stance_at + 40 + 8 * self._U32.unpack_from(data, stance_at + 32)[0] <= n:
+                    self.fast += 1
+                    sec, nsec = self._STAMP.unpack_from(data, 4)
+                    return (sec, nsec, self._LEGS, self._FOUR.unpack_from(data, swing_at),
+                            self._FOUR.unpack_from(data, stance_at))
+        swing_at, stance_at = self._gait_layout(data)
+        msg = self._decode_gait(data)
+        fields = (msg.header.stamp.sec, msg.header.stamp.nanosec, list(msg.name), tuple(msg.position),
+                  tuple(msg.velocity))
+        if (swing_at > 0 and fields[2] == self._LEGS and fields[3] == self._FOUR.unpack_from(data, swing_at)
+                and fields[4] == self._FOUR.unpack_from(data, stance_at)):
+            self._gait_strings, self._gait_at = bytes(data[12:swing_at]), swing_at
+        return fields
 
 
 def footholds_from_msg(msg: Any) -> tuple[np.ndarray, float]:

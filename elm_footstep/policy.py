@@ -70,8 +70,9 @@ class SLFNFootholdPolicy(FootholdPolicy):
         """The four legs in one model evaluation (the policy node's path): the same footholds as
         ``foothold`` leg by leg."""
         X = self._X4
-        for leg in range(4):
-            state.features(leg, out=X[leg])
+        state.features(0, out=X[0])  # the legs' features differ only in the swing phase
+        X[1:] = X[0]
+        X[:, N_FEATURES - 1] = state.swing_phase
         X *= MIRROR_FEATURES_4
         a = self.model.predict_rows(X)
         a[:, 1] *= MIRROR_ACTION_Y_4

@@ -61,21 +61,29 @@ class StateHalves:
 
     def add_odom(self, msg: Any) -> tuple[Any, Any] | None:
         """(odom, gait) when ``msg`` completes a state, else None."""
-        other = self._add(msg, self._gait, self._odom)
-        return None if other is None else (msg, other)
+        return self.add_odom_half(_stamp_of(msg), msg)
 
     def add_gait(self, msg: Any) -> tuple[Any, Any] | None:
         """(odom, gait) when ``msg`` completes a state, else None."""
-        other = self._add(msg, self._odom, self._gait)
-        return None if other is None else (other, msg)
+        return self.add_gait_half(_stamp_of(msg), msg)
+
+    def add_odom_half(self, stamp: tuple[int, int], half: Any) -> tuple[Any, Any] | None:
+        """:meth:`add_odom` for any object standing for an odom half (the policy node keeps the fields
+        it read, :class:`~elm_footstep.messages.StateFieldReader`) with its stamp (sec, nanosec)."""
+        other = self._add(stamp, half, self._gait, self._odom)
+        return None if other is None else (half, other)
+
+    def add_gait_half(self, stamp: tuple[int, int], half: Any) -> tuple[Any, Any] | None:
+        """:meth:`add_gait` for any object standing for a gait half, with its stamp (sec, nanosec)."""
+        other = self._add(stamp, half, self._odom, self._gait)
+        return None if other is None else (other, half)
 
     def clear(self) -> None:
         self.dropped += len(self._odom) + len(self._gait)
         self._odom.clear()
         self._gait.clear()
 
-    def _add(self, msg: Any, others: dict, mine: dict) -> Any:
-        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+    def _add(self, stamp: tuple[int, int], msg: Any, others: dict, mine: dict) -> Any:
         other = others.pop(stamp, None)
         if other is None:
             mine[stamp] = msg
@@ -84,11 +92,16 @@ class StateHalves:
                 self.dropped += 1
             return None
         for d in (others, mine):
-            old = [k for k in d if k < stamp]
-            for k in old:
-                del d[k]
-            self.dropped += len(old)
+            if d:
+                old = [k for k in d if k < stamp]
+                for k in old:
+                    del d[k]
+                self.dropped += len(old)
         return other
+
+
+def _stamp_of(msg: Any) -> tuple[int, int]:
+    return msg.header.stamp.sec, msg.header.stamp.nanosec
 
 
 def shipped_model() -> Path | None:

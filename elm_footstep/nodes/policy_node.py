@@ -5,6 +5,7 @@ only when it builds the node.
 """
 from __future__ import annotations
 
+import math
 import sys
 import time
 from typing import Any
@@ -19,7 +20,7 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from elm_footstep import messages as M
-from elm_footstep.features import StateError, state_from_messages
+from elm_footstep.features import StateError, state_from_fields
 from elm_footstep.nodes.common import StartupError, Window, declare_parameters, wall_timer
 from elm_footstep.nodes.policy import PARAMS, StateHalves, resolve_policy
 from elm_footstep.opelm.slfn import single_thread_blas
@@ -42,13 +43,12 @@ class PolicyNode(Node):
                                                    QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
         self.pub_markers = self.create_publisher(MarkerArray, "footholds/markers/policy", 10)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # raw payloads, decoded by the package's CDR codec (M.raw_decoder: 4-7x faster than rclpy's)
+        # raw payloads: their fields read straight from the bytes (M.StateFieldReader: no message object
+        # per half; the package's CDR codec for anything unusual), one bound method per topic
         self._halves = StateHalves()
-        for msg_type, topic, add in ((Odometry, "odom", self._halves.add_odom),
-                                     (JointState, "gait_state", self._halves.add_gait)):
-            decode = M.raw_decoder(msg_type)
-            self.create_subscription(msg_type, topic, lambda data, d=decode, a=add, t=topic: self._on_half(data, d, a, t),
-                                     qos, raw=True)
+        self._reader = M.StateFieldReader()
+        self.create_subscription(Odometry, "odom", self._on_odom, qos, raw=True)
+        self.create_subscription(JointState, "gait_state", self._on_gait, qos, raw=True)
         cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
         self.create_subscription(cmd_type, "cmd_vel", self._on_cmd, 10)
         self._command = VelocityCommand()  # the controller's limits and rate limits
@@ -90,14 +90,24 @@ class PolicyNode(Node):
         self._command_t = t_s
         return c.current[0], c.current[1], c.current[2]
 
-    def _on_half(self, data: bytes, decode: Any, add: Any, topic: str) -> None:
-        """One half of a state (raw ``odom`` or ``gait_state``): decoded, paired, answered when complete."""
+    def _on_odom(self, data: bytes) -> None:
+        self._on_half(data, self._reader.odom, self._halves.add_odom_half, "odom")
+
+    def _on_gait(self, data: bytes) -> None:
+        self._on_half(data, self._reader.gait, self._halves.add_gait_half, "gait_state")
+
+    def _on_half(self, data: bytes, read: Any, add: Any, topic: str) -> None:
+        """One half of a state (raw ``odom`` or ``gait_state``): read, paired, answered when complete;
+        never raises (a payload the node cannot read is rejected, counted and reported)."""
         try:
-            msg = decode(data)
+            half = read(data)
         except ValueError as exc:
             self._reject(f"{topic} payload undecodable: {exc}")
             return
-        state = add(msg)
+        except Exception as exc:  # noqa: BLE001 - a state the node cannot read is rejected, never fatal
+            self._reject(f"{topic} payload unreadable: {exc!r}")
+            return
+        state = add((half[0], half[1]), half)
         if state is not None:
             self._answer(*state)
 
@@ -105,19 +115,32 @@ class PolicyNode(Node):
         self.rejected += 1
         self.get_logger().warning(f"state rejected, no foothold: {reason}", throttle_duration_sec=2.0)
 
-    def _answer(self, odom: Any, gait: Any) -> None:
+    def _answer(self, odom: tuple, gait: tuple) -> None:
+        """Footholds for the state of the two halves (fields of M.StateFieldReader), published stamped
+        exactly as the state. Whatever goes wrong with one state (a StateError, or anything else: a
+        stamp, a policy that raises) rejects that state, counted and reported; the node goes on."""
         t0 = time.perf_counter()
         now = time.monotonic()
-        cmd = self._command_at(M.stamp_s(odom.header.stamp), now)
+        sec, nsec, pose, twist = odom
         try:
-            st = state_from_messages(odom, gait, cmd, self._state)
-            self.policy.footholds(st, out=self._xy)
-            if not np.all(np.isfinite(self._xy)):
+            time_s = sec + 1e-9 * nsec
+            cmd = self._command_at(time_s, now)
+            st = state_from_fields(time_s, pose[:3], (pose[6], pose[3], pose[4], pose[5]), twist[:3], twist[3:],
+                                   gait[2], gait[3], gait[4], cmd, self._state, tick_floats=True)
+            try:
+                xy = self.policy.footholds(st, out=self._xy)
+            finally:
+                st.clear_tick_floats()
+            if not math.isfinite(xy.sum()) and not np.all(np.isfinite(xy)):  # the sum: 1 us, not 7
                 raise StateError("the policy produced a non-finite foothold")
+            data = self._footholds.payload_stamped(xy, sec, nsec)
         except StateError as exc:
             self._reject(exc)
             return
-        self.pub_footholds.publish(self._footholds.payload(self._xy, st.time_s))
+        except Exception as exc:  # noqa: BLE001 - one state the node cannot answer must not end it
+            self._reject(f"cannot answer the state stamped ({sec}, {nsec}): {exc!r}")
+            return
+        self.pub_footholds.publish(data)
         self._latency_us.append((time.perf_counter() - t0) * 1e6)
         self.published += 1
         self._last_state_wall = now
@@ -126,14 +149,21 @@ class PolicyNode(Node):
             self.get_logger().info("state is back: publishing footholds again")
         if self.p.marker_rate_hz > 0 and now - self._last_marker >= 1.0 / self.p.marker_rate_hz:
             self._last_marker = now
-            yaw = st.yaw_rad
-            c, s = np.cos(yaw), np.sin(yaw)
-            world = st.hip_position_world.copy()
-            world[:, 0] += c * self._xy[:, 0] - s * self._xy[:, 1]
-            world[:, 1] += s * self._xy[:, 0] + c * self._xy[:, 1]
-            world[:, 2] = st.terrain_height_m
-            self.pub_markers.publish(M.foothold_markers(world, st.time_s, "policy_footholds",
-                                                        (0.9, 0.3, 0.1, 0.9)))
+            self._publish_markers(st)
+
+    def _publish_markers(self, st: Any) -> None:
+        yaw = st.yaw_rad
+        c, s = np.cos(yaw), np.sin(yaw)
+        world = st.hip_position_world.copy()
+        world[:, 0] += c * self._xy[:, 0] - s * self._xy[:, 1]
+        world[:, 1] += s * self._xy[:, 0] + c * self._xy[:, 1]
+        world[:, 2] = st.terrain_height_m
+        try:
+            msg = M.foothold_markers(world, st.time_s, "policy_footholds", (0.9, 0.3, 0.1, 0.9))
+        except ValueError as exc:  # a stamp no Time carries (the footholds themselves went out)
+            self.get_logger().warning(f"no markers: {exc}", throttle_duration_sec=2.0)
+            return
+        self.pub_markers.publish(msg)
 
     def _watch(self) -> None:
         if self._last_state_wall is None or self._stale:

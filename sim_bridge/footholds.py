@@ -429,8 +429,11 @@ class CorrectedPolicy(FootholdPolicy):
 class ExternalPolicy(FootholdPolicy):
     """Footholds set from outside (e.g. a ROS ``/footholds`` topic), with a fallback when stale.
 
-    ``set_foothold(leg, xy, stamp_s)`` stores a heading-frame foothold relative to the hip; it is used
-    while ``state.time_s - stamp_s <= max_age_s``, otherwise ``fallback`` answers (the IP rule).
+    ``set_foothold(leg, xy, stamp_s, arrival_s)`` stores a heading-frame foothold relative to the hip,
+    stamped ``stamp_s`` (the state it answers) and arrived at ``arrival_s`` (simulated time; default:
+    the stamp). It is used while it is fresh both ways, ``state.time_s - stamp_s <= max_age_s`` and
+    ``state.time_s - arrival_s <= max_age_s``, otherwise ``fallback`` answers (the IP rule): judged by
+    the arrival as well, a foothold stamped in the future still goes stale when no other follows.
     ``stale_count`` counts the fallback answers.
     """
 
@@ -439,28 +442,38 @@ class ExternalPolicy(FootholdPolicy):
         self.max_age_s = float(max_age_s)
         self._xy = np.zeros((4, 2))
         self._stamp = np.full(4, -np.inf)
+        self._arrival = np.full(4, -np.inf)
         self.stale_count = 0
 
-    def set_foothold(self, leg: int, xy: Sequence[float], stamp_s: float) -> None:
+    def set_foothold(self, leg: int, xy: Sequence[float], stamp_s: float, arrival_s: float | None = None) -> None:
         xy = np.asarray(xy, dtype=float)
         if xy.shape != (2,) or not np.all(np.isfinite(xy)):
             raise ValueError(f"foothold must be a finite 2-vector, got {xy!r}")
         self._xy[leg] = xy
         self._stamp[leg] = float(stamp_s)
+        self._arrival[leg] = float(stamp_s if arrival_s is None else arrival_s)
 
     @property
     def newest_stamp_s(self) -> float:
         """Stamp of the newest foothold set (-inf before the first)."""
         return float(self._stamp.max())
 
+    def is_fresh(self, leg: int, time_s: float) -> bool:
+        """Whether ``leg``'s external foothold answers at ``time_s`` (see the class)."""
+        return bool(time_s - self._stamp[leg] <= self.max_age_s and time_s - self._arrival[leg] <= self.max_age_s)
+
+    def any_fresh(self, time_s: float) -> bool:
+        return any(self.is_fresh(leg, time_s) for leg in range(4))
+
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
-        if state.time_s - self._stamp[leg] <= self.max_age_s:
+        if self.is_fresh(leg, state.time_s):
             return self._xy[leg].copy()
         self.stale_count += 1
         return self.fallback.foothold(state, leg)
 
     def reset(self) -> None:
         self._stamp[:] = -np.inf
+        self._arrival[:] = -np.inf
         self.stale_count = 0
         self.fallback.reset()
 

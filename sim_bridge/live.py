@@ -13,6 +13,7 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -60,13 +61,53 @@ class LiveCounters:
     rejected_commands: int = 0
     impulses: int = 0
     balls: int = 0
+    #: pushes and ball throws refused (over the momentum budget, or invalid)
+    rejected_impulses: int = 0
+    rejected_balls: int = 0
     footholds_received: int = 0
+    #: foothold messages refused whole: NaN/inf, a component beyond the leg's reach, or a stamp that
+    #: is no state published in the last ``ANSWERABLE_S`` (from the future, from before a restart)
     rejected_footholds: int = 0
     #: switches from external footholds to the fallback rule (the foothold source died or lagged)
     fallbacks: int = 0
     #: at the last switch: simulated time from the newest external foothold's stamp to the first
     #: fallback answer (the stale timeout plus the wait for a swing leg to ask), s
     last_fallback_delay_s: float = float("nan")
+
+
+class MomentumBudget:
+    """A token bucket of momentum (N s) for pushes and ball throws: it holds at most ``capacity_nsec``
+    and refills at ``refill_nsec_per_s`` of simulated time. A disturbance of momentum p is taken when
+    the bucket holds p, and draws p from it; otherwise it is refused. So one push may be as large as
+    the capacity, and a flood brings at most the capacity plus the refill rate times its duration."""
+
+    def __init__(self, capacity_nsec: float, refill_nsec_per_s: float) -> None:
+        for name, v in (("capacity_nsec", capacity_nsec), ("refill_nsec_per_s", refill_nsec_per_s)):
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"momentum budget {name} must be positive, got {v}")
+        self.capacity_nsec = float(capacity_nsec)
+        self.refill_nsec_per_s = float(refill_nsec_per_s)
+        self._level_nsec = self.capacity_nsec
+        self._at_s = -math.inf
+
+    def level_nsec(self, time_s: float) -> float:
+        """What the bucket holds at ``time_s`` (simulated s)."""
+        return min(self.capacity_nsec, self._level_nsec + max(time_s - self._at_s, 0.0) * self.refill_nsec_per_s)
+
+    def draw(self, momentum_nsec: float, time_s: float, what: str) -> None:
+        """Take ``momentum_nsec`` at ``time_s``; ValueError (nothing taken) when the bucket holds less."""
+        level = self.level_nsec(time_s)
+        if momentum_nsec > self.capacity_nsec:
+            raise ValueError(f"{what} of {momentum_nsec:.1f} N s is beyond the {self.capacity_nsec:.0f} N s limit")
+        if momentum_nsec > level:
+            raise ValueError(f"{what} of {momentum_nsec:.1f} N s refused: {level:.1f} N s left of the momentum "
+                             f"budget ({self.capacity_nsec:.0f} N s, refilled at {self.refill_nsec_per_s:.0f} N s/s)")
+        self._level_nsec, self._at_s = level - momentum_nsec, time_s
+
+
+#: Footholds answer states: those of states published in the last ANSWERABLE_S of simulated time are
+#: taken (a longer delay makes them stale anyway); any other stamp is refused.
+ANSWERABLE_S = 1.0
 
 
 class LiveSimulation:
@@ -79,17 +120,34 @@ class LiveSimulation:
     command_timeout_s : no command for this long (sim time) → the target decays to zero (0 disables).
     reset_on_fall : after a fall, restart from the standing keyframe (the fall is counted either way).
     fallback : the policy used when external footholds are stale (default: the IP rule).
+    momentum_budget_nsec, momentum_refill_nsec_per_s : the :class:`MomentumBudget` that pushes (their
+        impulse) and ball throws (the ball's momentum, 4 kg times its speed) draw from: at most
+        ``momentum_budget_nsec`` at once (also the largest single push), refilled at
+        ``momentum_refill_nsec_per_s`` of simulated time.
+
+    External footholds are refused whole (``ValueError``, counted in ``counters.rejected_footholds``)
+    when a component is not finite or lies beyond ``foothold_bound_m``, the leg's full length (HAA to
+    foot centre at full extension, from the model: 0.48 m; no foot touches down farther from its hip;
+    the policy's clamp, 0.40 m, and the IP rule's, 0.25 m, lie within it), and, when they name the
+    state they answer (``state_key``), unless that state was published (:meth:`state_published`) in
+    the last ``ANSWERABLE_S``.
     """
 
     def __init__(self, config: SimConfig | None = None, foothold_timeout_s: float = 0.1,
                  command_timeout_s: float = 0.5, reset_on_fall: bool = True,
-                 fallback: FootholdPolicy | None = None) -> None:
+                 fallback: FootholdPolicy | None = None, momentum_budget_nsec: float = 200.0,
+                 momentum_refill_nsec_per_s: float = 50.0) -> None:
         if not (foothold_timeout_s > 0 and math.isfinite(foothold_timeout_s)):
             raise ValueError(f"foothold_timeout_s must be positive, got {foothold_timeout_s}")
         if not (command_timeout_s >= 0 and math.isfinite(command_timeout_s)):
             raise ValueError(f"command_timeout_s must be >= 0, got {command_timeout_s}")
         self.external = ExternalPolicy(fallback or InvertedPendulumPolicy(), max_age_s=foothold_timeout_s)
         self.sim = Simulation(config, policy=self.external, with_ball=True)
+        self.momentum = MomentumBudget(momentum_budget_nsec, momentum_refill_nsec_per_s)
+        g = self.sim.robot.geometry
+        #: the largest foothold component taken, m: the leg's full length (see the class)
+        self.foothold_bound_m = g.hip_length_m + g.thigh_length_m + g.shank_length_m
+        self._published: dict[Any, float] = {}  # state key -> simulated time it was published
         self.command_timeout_s = float(command_timeout_s)
         self.reset_on_fall = bool(reset_on_fall)
         self.counters = LiveCounters()
@@ -121,24 +179,52 @@ class LiveSimulation:
         self._last_command_s = self.time_s
         self._timed_out = False
 
+    def state_published(self, key: Any) -> None:
+        """A state stamped ``key`` (any hashable: the node passes the stamp in integer ns) was published
+        now: footholds that name it (``set_footholds(..., state_key=key)``) are taken for
+        ``ANSWERABLE_S``."""
+        now = self.time_s
+        published = self._published
+        published[key] = now
+        if len(published) > 64:
+            while published and now - next(iter(published.values())) > ANSWERABLE_S:
+                del published[next(iter(published))]
+
     def set_footholds(self, footholds_xy: np.ndarray, stamp_s: float | None = None,
-                      legs: tuple[int, ...] = (0, 1, 2, 3)) -> None:
-        """Footholds (n, 2) relative to the hips, heading frame, m, for ``legs`` (LF, RF, LH, RH order)."""
+                      legs: tuple[int, ...] = (0, 1, 2, 3), state_key: Any = None) -> None:
+        """Footholds (n, 2) relative to the hips, heading frame, m, for ``legs`` (LF, RF, LH, RH order),
+        answering the state stamped ``stamp_s`` (default: now). They are used while fresh by their stamp
+        and by their arrival (now), see :class:`~sim_bridge.footholds.ExternalPolicy`. Refused whole,
+        ValueError and counted: NaN/inf, a component beyond ``foothold_bound_m``, a stamp in the future,
+        or a ``state_key`` that names no state published in the last ``ANSWERABLE_S``."""
         xy = np.asarray(footholds_xy, dtype=float).reshape(-1, 2)
         if xy.shape[0] != len(legs):
             raise ValueError(f"{xy.shape[0]} footholds for {len(legs)} legs")
+        now = self.time_s
+        stamp = now if stamp_s is None else float(stamp_s)
+        problem = None
         if not np.all(np.isfinite(xy)):
+            problem = "footholds contain NaN or inf"
+        elif np.abs(xy).max() > self.foothold_bound_m:
+            problem = (f"foothold component {np.abs(xy).max():.3g} m is beyond the leg's reach "
+                       f"({self.foothold_bound_m:.3f} m from the hip)")
+        elif state_key is not None and state_key not in self._published:
+            problem = (f"footholds stamped {stamp:.9f} s answer no state published in the last {ANSWERABLE_S:g} s "
+                       "(stamped in the future, or from before a restart)")
+        elif not stamp <= now:
+            problem = f"footholds stamped {stamp:.9f} s are from the future (simulated time {now:.9f} s)"
+        if problem is not None:
             self.counters.rejected_footholds += 1
-            raise ValueError("footholds contain NaN or inf")
-        stamp = self.time_s if stamp_s is None else float(stamp_s)
+            raise ValueError(problem)
         for leg, a in zip(legs, xy):
-            self.external.set_foothold(leg, a, stamp)
+            self.external.set_foothold(leg, a, stamp, arrival_s=now)
         self.counters.footholds_received += 1
 
     def push(self, ix_nsec: float, iy_nsec: float, frame: str = "heading", duration_s: float = 0.01) -> Impulse:
         """Apply an impulse (N s) to the torso now, through the one impulse definition.
 
         ``frame``: "heading" (x along the torso's heading, y to its left) or "world" (odom x, y).
+        ValueError (counted in ``counters.rejected_impulses``) when not finite or over the momentum budget.
         """
         if frame == "world":
             yaw = self.sim.controller.state.yaw_rad
@@ -146,16 +232,29 @@ class LiveSimulation:
             ix_nsec, iy_nsec = c * ix_nsec + s * iy_nsec, -s * ix_nsec + c * iy_nsec
         elif frame != "heading":
             raise ValueError(f"impulse frame must be 'heading' or 'world', got {frame!r}")
-        impulse = Impulse(float(ix_nsec), float(iy_nsec), time_s=self.time_s, duration_s=duration_s)
+        try:
+            impulse = Impulse(float(ix_nsec), float(iy_nsec), time_s=self.time_s, duration_s=duration_s)
+            self.momentum.draw(impulse.magnitude_nsec, self.time_s, "impulse")
+        except ValueError:
+            self.counters.rejected_impulses += 1
+            raise
         self._impulses.append(ImpulseApplier(self.sim.robot, impulse))
         self.counters.impulses += 1
         return impulse
 
     def throw_ball(self, speed_mps: float = 6.0, direction_rad: float = math.pi / 2,
                    distance_m: float = 0.8) -> BallThrow:
-        """Throw the 4 kg ball at the torso now, from ``direction_rad`` (heading frame, pi/2 = from the left)."""
-        if not (math.isfinite(speed_mps) and 0 < speed_mps <= 30 and math.isfinite(direction_rad)):
-            raise ValueError(f"ball throw needs 0 < speed <= 30 m/s and a finite direction, got {speed_mps}, {direction_rad}")
+        """Throw the 4 kg ball at the torso now, from ``direction_rad`` (heading frame, pi/2 = from the left).
+        ValueError (counted in ``counters.rejected_balls``) when invalid or over the momentum budget
+        (the ball's momentum, 4 kg times ``speed_mps``)."""
+        try:
+            if not (math.isfinite(speed_mps) and 0 < speed_mps <= 30 and math.isfinite(direction_rad)):
+                raise ValueError(f"ball throw needs 0 < speed <= 30 m/s and a finite direction, got {speed_mps}, "
+                                 f"{direction_rad}")
+            self.momentum.draw(self.sim.ball.mass_kg * speed_mps, self.time_s, "ball throw")
+        except ValueError:
+            self.counters.rejected_balls += 1
+            raise
         throw = BallThrow(time_s=self.time_s, speed_mps=float(speed_mps), direction_rad=float(direction_rad),
                           distance_m=float(distance_m))
         self.sim.ball.throw(throw)
@@ -196,7 +295,7 @@ class LiveSimulation:
                          self.counters.last_fallback_delay_s)
         if fell_back:
             self.foothold_source = "fallback"
-        elif self.external.stale_count == stale_before and now - self.external.newest_stamp_s <= self.external.max_age_s:
+        elif self.external.stale_count == stale_before and self.external.any_fresh(now):
             self.foothold_source = "external"
         self._sources = ["fallback" if fell_back else "external"] * 4
         if failure is not None:
@@ -271,4 +370,4 @@ def _quaternion_from_rotation(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
-__all__ = ["LEGS", "LiveCounters", "LiveSimulation", "TickState", "tick_state"]
+__all__ = ["ANSWERABLE_S", "LEGS", "LiveCounters", "LiveSimulation", "MomentumBudget", "TickState", "tick_state"]

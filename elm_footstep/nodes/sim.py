@@ -6,8 +6,13 @@ and publishes, every ``publish_every_ticks`` control ticks (400 Hz at 1): ``/clo
 ``marker_rate_hz``. Subscribes ``cmd_vel`` (Twist, or TwistStamped with ``cmd_vel_stamped``),
 ``footholds`` (PoseArray from the policy node), ``impulse`` and ``throw_ball`` (Vector3Stamped).
 Watchdogs: a ``cmd_vel`` silent for ``cmd_vel_timeout_s`` decays the command to zero; footholds
-older than ``foothold_timeout_s`` fall back to the built-in IP rule (throttled warning; the policy
-node may die or lag, the robot keeps trotting and takes its footholds again when they return).
+older than ``foothold_timeout_s`` (by their stamp or by their arrival) fall back to the built-in IP
+rule (throttled warning; the policy node may die or lag, the robot keeps trotting and takes its
+footholds again when they return). Footholds are taken only as the answer to a state this node
+published in the last second (their stamp names it) and with every component within the leg's reach
+(0.48 m from the hip); any other message is refused whole and counted (``rejected_footholds``).
+Pushes and balls draw on one momentum budget (``momentum_budget_nsec``, refilled at
+``momentum_refill_nsec_per_s``); a vector with a non-zero z is refused (only x, y would apply).
 Whatever ``cmd_vel`` brings (floods, publishers that come and go, NaN, out of range), the controller
 follows a bounded, rate-limited command, published as ``cmd_vel/applied`` (TwistStamped, heading
 frame) at ``command_rate_hz``. Reports the state → foothold round trip (p50/p99, lost), the
@@ -28,7 +33,13 @@ PARAMS = (
                                    "follows), Hz of simulated time (0 = off)"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
     Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (simulated s) decays the command to zero (0 = never)"),
-    Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) fall back to the IP rule"),
+    Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) by their stamp or their arrival fall "
+                                     "back to the IP rule"),
+    Param("momentum_budget_nsec", 200.0, "impulse and throw_ball: the most momentum they may bring at once, N s (a "
+                                         "push's impulse; a ball's 4 kg x its speed); also the largest single push"),
+    Param("momentum_refill_nsec_per_s", 50.0, "impulse and throw_ball: the momentum budget refills at this rate, "
+                                              "N s per simulated s; a push or throw beyond what it holds is refused "
+                                              "(a flood of 100 pushes of 199 N s in 2 s applies 1)"),
     Param("physics", "nominal", "physics set-up: nominal | perturbed (overrides the one in sim_config)"),
     Param("sim_config", "", "controller/failure parameter file in sim_bridge's format (config/sim.yaml); '' = defaults"),
     Param("cost_config", "", "cost weights file (config/cost.yaml); '' = defaults"),

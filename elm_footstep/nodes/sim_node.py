@@ -59,7 +59,9 @@ class SimBridge(Node):
         try:
             self.live = LiveSimulation(config,
                                        foothold_timeout_s=p.foothold_timeout_s,
-                                       command_timeout_s=p.cmd_vel_timeout_s, reset_on_fall=p.reset_on_fall)
+                                       command_timeout_s=p.cmd_vel_timeout_s, reset_on_fall=p.reset_on_fall,
+                                       momentum_budget_nsec=p.momentum_budget_nsec,
+                                       momentum_refill_nsec_per_s=p.momentum_refill_nsec_per_s)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         self.lock = threading.Lock()
@@ -114,12 +116,18 @@ class SimBridge(Node):
         try:
             msg = self._decode_footholds(data)
             xy, stamp = M.footholds_from_msg(msg)
+        except ValueError as exc:
             with self.lock:
-                self.live.set_footholds(xy, stamp)
+                self.live.counters.rejected_footholds += 1
+            self.get_logger().warning(f"footholds rejected: {exc}", throttle_duration_sec=2.0)
+            return
+        key = M.stamp_key(msg.header.stamp)
+        try:
+            with self.lock:  # taken only as the answer to a state published here lately (LiveSimulation)
+                self.live.set_footholds(xy, stamp, state_key=key)
         except ValueError as exc:
             self.get_logger().warning(f"footholds rejected: {exc}", throttle_duration_sec=2.0)
             return
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         with self.lock:
             sent = self._sent.pop(key, None)
             if sent is not None:
@@ -130,26 +138,33 @@ class SimBridge(Node):
                     for k in [k for k in self._sent if k < key]:
                         del self._sent[k]
 
+    def _horizontal(self, msg: Any, what: str) -> tuple[float, float]:
+        """(x, y) of a Vector3Stamped in the heading frame; ValueError for NaN, an unknown frame or a
+        non-zero z (pushes and throws act in the horizontal plane: a z would be ignored)."""
+        x, y, z = M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
+        if z != 0.0:
+            raise ValueError(f"{what} has z = {z:g}: only horizontal {what}s are applied (x, y); "
+                             "send z = 0 (nothing of this message was applied)")
+        return x, y
+
     def _on_impulse(self, msg: Any) -> None:
         try:
             with self.lock:
-                ix, iy, _ = M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
-                if math.hypot(ix, iy) > 200.0:
-                    raise ValueError(f"impulse of {math.hypot(ix, iy):.0f} N s is beyond the 200 N s limit")
-                self.live.push(ix, iy)
+                ix, iy = self._horizontal(msg, "impulse")
+                self.live.push(ix, iy)  # within the momentum budget (momentum_budget_nsec, ..._refill_...)
             self.get_logger().info(f"impulse ({ix:.1f}, {iy:.1f}) N s applied (heading frame)")
         except ValueError as exc:
-            self.get_logger().warning(f"impulse rejected: {exc}")
+            self.get_logger().warning(f"impulse rejected: {exc}", throttle_duration_sec=1.0)
 
     def _on_ball(self, msg: Any) -> None:
         try:
             with self.lock:
-                vx, vy, _ = M.vector_in_heading(msg, self.live.sim.controller.state.yaw_rad)
+                vx, vy = self._horizontal(msg, "ball velocity")
                 speed = math.hypot(vx, vy)
                 self.live.throw_ball(speed_mps=speed, direction_rad=math.atan2(-vy, -vx))
             self.get_logger().info(f"4 kg ball thrown at {speed:.1f} m/s")
         except ValueError as exc:
-            self.get_logger().warning(f"ball throw rejected: {exc}")
+            self.get_logger().warning(f"ball throw rejected: {exc}", throttle_duration_sec=1.0)
 
     # -------------------------------------------------------------- loop
     def _run(self) -> None:
@@ -214,8 +229,7 @@ class SimBridge(Node):
             time.sleep(0.002)
 
     def _publish_state(self, snap: Any) -> None:
-        stamp = M.time_msg(snap.time_s)
-        key = stamp.sec * 1_000_000_000 + stamp.nanosec
+        key = M.stamp_key(M.time_msg(snap.time_s))
         reuse = self._reuse  # one message object per topic, refilled every tick (the loop is one thread)
         self.pub_clock.publish(M.clock(snap.time_s))
         reuse["joints"] = M.joint_state(snap, self.p.base_frame, reuse.get("joints"))
@@ -228,8 +242,9 @@ class SimBridge(Node):
         self.pub_gait.publish(reuse["gait"])
         reuse["odom"] = M.odometry(snap, self.p.odom_frame, self.p.base_frame, reuse.get("odom"))
         timed = snap.time_s >= self.p.round_trip_from_s  # before: a warm-up, not timed
-        if timed:
-            with self.lock:  # entered before the publication, so that no answer can come before it
+        with self.lock:  # entered before the publication, so that no answer can come before it
+            self.live.state_published(key)  # the footholds that answer it are taken
+            if timed:
                 self._sent[key] = time.perf_counter()
                 while len(self._sent) > 200:  # unanswered for 200 ticks: lost (once footholds flow)
                     self._sent.popitem(last=False)
@@ -264,7 +279,9 @@ class SimBridge(Node):
         status.level = DiagnosticStatus.OK if c.falls == 0 else DiagnosticStatus.WARN
         status.message = f"{c.falls} falls" if c.falls else "trotting"
         values = {"sim_time_s": self.live.time_s, "falls": c.falls, "impulses": c.impulses, "balls": c.balls,
-                  "footholds_received": c.footholds_received, "ip_fallback_queries": self.live.external.stale_count,
+                  "rejected_impulses": c.rejected_impulses, "rejected_balls": c.rejected_balls,
+                  "footholds_received": c.footholds_received, "rejected_footholds": c.rejected_footholds,
+                  "ip_fallback_queries": self.live.external.stale_count,
                   "command_timeouts": c.command_timeouts, "rejected_commands": c.rejected_commands,
                   "foothold_source": self.live.foothold_source, "fallbacks": c.fallbacks,
                   "last_fallback_delay_s": c.last_fallback_delay_s,
@@ -286,6 +303,8 @@ class SimBridge(Node):
         if self.p.stats_file:
             figures = {"sim_time_s": self.live.time_s, "falls": c.falls, "fall_reasons": c.fall_reasons,
                        "impulses": c.impulses, "balls": c.balls, "footholds_received": c.footholds_received,
+                       "rejected_footholds": c.rejected_footholds, "rejected_impulses": c.rejected_impulses,
+                       "rejected_balls": c.rejected_balls,
                        "ip_fallback_queries": self.live.external.stale_count, "fallbacks": c.fallbacks,
                        "last_fallback_delay_s": c.last_fallback_delay_s, **self.round_trip_figures()}
             Path(self.p.stats_file).write_text(json.dumps(figures, indent=2))

@@ -102,10 +102,13 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     qw, qx, qy, qz = orientation_wxyz
     vbx, vby, vbz = linear_body
     wbx, wby, wbz = angular_body
-    _check_finite("odom position", (px, py, pz))
-    _check_finite("odom orientation", (qw, qx, qy, qz))
-    _check_finite("odom linear velocity", (vbx, vby, vbz))
-    _check_finite("odom angular velocity", (wbx, wby, wbz))
+    # one sum tells that all are finite (1 us, not 5): only when it does not are they checked one by one,
+    # which raises naming the first that is not (or passes: finite values whose sum overflows)
+    if not math.isfinite(px + py + pz + qw + qx + qy + qz + vbx + vby + vbz + wbx + wby + wbz):
+        _check_finite("odom position", (px, py, pz))
+        _check_finite("odom orientation", (qw, qx, qy, qz))
+        _check_finite("odom linear velocity", (vbx, vby, vbz))
+        _check_finite("odom angular velocity", (wbx, wby, wbz))
     if len(command) != 3:
         raise StateError(f"command must be (v_x, v_y, omega_z), got {len(command)} values")
     cvx, cvy, cwz = (float(c) for c in command)
@@ -123,8 +126,9 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
         except ValueError:
             raise StateError(f"gait_state leg names must be {list(LEGS)}, got {names}") from None
         swing, stance = [float(pos[i]) for i in order], [float(vel[i]) for i in order]
-    _check_finite("gait_state swing phase", swing)
-    _check_finite("gait_state stance phase", stance)
+    if not math.isfinite(sum(swing) + sum(stance)):  # as above
+        _check_finite("gait_state swing phase", swing)
+        _check_finite("gait_state stance phase", stance)
     if min(swing) < 0 or max(swing) > 1 or min(stance) < 0 or max(stance) > 1:
         raise StateError("gait_state phases must lie in [0, 1]")
 

@@ -8,7 +8,8 @@ random moments. Bad input (``elm_footstep.bench.fuzz_targets``): hypothesis inpu
 loaders, the bag reader, the feature map, parameter files and path parameters. Load: the policy
 node under 1 kHz state input on reliable QoS (lost, p99 latency, resident memory growth) and the sim
 bridge at its highest rate (``rate_factor`` 0: as fast as possible) for minutes of simulated time
-(memory growth, /clock monotonic). ``--quick`` shortens every check (load seconds, fuzz inputs,
+(memory growth, /clock monotonic); the policy row also runs with the default queue and with one core
+kept busy by another process (``policy_load_busy``). ``--quick`` shortens every check (load seconds, fuzz inputs,
 seeds) for a smoke run.
 """
 from __future__ import annotations
@@ -38,9 +39,21 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 # ---------------------------------------------------------------------------------- load
-def policy_load(workdir: Path, seconds: float, rate_hz: float = 1000.0, queue_depth: int = 1000) -> dict[str, Any]:
+def busy_processes(n: int) -> list[Any]:
+    """``n`` processes that keep one core each busy (a plain Python loop), to be terminated by the caller:
+    the machine a robot's computer is, with other work on it."""
+    import subprocess
+    import sys
+
+    return [subprocess.Popen([sys.executable, "-c", "while True: pass"], stdin=subprocess.DEVNULL)
+            for _ in range(n)]
+
+
+def policy_load(workdir: Path, seconds: float, rate_hz: float = 1000.0, queue_depth: int = 1000,
+                busy_cores: int = 0) -> dict[str, Any]:
     """State pairs (odom + gait_state, from a trotting simulation) at ``rate_hz`` into the policy node
-    on reliable QoS; every foothold is matched to its state by stamp."""
+    on reliable QoS; every foothold is matched to its state by stamp. ``busy_cores``: that many other
+    processes keep a core busy each meanwhile (:func:`busy_processes`)."""
     import numpy as np
     from geometry_msgs.msg import PoseArray
     from nav_msgs.msg import Odometry
@@ -68,7 +81,9 @@ def policy_load(workdir: Path, seconds: float, rate_hz: float = 1000.0, queue_de
     po = g.ros.node.create_publisher(Odometry, "odom", qos)
     pg = g.ros.node.create_publisher(JointState, "gait_state", qos)
     policy = g.start("policy", "-p", "diagnostics_period_s:=5.0", "-p", f"state_queue_depth:={queue_depth}")
-    fig: dict[str, Any] = {"rate_hz": rate_hz, "seconds": seconds, "state_queue_depth": queue_depth}
+    fig: dict[str, Any] = {"rate_hz": rate_hz, "seconds": seconds, "state_queue_depth": queue_depth,
+                           "busy_cores": busy_cores}
+    busy: list[Any] = []
     try:
         g.until(lambda: po.get_subscription_count() > 0 and pg.get_subscription_count() > 0, 60, "the policy node")
         g.spin(1.0)
@@ -79,6 +94,7 @@ def policy_load(workdir: Path, seconds: float, rate_hz: float = 1000.0, queue_de
                 g.ros.executor.spin_once(timeout_sec=0.05)
         spinner = threading.Thread(target=spin, daemon=True)
         spinner.start()
+        busy = busy_processes(busy_cores)
         sent: dict[int, float] = {}
         period_ns = int(round(1e9 / rate_hz))
         t0 = time.perf_counter()
@@ -108,6 +124,8 @@ def policy_load(workdir: Path, seconds: float, rate_hz: float = 1000.0, queue_de
                     cpu_start, i_start = cpu_s(policy.pid), i
         fig["achieved_hz"] = i / (time.perf_counter() - t0)
         fig["policy_cpu_us_per_state"] = (cpu_s(policy.pid) - cpu_start) / max(i - i_start, 1) * 1e6
+        for b in busy:
+            b.kill()
         time.sleep(2.0)  # let the last answers arrive
         stop.set()
         spinner.join(5)
@@ -125,6 +143,9 @@ def policy_load(workdir: Path, seconds: float, rate_hz: float = 1000.0, queue_de
     except AssertionError as exc:
         fig.update(error=str(exc), held=False)
     finally:
+        for b in busy:
+            b.kill()
+            b.wait(5)
         g.close()
     return fig
 
@@ -256,12 +277,16 @@ def run(args: argparse.Namespace) -> int:
                  ("policy_load_default", f"policy node, 1 kHz states, default queue 5, {policy_s:.0f} s",
                   lambda d: policy_load(d, policy_s, queue_depth=5), "sent",
                   policy_text),
+                 ("policy_load_busy", f"policy node, 1 kHz states, reliable, queue 1000, {policy_s:.0f} s, "
+                                      "one core kept busy by another process",
+                  lambda d: policy_load(d, policy_s, busy_cores=1), "sent",
+                  policy_text),
                  ("sim_load", f"sim bridge at rate_factor 0 for {sim_s:.0f} simulated s",
                   lambda d: sim_load(d, sim_s), "clock_messages",
                   lambda f: f"x{f.get('real_time_factor', float('nan')):.2f} real time, /clock backwards "
                             f"{f.get('clock_backwards', '?')} times"))
         for key, what, measure, count, text in loads:
-            if key.replace("_default", "") not in only:
+            if key.replace("_default", "").replace("_busy", "") not in only:  # variants of their row
                 continue
             print(f"[bench faults] {what} ...", flush=True)
             f = measure(root / key)

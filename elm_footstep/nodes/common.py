@@ -471,13 +471,18 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
 
 
 def spin_executor(executor: Any) -> None:
-    """``executor.spin()``, except for the EventsExecutor (see :func:`make_executor`)."""
+    """``executor.spin()``, except for the EventsExecutor (see :func:`make_executor`): it spins in
+    periods of 0.1 s (``spin_until_future_complete`` on a future that never completes, which sleeps
+    while idle and, unlike ``spin_once``, does not return to Python after every callback: at 2,000
+    callbacks a second that loop cost the policy node a few µs a state)."""
     from rclpy.executors import Executor
+    from rclpy.task import Future
     if isinstance(executor, Executor):
         executor.spin()
         return
+    never = Future()
     while executor.context.ok():
-        executor.spin_once(timeout_sec=0.1)
+        executor.spin_until_future_complete(never, timeout_sec=0.1)
 
 
 def _spin_quietly(executor: Any) -> None:

@@ -8,8 +8,11 @@ the same stamp, and the latest ``cmd_vel``) with a ``footholds`` PoseArray stamp
 (leg order LF, RF, LH, RH; positions relative to each hip in the heading frame, see
 ``elm_footstep.messages``) and ``footholds/markers``. The state
 goes through the same message → feature map as the trainer's dataset builder
-(``elm_footstep.features``). A state with NaN/inf or wrong sizes gives no foothold: it is counted
-and warned about (throttled). The command is the one the sim bridge's controller follows: ``cmd_vel``
+(``elm_footstep.features``), its fields read straight from the serialised halves
+(``elm_footstep.messages.StateFieldReader``). The footholds carry the state's stamp exactly as it
+came (any stamp the message can carry). A state with NaN/inf or wrong sizes, or any other state the
+node cannot answer, gives no foothold: it is counted (``states_rejected``) and warned about
+(throttled), and the node goes on. The command is the one the sim bridge's controller follows: ``cmd_vel``
 targets bounded and rate-limited by the controller's own ``VelocityCommand`` (advanced with the
 states' stamps), so floods, flapping publishers or garbage give a bounded, smooth command feature.
 When the state stops (``state_timeout_s`` of wall time: the sim bridge died or hangs) the node

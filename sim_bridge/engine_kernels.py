@@ -20,6 +20,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .robot import leg_ik
+
 # ---- controller parameters (one float64 vector, engine._controller_vector)
 C_DT, C_NOMINAL_H, C_CONTACT_THR, C_LATE_LIFTOFF, C_EARLY_TD, C_STAND_S, C_SLIP = 0, 1, 2, 3, 4, 5, 6
 C_W_T0, C_W_T1, C_W_MIN, C_STRIDE_G = 7, 8, 9, 10
@@ -550,31 +552,6 @@ def _virtual_model(i, c, gduty, in_stance, stance_ph, swing_ph, meas_r, meas_bas
     cyy = subtree_com[i, base_body, 1] - py
     return (cy * fhx - sy * fhy, sy * fhx + cy * fhy, fhz + mg,
             cy * thx - sy * thy + cyy * mg, sy * thx + cy * thy - cx * mg, thz)
-
-
-@njit(cache=True)
-def leg_ik(x, y, z, l0, l1, l2, knee_sign):
-    """sim_bridge.robot.leg_ik, compiled (the same operations)."""
-    r_yz = math.sqrt(y * y + z * z)
-    if r_yz < l0 + 1e-3:
-        r_yz = l0 + 1e-3
-    q1 = math.atan2(y, -z)
-    dx = x
-    dz = l0 - r_yz
-    d2 = dx * dx + dz * dz
-    d_max = (l1 + l2) * 0.999
-    d_min = abs(l1 - l2) + 1e-3
-    if d2 > d_max * d_max or d2 < d_min * d_min:
-        d = math.sqrt(d2) if d2 > 0.0 else 1e-9
-        scale = (d_max if d2 > d_max * d_max else d_min) / d
-        dx = dx * scale
-        dz = dz * scale
-        d2 = dx * dx + dz * dz
-    ck = (d2 - l1 * l1 - l2 * l2) / (2.0 * l1 * l2)
-    ck = 1.0 if ck > 1.0 else (-1.0 if ck < -1.0 else ck)
-    q3 = -knee_sign * math.acos(ck)
-    q2 = math.atan2(-dx, -dz) - math.atan2(l2 * math.sin(q3), l1 + l2 * math.cos(q3))
-    return q1, q2, q3
 
 
 @njit(cache=True)

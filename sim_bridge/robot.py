@@ -12,6 +12,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from numba import njit
 
 LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
 #: Indices (in LEGS order) of the right legs, RF and RH: the mirror images of the left ones in y.
@@ -286,12 +287,14 @@ def leg_fk(q1: float, q2: float, q3: float, l0: float, l1: float, l2: float) -> 
     return xs, -s * zs, c * zs
 
 
+@njit(cache=True)
 def leg_ik(x: float, y: float, z: float, l0: float, l1: float, l2: float, knee_sign: float
            ) -> tuple[float, float, float]:
     """Analytic inverse of :func:`leg_fk`; ``knee_sign`` +1 gives KFE <= 0 (knee backward).
 
     Targets out of reach are projected onto the reachable shell (the leg stretches towards them).
-    Written with plain float arithmetic: it runs for every position-mode leg at 400 Hz.
+    Compiled (numba, no fast-math: the operations as written), it runs for every position-mode leg at
+    400 Hz, called from the serial controller and from the rollout engine's kernels alike.
     """
     r_yz = math.sqrt(y * y + z * z)
     if r_yz < l0 + 1e-3:

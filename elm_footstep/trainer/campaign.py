@@ -220,12 +220,17 @@ def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, m
     opts = {"popsize": popsize, "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9, "bounds": [-bound, bound],
             "maxfevals": max_evals, "CMA_diagonal": False}
     es = cma.CMAEvolutionStrategy(np.clip(x0, -0.9 * bound, 0.9 * bound).tolist(), sigma0, opts)
+    # cma samples from numpy's global random state (seeded above): keep this search's own state, so that
+    # searches run side by side (solve_cases) draw what each draws alone
+    rng_state = np.random.get_state()
     stale, gen_best = 0, best_f
     while len(history) < max_evals:
         if abort is not None and abort():
             raise RuntimeError("the campaign process is gone: task abandoned")
         n = min(popsize, max_evals - len(history))
+        np.random.set_state(rng_state)
         xs = es.ask()
+        rng_state = np.random.get_state()
         fs = []
         evaluated = yield [np.asarray(x) for x in xs[:n]]
         for i, x in enumerate(xs):
@@ -239,7 +244,9 @@ def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, m
             fs.append(f if math.isfinite(f) else 1e12)
         if n < popsize:
             break
+        np.random.set_state(rng_state)
         es.tell(xs, fs)
+        rng_state = np.random.get_state()
         if best_f < gen_best - min_improvement * abs(gen_best):
             gen_best, stale = best_f, 0
         else:

@@ -104,3 +104,23 @@ def test_train_refuses_another_campaign_in_the_same_directory(tmp_path):
     run = subprocess.run([sys.executable, "-m", "elm_footstep.cli", "train", "--preset", "nope", "--out",
                           str(tmp_path / "x")], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert run.returncode == 2 and "unknown preset" in run.stderr
+
+
+def test_cases_optimised_together_are_those_optimised_alone(tmp_path):
+    """solve_cases puts several cases' CMA-ES generations into one engine batch; each case's result is the
+    one it gets alone (same corrections, costs and rollout counts)."""
+    from dataclasses import replace
+
+    from elm_footstep.trainer import load_preset
+    from elm_footstep.trainer.campaign import CaseTask, sample_campaign, solve_case, solve_cases
+
+    preset = replace(load_preset("tiny"), n_cases=3, max_evals=6, popsize=3)
+    cases = sample_campaign(preset, seed=3)
+    tasks = [CaseTask(str(tmp_path), c.index, c.case, preset, 3, None, record_bag=False) for c in cases]
+    tasks[2] = replace(tasks[2], x0=tuple([0.01, -0.01] * preset.n_events))  # one warm start
+    together = solve_cases(tasks)
+    for task, got in zip(tasks, together):
+        alone = solve_case(task)
+        assert got.corrections == alone.corrections and got.history == alone.history
+        assert (got.cost, got.ip_cost, got.best_cost_opt, got.rollouts) == (alone.cost, alone.ip_cost,
+                                                                            alone.best_cost_opt, alone.rollouts)

@@ -8,8 +8,10 @@ names the file and the parameter (rcl's own parser error is not that clear).
 """
 from __future__ import annotations
 
+import functools
 import gc
 import logging
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -23,9 +25,17 @@ import yaml
 _log = logging.getLogger(__name__)
 
 EXIT_OK, EXIT_STARTUP = 0, 2
+_INT64 = (-2**63, 2**63 - 1)
 # Parameters every rclpy node has; allowed in params files of any node.
 _BUILTIN_PARAMS = ("use_sim_time", "start_type_description_service")
 _TYPE_NAMES = {bool: "bool", int: "integer", float: "double", str: "string"}
+
+
+#: Ranges of :class:`Param` (inclusive): a duration, a rate or a count that may be zero; a count of at
+#: least one; a timer period (rclpy refuses zero).
+AT_LEAST_0 = (0, math.inf)
+AT_LEAST_1 = (1, math.inf)
+PERIOD_S = (1e-3, math.inf)
 
 
 class StartupError(Exception):
@@ -34,12 +44,19 @@ class StartupError(Exception):
 
 @dataclass(frozen=True)
 class Param:
-    """One ROS parameter: name, default, one-line description (with units), element type for lists."""
+    """One ROS parameter: name, default, one-line description (with units), element type for lists,
+    and the closed range ``(low, high)`` a number must lie in (declared to ROS as its
+    FloatingPointRange/IntegerRange, so ``ros2 param describe`` shows it).
+
+    Every parameter is read once, when the node is built, and declared ``read_only``: a node applies
+    none of them at run time, so ``ros2 param set`` of one is refused with the reason (rclpy's own
+    ``use_sim_time`` stays settable)."""
 
     name: str
     default: Any
     description: str
     element: type | None = None  # element type of a list parameter (needed when the default is [])
+    range: tuple[float, float] | None = None  # inclusive bounds of a numeric scalar (inf allowed)
 
     @property
     def kind(self) -> type:
@@ -76,7 +93,28 @@ class Param:
         if not fits(value, self.kind):
             hint = " (write e.g. 1.0, not 1)" if self.kind is float and isinstance(value, int) else ""
             return f"must be a {_TYPE_NAMES[self.kind]}, got {type(value).__name__} {value!r}{hint}"
+        if self.range is not None and not self.range[0] <= value <= self.range[1]:  # NaN fails too
+            return f"must be {self.range_label()}, got {value!r}"
         return None
+
+    def range_label(self) -> str:
+        """``>= 0`` or ``in [0, 65535]``."""
+        low, high = self.range or (-math.inf, math.inf)
+        return f">= {low:g}" if high == math.inf else f"in [{low:g}, {high:g}]"
+
+    def descriptor(self) -> Any:
+        """The rcl_interfaces ParameterDescriptor: description, read_only, range."""
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+        descriptor = ParameterDescriptor(description=self.description, read_only=True)
+        if self.range is not None:
+            low, high = self.range
+            if self.kind is float:
+                descriptor.floating_point_range = [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+            else:
+                descriptor.integer_range = [IntegerRange(from_value=int(max(low, _INT64[0])),
+                                                         to_value=int(min(high, _INT64[1])), step=0)]
+        return descriptor
 
 
 @dataclass(frozen=True)
@@ -201,7 +239,12 @@ def check_params_files(spec: NodeSpec, ros_args: Sequence[str]) -> None:
             flat: dict[str, Any] = {}
             _flatten("", params, flat)
             for name, value in flat.items():
-                if name in _BUILTIN_PARAMS or name.startswith("qos_overrides."):
+                if name.startswith("qos_overrides."):
+                    # no publisher or subscription takes QoSOverridingOptions: rclpy would ignore it
+                    raise StartupError(
+                        f"params file {path}: {name!r}: node '{node_name}' takes no QoS overrides (its topics' "
+                        f"QoS is fixed; see the QoS column of docs/nodes.md)")
+                if name in _BUILTIN_PARAMS:
                     if name == "use_sim_time" and not isinstance(value, bool):
                         raise StartupError(f"params file {path}: parameter 'use_sim_time' must be true or false")
                     continue
@@ -216,16 +259,17 @@ def check_params_files(spec: NodeSpec, ros_args: Sequence[str]) -> None:
 
 
 def declare_parameters(node: Any, params: Sequence[Param]) -> SimpleNamespace:
-    """Declare ``params`` on ``node`` (with descriptions) and return their values by name."""
-    from rcl_interfaces.msg import ParameterDescriptor
-    from rclpy.exceptions import InvalidParameterTypeException
+    """Declare ``params`` on ``node`` (description, range, read_only: :meth:`Param.descriptor`) and
+    return their values by name. A callback then refuses, with the reason, every later change of them
+    (``ros2 param set``): the node read them once, here, and would silently ignore a new value."""
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
     from rclpy.parameter import Parameter
 
     array_types = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
                    int: Parameter.Type.INTEGER_ARRAY, bool: Parameter.Type.BOOL_ARRAY}
     values: dict[str, Any] = {}
     for p in params:
-        descriptor = ParameterDescriptor(description=p.description)
+        descriptor = p.descriptor()
         try:
             if p.kind is list:
                 value = node.declare_parameter(p.name, array_types[p.element_type], descriptor).value
@@ -235,11 +279,29 @@ def declare_parameters(node: Any, params: Sequence[Param]) -> SimpleNamespace:
         except InvalidParameterTypeException as exc:
             hint = " (write e.g. 2.0, not 2)" if p.kind is float else ""
             raise StartupError(f"parameter {p.name!r} must be a {p.type_label()}{hint}: {exc}") from None
+        except InvalidParameterValueException as exc:  # outside the declared range
+            # rclpy's text: "Invalid parameter value (VALUE) for parameter. Reason: ..."
+            given = str(exc.args[0] if exc.args else exc).partition("(")[2].partition(")")[0]
+            raise StartupError(f"parameter {p.name!r} must be {p.range_label()}, got {given}") from None
         problem = p.check(value)
         if problem:
             raise StartupError(f"parameter {p.name!r} {problem}")
         values[p.name] = value
+    node.add_on_set_parameters_callback(functools.partial(_refuse_changes, frozenset(p.name for p in params)))
     return SimpleNamespace(**values)
+
+
+def _refuse_changes(names: frozenset[str], parameters: Sequence[Any]) -> Any:
+    """On-set callback of :func:`declare_parameters`: no change of a start-up parameter (rclpy already
+    refuses read_only ones; this also covers a node that bypasses descriptors, with the same reason)."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    fixed = [p.name for p in parameters if p.name in names]
+    if fixed:
+        return SetParametersResult(successful=False, reason=(
+            f"{', '.join(fixed)}: read at start-up, cannot change at run time (restart the node with "
+            f"-p {fixed[0]}:=VALUE)"))
+    return SetParametersResult(successful=True)
 
 
 EXECUTORS = ("events", "single")

@@ -23,20 +23,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Sequence
 
-from elm_footstep.nodes.common import EXECUTOR_PARAM, NodeSpec, Param, StartupError, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, AT_LEAST_1, EXECUTOR_PARAM, NodeSpec, PERIOD_S, Param, StartupError, run_node
 
 PARAMS = (
     Param("model", "", "foothold policy: an SLFN model file (.xml or .slfn) or a policy name of 'elm-footstep "
                        "evaluate --policy' ('ip' = the inverted-pendulum rule, ip-base:PRESET, ip-stance:..., "
                        "ip-random:SIGMA_M, ...); empty = the shipped model if any, else the IP rule"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
-    Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (wall s) counts as a zero command (as the sim bridge does)"),
-    Param("state_timeout_s", 0.5, "no state for this long (wall s): report it stale"),
-    Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz (0 = off)"),
+    Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (wall s) counts as a zero command (as the sim bridge does)", range=AT_LEAST_0),
+    Param("state_timeout_s", 0.5, "no state for this long (wall s): report it stale", range=AT_LEAST_0),
+    Param("marker_rate_hz", 20.0, "rate of footholds/markers, Hz (0 = off)", range=AT_LEAST_0),
     Param("state_queue_depth", 40, "states queued per topic (reliable, keep last; 40 = 100 ms at 400 Hz): a stall "
                                    "of the process shorter than that loses no state (its backlog is answered in a "
-                                   "few ms); a longer one answers the newest states instead of the whole backlog"),
-    Param("diagnostics_period_s", 1.0, "period of the latency report on /diagnostics and the log, s"),
+                                   "few ms); a longer one answers the newest states instead of the whole backlog", range=AT_LEAST_1),
+    Param("diagnostics_period_s", 1.0, "period of the latency report on /diagnostics and the log, s", range=PERIOD_S),
     EXECUTOR_PARAM,
 )
 

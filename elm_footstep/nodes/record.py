@@ -11,28 +11,30 @@ publisher is, transient_local only if every one is), re-subscribing when new pub
 """
 from __future__ import annotations
 
+import math
+
 import datetime as _dt
 from typing import Any, Iterable, Sequence
 
 from elm_footstep.bags import UnknownMessageTypeError, message_class, message_definition, normalize_type_name
 from elm_footstep.frames import DEFAULT_TF_RATE_HZ
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, NodeSpec, PERIOD_S, Param, StartupError, run_node
 
 PARAMS = (
     Param("output", "", "bag directory to create; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
     Param("topics", [], "topics to record, each 'NAME' (type from the graph) or 'NAME:pkg/msg/Type'; [] = all", str),
     Param("exclude", ["/rosout", "/parameter_events"], "topics never recorded (when recording all)", str),
-    Param("discovery_period_s", 0.5, "how often the graph is searched for new topics, s"),
-    Param("max_duration_s", 0.0, "stop and finish the bag after this long, s (0 = until SIGINT/SIGTERM)"),
+    Param("discovery_period_s", 0.5, "how often the graph is searched for new topics, s", range=PERIOD_S),
+    Param("max_duration_s", 0.0, "stop and finish the bag after this long, s (0 = until SIGINT/SIGTERM)", range=AT_LEAST_0),
     Param("compression", "none", "MCAP chunk compression: none, zstd or lz4"),
-    Param("chunk_size", 262144, "bytes buffered per MCAP chunk"),
-    Param("flush_period_s", 1.0, "write the chunk in progress to disk at least this often, s (0 = only when full)"),
+    Param("chunk_size", 262144, "bytes buffered per MCAP chunk", range=(1024, math.inf)),
+    Param("flush_period_s", 1.0, "write the chunk in progress to disk at least this often, s (0 = only when full)", range=AT_LEAST_0),
     Param("overwrite", False, "replace an existing bag at 'output'"),
     Param("trim_padding", True, "drop bytes past a message's end, which strict readers (rosbags) reject"),
     Param("tf_from_state", False, "also write /tf (tf2_msgs/TFMessage: every link's pose by MuJoCo's kinematics, "
           "elm_footstep.frames) derived from the recorded /odom and /joint_states: for graphs where no node "
           "publishes /tf (pip-only installs have no tf2_msgs)"),
-    Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of the derived /tf, Hz of the states' stamps (0 = every state)"),
+    Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of the derived /tf, Hz of the states' stamps (0 = every state)", range=AT_LEAST_0),
 )
 
 

@@ -13,20 +13,20 @@ import time
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, Sequence
 
-from elm_footstep.nodes.common import NodeSpec, Param, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, AT_LEAST_1, NodeSpec, PERIOD_S, Param, run_node
 
 PARAMS = (
     Param("bag", "", "bag to play: a rosbag2 directory (metadata.yaml + .mcap) or a lone .mcap file"),
     Param("rate", 1.0, "playback speed factor (2.0 = twice as fast)"),
-    Param("start_offset_s", 0.0, "skip this much of the bag's beginning, s"),
-    Param("duration_s", 0.0, "play only this much of the bag after the start offset, s (0 = to the end)"),
+    Param("start_offset_s", 0.0, "skip this much of the bag's beginning, s", range=AT_LEAST_0),
+    Param("duration_s", 0.0, "play only this much of the bag after the start offset, s (0 = to the end)", range=AT_LEAST_0),
     Param("loop", False, "play again from the start offset when the bag ends"),
     Param("topics", [], "topics to play; [] = all topics of the bag", str),
     Param("clock", False, "publish /clock (rosgraph_msgs/Clock) with the bag's time"),
-    Param("clock_rate_hz", 100.0, "how often /clock is published while playing, Hz"),
-    Param("wait_for_subscribers_s", 0.0, "before playing, wait up to this long for a subscriber on every played topic, s"),
-    Param("delay_s", 0.0, "sleep this long before each pass (after the wait for subscribers), s"),
-    Param("queue_depth", 100, "publisher history depth"),
+    Param("clock_rate_hz", 100.0, "how often /clock is published while playing, Hz", range=PERIOD_S),
+    Param("wait_for_subscribers_s", 0.0, "before playing, wait up to this long for a subscriber on every played topic, s", range=AT_LEAST_0),
+    Param("delay_s", 0.0, "sleep this long before each pass (after the wait for subscribers), s", range=AT_LEAST_0),
+    Param("queue_depth", 100, "publisher history depth", range=AT_LEAST_1),
 )
 
 

@@ -21,29 +21,29 @@ from __future__ import annotations
 from typing import Sequence
 
 from elm_footstep.frames import DEFAULT_TF_RATE_HZ
-from elm_footstep.nodes.common import EXECUTOR_PARAM, NodeSpec, Param, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, AT_LEAST_1, EXECUTOR_PARAM, NodeSpec, Param, run_node
 
 PARAMS = (
-    Param("rate_factor", 1.0, "simulated seconds per wall-clock second (0 = as fast as possible)"),
-    Param("publish_every_ticks", 1, "publish the state every N control ticks (1 = 400 Hz)"),
+    Param("rate_factor", 1.0, "simulated seconds per wall-clock second (0 = as fast as possible)", range=AT_LEAST_0),
+    Param("publish_every_ticks", 1, "publish the state every N control ticks (1 = 400 Hz)", range=AT_LEAST_1),
     Param("marker_rate_hz", 20.0, "rate of footholds/markers and footholds/swing (the planned swing trajectories), "
-                                  "Hz of simulated time (0 = off)"),
+                                  "Hz of simulated time (0 = off)", range=AT_LEAST_0),
     Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of /tf (every link's pose; published where tf2_msgs is installed, "
-                                            "a full ROS install), Hz of simulated time (0 = off; 400 = every state)"),
+                                            "a full ROS install), Hz of simulated time (0 = off; 400 = every state)", range=AT_LEAST_0),
     Param("command_rate_hz", 20.0, "rate of cmd_vel/applied (the bounded, rate-limited command the controller "
-                                   "follows), Hz of simulated time (0 = off)"),
+                                   "follows), Hz of simulated time (0 = off)", range=AT_LEAST_0),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
-    Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (simulated s) decays the command to zero (0 = never)"),
-    Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) fall back to the IP rule"),
+    Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (simulated s) decays the command to zero (0 = never)", range=AT_LEAST_0),
+    Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) fall back to the IP rule", range=AT_LEAST_0),
     Param("physics", "nominal", "physics set-up: nominal | perturbed (overrides the one in sim_config)"),
     Param("sim_config", "", "controller/failure parameter file in sim_bridge's format (config/sim.yaml); '' = defaults"),
     Param("cost_config", "", "cost weights file (config/cost.yaml); '' = defaults"),
     Param("reset_on_fall", True, "after a fall, restart from the standing pose (falls are counted either way)"),
-    Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)"),
+    Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)", range=AT_LEAST_0),
     Param("odom_frame", "odom", "frame of the odometry pose (REP 105)"),
     Param("base_frame", "base", "the robot's base frame (child frame of odom)"),
     Param("round_trip_from_s", 0.0, "time state -> foothold round trips (and count lost states) from this simulated "
-          "time on: a warm-up for discovery (0 = from the start)"),
+          "time on: a warm-up for discovery (0 = from the start)", range=AT_LEAST_0),
     Param("stats_file", "", "on exit, write the run's figures (falls, distance, round trip) here as JSON"),
     EXECUTOR_PARAM,
 )

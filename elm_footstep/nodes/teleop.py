@@ -16,17 +16,17 @@ import select
 from dataclasses import dataclass
 from typing import Sequence
 
-from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, NodeSpec, Param, StartupError, run_node
 
 PARAMS = (
-    Param("speed", 0.5, "initial linear speed, m/s"),
-    Param("turn", 1.0, "initial angular speed, rad/s"),
-    Param("speed_limit", 1000.0, "linear speed never exceeds this, m/s"),
-    Param("turn_limit", 1000.0, "angular speed never exceeds this, rad/s"),
+    Param("speed", 0.5, "initial linear speed, m/s", range=AT_LEAST_0),
+    Param("turn", 1.0, "initial angular speed, rad/s", range=AT_LEAST_0),
+    Param("speed_limit", 1000.0, "linear speed never exceeds this, m/s", range=AT_LEAST_0),
+    Param("turn_limit", 1000.0, "angular speed never exceeds this, rad/s", range=AT_LEAST_0),
     Param("stamped", False, "publish geometry_msgs/TwistStamped instead of Twist"),
     Param("frame_id", "", "frame_id of TwistStamped messages"),
     Param("topic", "cmd_vel", "topic to publish on"),
-    Param("repeat_rate_hz", 0.0, "re-send the current command at this rate, Hz (0 = only on key presses)"),
+    Param("repeat_rate_hz", 0.0, "re-send the current command at this rate, Hz (0 = only on key presses)", range=AT_LEAST_0),
 )
 
 # key -> (x, y, z, th), as in teleop_twist_keyboard

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from typing import Sequence
 
-from elm_footstep.nodes.common import NodeSpec, Param, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, NodeSpec, PERIOD_S, Param, run_node
 
 
 def _preset_params() -> tuple[Param, ...]:
@@ -35,12 +35,12 @@ PARAMS = (
     Param("preset", "tiny", "campaign preset of config/trainer.yaml, e.g. tiny (tests), small, medium_tuned "
                             "(the shipped model), paper; an unknown name is answered with the list"),
     Param("out", "", "campaign directory (required; an existing campaign there is resumed)"),
-    Param("workers", 0, "local worker processes (0 = all cores)"),
+    Param("workers", 0, "local worker processes (0 = all cores)", range=AT_LEAST_0),
     Param("scheduler", "", "Dask scheduler tcp://HOST:PORT ('' = a local process pool)"),
     Param("seed", 1, "campaign seed"),
     Param("with_bags", "", "also fit on the bags of these earlier campaign directories (comma-separated; "
                            "the CLI's --with-bags)"),
-    Param("diagnostics_period_s", 1.0, "period of the progress report on /diagnostics, s"),
+    Param("diagnostics_period_s", 1.0, "period of the progress report on /diagnostics, s", range=PERIOD_S),
 ) + _preset_params()
 
 

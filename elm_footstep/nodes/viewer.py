@@ -19,7 +19,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from elm_footstep.frames import DEFAULT_TF_RATE_HZ
-from elm_footstep.nodes.common import NodeSpec, Param, run_node
+from elm_footstep.nodes.common import AT_LEAST_0, NodeSpec, Param, run_node
 
 #: What the sim bridge publishes (and the policy node answers), as recorder-style ``NAME:TYPE`` entries.
 DEFAULT_TOPICS = (
@@ -32,14 +32,14 @@ DEFAULT_TOPICS = (
 
 PARAMS = (
     Param("host", "127.0.0.1", "address the WebSocket server binds to ('0.0.0.0' = every interface)"),
-    Param("port", 8765, "WebSocket port (Foxglove's default 8765; 0 = any free port, printed at start)"),
+    Param("port", 8765, "WebSocket port (Foxglove's default 8765; 0 = any free port, printed at start)", range=(0, 65535)),
     Param("topics", list(DEFAULT_TOPICS), "topics forwarded, each 'NAME:pkg/msg/Type'", str),
     Param("tf_source", "auto", "where /tf comes from: 'graph' (the sim bridge's /tf: needs tf2_msgs), 'state' "
                                "(derived from /odom + /joint_states), 'auto' (graph where tf2_msgs is installed, "
                                "else state), 'off'"),
-    Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of /tf derived from the state, Hz of simulated time (0 = every state)"),
+    Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of /tf derived from the state, Hz of simulated time (0 = every state)", range=AT_LEAST_0),
     Param("time_rate_hz", 50.0, "how often the server broadcasts the simulation time (the /odom stamps) to its "
-                                "clients, Hz of sim time"),
+                                "clients, Hz of sim time", range=AT_LEAST_0),
 )
 
 SPEC = NodeSpec(

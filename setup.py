@@ -59,6 +59,7 @@ setup(
         "ros-jazzy-common-interfaces",
         "ros-jazzy-rmw-fastrtps-cpp",
         "ros-ament-index-python",
+        "ros-rosidl-adapter",  # the .msg parser of elm_footstep.bags.cdr (rclpy's wheels bring it too)
     ],
     extras_require={
         # the viewer node's Foxglove WebSocket server

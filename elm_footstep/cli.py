@@ -79,8 +79,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
+    from .share import ShareFileNotFound
+
     try:
         return int(args._run(args) or 0)
+    except ShareFileNotFound as exc:  # any command: one line, no traceback
+        print(f"elm-footstep: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

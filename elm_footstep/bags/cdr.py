@@ -1,8 +1,8 @@
 """CDR (XCDR1, little endian) payloads of ROS 2 messages, without rclpy: encode, decode, measure.
 
-A :class:`Codec` is generated per schema from its ``ros2msg`` text (parsed with the rosidl .msg
-parser vendored in mcap-ros2-support): Python source with one encoder and one decoder function per
-message type, compiled once. It takes rclpy message objects as they are (numpy fixed-size arrays,
+A :class:`Codec` is generated per schema from its ``ros2msg`` text (each definition parsed with
+rosidl_adapter's public ``parse_message_string``, the .msg parser of rosidl itself): Python source
+with one encoder and one decoder function per message type, compiled once. It takes rclpy message objects as they are (numpy fixed-size arrays,
 ``array.array`` sequences, ``bytes`` octets), dicts or attribute namespaces, and decodes either to
 the rclpy message classes or to plain namespaces. About 10x faster than the schema-interpreting
 codec of mcap-ros2-support, which matters for a trainer writing thousands of bags.
@@ -16,12 +16,13 @@ from __future__ import annotations
 import array
 import functools
 import keyword
+import re
 import struct
 from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-from mcap_ros2._dynamic import _for_each_msgdef  # the .msg parser of the pinned mcap-ros2-support
+from rosidl_adapter.parser import parse_message_string
 
 from .msgtypes import message_class
 
@@ -54,16 +55,37 @@ class CodecError(ValueError):
     """A message does not fit its schema (wrong length, missing field, out-of-range value)."""
 
 
+# A ``ros2msg`` schema: the root type's .msg text, then each dependency after a line of '=' (rosbag2
+# writes 80) and a ``MSG: pkg/Type`` line.
+_SEPARATOR = re.compile(r"^={3,}$", re.MULTILINE)
+_MSG_LINE = re.compile(r"^MSG:\s+(\S+)$", re.MULTILINE)
+
+
+def split_definition(type_name: str, definition: str) -> list[tuple[str, str]]:
+    """``(type name, .msg text)`` of the root type and of every dependency in a ``ros2msg`` schema."""
+    text = "\n".join(line for line in definition.splitlines() if line.strip())
+    out = []
+    name = type_name
+    for section in _SEPARATOR.split(text):
+        section = section.strip()
+        match = _MSG_LINE.match(section)
+        if match:
+            name = match.group(1)
+            section = _MSG_LINE.sub("", section)
+        out.append((name, section))
+    return out
+
+
 @functools.lru_cache(maxsize=256)
 def _specs(type_name: str, definition: str) -> dict[str, Any]:
+    """Parsed MessageSpecification of every type in the schema, by ``pkg/msg/Type`` and ``pkg/Type``."""
     specs: dict[str, Any] = {}
-
-    def collect(full_name: str, short_name: str, spec: Any) -> None:
-        specs[full_name] = spec
-        specs[short_name] = spec
-
     try:
-        _for_each_msgdef(type_name, definition, collect)
+        for name, text in split_definition(type_name, definition):
+            pkg, msg = name.split("/")[0], name.split("/")[-1]
+            spec = parse_message_string(pkg, msg, text)
+            specs[name] = spec
+            specs[f"{pkg}/{msg}"] = spec
     except Exception as exc:  # noqa: BLE001 - the parser raises NameError, ValueError, InvalidResourceName...
         raise CodecError(f"the definition of {type_name} does not parse: {exc}") from None
     if type_name not in specs:

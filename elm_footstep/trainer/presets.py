@@ -199,13 +199,9 @@ class TrainerPreset:
 
 def default_config_path() -> Path:
     """``config/trainer.yaml`` of the installed share directory or the source tree."""
-    from ..share import share_candidates, share_file
+    from ..share import require_share_file
 
-    path = share_file("config/trainer.yaml")
-    if path is None:
-        raise FileNotFoundError("config/trainer.yaml not found (looked in "
-                                f"{', '.join(map(str, share_candidates('config/trainer.yaml')))})")
-    return path
+    return require_share_file("config/trainer.yaml")
 
 
 def load_parameters(path: str | os.PathLike[str] | None = None) -> dict[str, Any]:

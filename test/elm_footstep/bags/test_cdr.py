@@ -131,3 +131,20 @@ def test_mixed_alignment_scalars(f32, u8, present, cells, location, status, serv
                     position_covariance_type=u8[0])
     fix.header.frame_id = location[:1]
     _check(fix)
+
+
+def test_schemas_parse_with_the_public_rosidl_parser():
+    """cdr.py parses .msg text with rosidl_adapter's public parser, no private mcap_ros2 names."""
+    import ast
+
+    from elm_footstep.bags import cdr, message_definition
+    from repo_paths import REPO
+
+    tree = ast.parse((REPO / "elm_footstep" / "bags" / "cdr.py").read_text())
+    imported = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+    imported |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    assert "rosidl_adapter.parser" in imported
+    assert not any(m.startswith("mcap_ros2") for m in imported), imported
+    names = [name for name, _ in cdr.split_definition("nav_msgs/msg/Odometry", message_definition("nav_msgs/msg/Odometry"))]
+    assert names[0] == "nav_msgs/msg/Odometry"
+    assert {"std_msgs/Header", "geometry_msgs/PoseWithCovariance", "geometry_msgs/Twist"} <= set(names)

@@ -130,6 +130,16 @@ def test_pip_install_puts_executables_on_path_and_in_the_ament_index(tmp_path):
     assert seen.returncode == 0, seen.stderr
     assert seen.stdout.split()[0] == str(prefix)
     assert (Path(seen.stdout.split()[1]) / "package.xml").is_file()
+    # the installed code finds its own share files whatever AMENT_PREFIX_PATH holds (a venv's activation
+    # does not set it; a sourced ROS may name another prefix)
+    for ament in (None, str(tmp_path / "other_prefix")):
+        found_env = {k: v for k, v in env.items() if k != "AMENT_PREFIX_PATH"}
+        if ament:
+            found_env["AMENT_PREFIX_PATH"] = ament
+        found = subprocess.run([sys.executable, "-c", "from elm_footstep.share import share_file;"
+                                "print(share_file('config/trainer.yaml'))"],
+                               cwd=tmp_path, env=found_env, capture_output=True, text=True, timeout=60)
+        assert found.stdout.strip() == str(prefix / "share" / PKG / "config" / "trainer.yaml"), found.stdout + found.stderr
 
 
 def test_cli_help_lists_the_subcommands():

@@ -5,6 +5,7 @@ only when it builds the node.
 """
 from __future__ import annotations
 
+import collections
 import struct
 import sys
 from typing import Any
@@ -22,6 +23,7 @@ from elm_footstep.nodes.record import (PARAMS, default_output, parse_topic_list,
                                        subscription_policy)
 
 ODOM_TOPIC, JOINTS_TOPIC = "/odom", "/joint_states"  # the state /tf is derived from (tf_from_state)
+BEFORE_CLOCK_KEEP = 1000  # messages held under use_sim_time until the first /clock (the oldest go first)
 
 
 class Recorder(Node):
@@ -50,6 +52,9 @@ class Recorder(Node):
         self._warned: set[str] = set()
         self._trim_failed: set[str] = set()
         self._dirty = False
+        # use_sim_time: messages that come before the first /clock (the latched /robot_description)
+        # wait for it and are logged at its time, not at 0 (rosbag2 drops them)
+        self._before_clock: collections.deque = collections.deque(maxlen=BEFORE_CLOCK_KEEP)
         self._frames = None
         if self.p.tf_from_state:
             if self.explicit and not {ODOM_TOPIC, JOINTS_TOPIC} <= set(self.explicit):
@@ -129,6 +134,14 @@ class Recorder(Node):
         if self.writer.closed:
             return
         stamp = self.get_clock().now().nanoseconds
+        if stamp == 0 and self.get_clock().ros_time_is_active:  # use_sim_time, no /clock yet
+            self._before_clock.append((topic, data, info))
+            return
+        while self._before_clock:
+            self._write(*self._before_clock.popleft(), stamp)
+        self._write(topic, data, info, stamp)
+
+    def _write(self, topic: str, data: bytes, info: Any, stamp: int) -> None:
         # publish time: the sender's source timestamp, as rosbag2 records it
         sent = info.get("source_timestamp") if isinstance(info, dict) else None
         if topic not in self.writer.topics:
@@ -177,6 +190,8 @@ class Recorder(Node):
         """Finish the bag (also on SIGINT/SIGTERM)."""
         if self.writer.closed:
             return
+        while self._before_clock:  # no /clock ever came: their time is 0, the node's time
+            self._write(*self._before_clock.popleft(), 0)
         for sub in self._subs.values():
             self.destroy_subscription(sub)
         self._subs.clear()

@@ -5,7 +5,10 @@ rosidl_adapter's public ``parse_message_string``, the .msg parser of rosidl itse
 with one encoder and one decoder function per message type, compiled once. It takes rclpy message objects as they are (numpy fixed-size arrays,
 ``array.array`` sequences, ``bytes`` octets), dicts or attribute namespaces, and decodes either to
 the rclpy message classes or to plain namespaces. About 10x faster than the schema-interpreting
-codec of mcap-ros2-support, which matters for a trainer writing thousands of bags.
+codec of mcap-ros2-support, which matters for a trainer writing thousands of bags. It stays (rather
+than rosbags' typestore) by the 20 % rule of issue 18: timeit, µs per message, encode/decode, this
+codec vs rosbags 0.11.9: Odometry 10.6/18.9 vs 9.7/15.7, JointState 9.0/13.2 vs 12.1/15.7 (+34 %
+encode), PoseArray 7.7/10.8 vs 6.7/12.1; and rosbags decodes to its own classes, not rclpy messages.
 
 :func:`payload_size` walks a payload to find where the message really ends: rclpy/Fast DDS payloads
 can carry trailing bytes (e.g. after empty float64 sequences) that strict readers such as

@@ -9,7 +9,10 @@
     preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | small_refine | paper
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
-    scheduler: ""           # Dask scheduler tcp://HOST:PORT; "" = local process pool
+    scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
+    tls_ca_file: ""         # tls:// scheduler: the CA (PEM) that signed the scheduler's, workers' and this node's certificates
+    tls_cert: ""            # this node's client certificate (PEM)
+    tls_key: ""             # its private key (PEM; "" if tls_cert holds it)
     seed: 1                 # campaign seed (the evaluation protocol uses seed 0 by default: different cases)
     with_bags: ""           # earlier campaign directories to fit on as well, comma-separated (the CLI's --with-bags)
     diagnostics_period_s: 1.0

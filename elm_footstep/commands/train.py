@@ -17,7 +17,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "medium_wide (the shipped model), paper; an unknown name is answered with the file's list")
     parser.add_argument("--out", required=True, help="campaign directory (created; an existing one is resumed)")
     parser.add_argument("--workers", type=int, default=0, help="local worker processes (default: all cores)")
-    parser.add_argument("--scheduler", default="", help="Dask scheduler address tcp://HOST:PORT (default: local pool)")
+    parser.add_argument("--scheduler", default="", help="Dask scheduler address tls://HOST:PORT (with the three --tls "
+                        "options) or tcp://HOST:PORT (unencrypted, unauthenticated: tasks travel pickled, trusted "
+                        "networks only); default: local pool")
+    parser.add_argument("--tls-ca-file", default="", help="CA certificate (PEM) that signed the scheduler's and workers' "
+                        "certificates (tls:// scheduler)")
+    parser.add_argument("--tls-cert", default="", help="this client's certificate (PEM), signed by that CA")
+    parser.add_argument("--tls-key", default="", help="this client's private key (PEM; omit if --tls-cert holds it)")
     parser.add_argument("--seed", type=int, default=1, help="campaign seed (evaluation uses 0 by default)")
     parser.add_argument("--config", default=None, help="presets file (default: config/trainer.yaml)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -48,6 +54,7 @@ class ProgressBar:
 
 def run(args: argparse.Namespace) -> int:
     from elm_footstep.trainer import load_preset, train
+    from elm_footstep.trainer.campaign import SchedulerTLS, scheduler_security
 
     try:
         preset = load_preset(args.preset, args.config)
@@ -57,6 +64,12 @@ def run(args: argparse.Namespace) -> int:
     if args.workers < 0:
         print("elm-footstep train: --workers must be >= 0", file=sys.stderr)
         return 2
+    tls = SchedulerTLS(args.tls_ca_file, args.tls_cert, args.tls_key)
+    try:
+        scheduler_security(args.scheduler, tls)  # before any work: a tls:// address without certificates
+    except ValueError as exc:
+        print(f"elm-footstep train: {exc}", file=sys.stderr)
+        return 2
     argv = sys.argv[1:]
     rest = argv[argv.index("train") + 1:] if "train" in argv else []
     command = "elm-footstep train " + " ".join(shlex.quote(a) for a in rest) if rest else \
@@ -64,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         s = train(preset, args.out, seed=args.seed, workers=args.workers, scheduler=args.scheduler, command=command,
-                  progress=None if args.no_progress else ProgressBar(), extra_campaigns=args.with_bags)
+                  progress=None if args.no_progress else ProgressBar(), extra_campaigns=args.with_bags,
+                  tls=tls)
     except (ValueError, FileNotFoundError) as exc:
         print(f"elm-footstep train: {exc}", file=sys.stderr)
         return 2

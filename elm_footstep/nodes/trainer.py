@@ -2,7 +2,8 @@
 and publishes its progress on ``/diagnostics``.
 
 Parameters come from ``config/trainer.yaml`` (``--ros-args --params-file config/trainer.yaml``):
-``preset``, ``out`` (required), ``workers``, ``scheduler``, ``seed`` and every preset's keys as
+``preset``, ``out`` (required), ``workers``, ``scheduler`` (and its TLS files ``tls_ca_file``,
+``tls_cert``, ``tls_key``), ``seed`` and every preset's keys as
 ``presets.<name>.<key>``. The heavy work runs in worker processes started with the ``spawn``
 method (they never start rclpy); this process only schedules, records and reports. The node exits
 when the model is written (exit code 0) or the campaign fails (1); interrupted, the campaign resumes
@@ -36,7 +37,11 @@ PARAMS = (
                             "(the shipped model), paper; an unknown name is answered with the list"),
     Param("out", "", "campaign directory (required; an existing campaign there is resumed)"),
     Param("workers", 0, "local worker processes (0 = all cores)"),
-    Param("scheduler", "", "Dask scheduler tcp://HOST:PORT ('' = a local process pool)"),
+    Param("scheduler", "", "Dask scheduler tls://HOST:PORT (with tls_ca_file, tls_cert, tls_key) or tcp://HOST:PORT "
+                           "(unencrypted, unauthenticated: trusted networks only); '' = a local process pool"),
+    Param("tls_ca_file", "", "CA certificate (PEM) of a tls:// scheduler and its workers"),
+    Param("tls_cert", "", "the node's client certificate (PEM), signed by that CA"),
+    Param("tls_key", "", "the node's private key (PEM; '' if tls_cert holds it)"),
     Param("seed", 1, "campaign seed"),
     Param("with_bags", "", "also fit on the bags of these earlier campaign directories (comma-separated; "
                            "the CLI's --with-bags)"),

@@ -17,6 +17,7 @@ from rclpy.task import Future
 from elm_footstep.nodes.common import StartupError, declare_parameters, wall_timer
 from elm_footstep.nodes.trainer import PARAMS
 from elm_footstep.trainer import PRESET_NAMES, TrainerPreset, train
+from elm_footstep.trainer.campaign import SchedulerTLS, scheduler_security
 
 
 class TrainerNode(Node):
@@ -31,6 +32,11 @@ class TrainerNode(Node):
             raise StartupError("parameter 'out' (the campaign directory) is required")
         if p.workers < 0:
             raise StartupError("parameter 'workers' must be >= 0")
+        self.tls = SchedulerTLS(p.tls_ca_file, p.tls_cert, p.tls_key)
+        try:
+            scheduler_security(p.scheduler, self.tls)
+        except ValueError as exc:
+            raise StartupError(str(exc)) from None
         prefix = f"presets.{p.preset}."
         values = {k[len(prefix):]: v for k, v in vars(p).items() if k.startswith(prefix)}
         try:
@@ -69,7 +75,7 @@ class TrainerNode(Node):
             # spawn: workers never inherit this process's rclpy/DDS state
             self._summary = train(self.preset, p.out, seed=p.seed, workers=p.workers, scheduler=p.scheduler,
                                   command=command, progress=self._on_progress, extra_campaigns=extra,
-                                  mp_context=multiprocessing.get_context("spawn"))
+                                  mp_context=multiprocessing.get_context("spawn"), tls=self.tls)
         except Exception as exc:  # noqa: BLE001 - reported, and the node exits non-zero
             self._error = f"{type(exc).__name__}: {exc}"
             self.exit_code = 1

@@ -534,20 +534,71 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")
 
 
-def make_executor(workers: int, scheduler: str = "", mp_context: Any = None) -> tuple[Executor, Callable[[], None]]:
-    """(executor, close): a local process pool, or a Dask ``Client(scheduler).get_executor()``."""
+@dataclass(frozen=True)
+class SchedulerTLS:
+    """The PEM files a client needs for a Dask scheduler at a ``tls://`` address (distributed's mutual
+    TLS: the scheduler and the workers must present certificates signed by the same CA, and so does
+    this client). Empty fields fall back to Dask's configuration (``distributed.comm.tls.*``)."""
+
+    ca_file: str = ""
+    cert: str = ""
+    key: str = ""  # '' when ``cert`` holds the private key too
+
+    def given(self) -> bool:
+        return bool(self.ca_file or self.cert or self.key)
+
+
+def scheduler_security(scheduler: str, tls: SchedulerTLS | None = None) -> Any:
+    """The ``distributed.security.Security`` for ``scheduler`` (None for a plain ``tcp://`` one); a
+    ValueError that says what is missing when a ``tls://`` address has no certificates, a file is not
+    there, or certificates come with an address that would not use them."""
+    tls = tls or SchedulerTLS()
+    protocol = scheduler.split("://", 1)[0] if "://" in scheduler else "tcp"
+    if protocol != "tls":
+        if tls.given():
+            raise ValueError(f"TLS certificates were given but the scheduler address {scheduler!r} is not "
+                             "tls://HOST:PORT: they would not be used")
+        return None
+    for what, path in (("CA file", tls.ca_file), ("certificate", tls.cert), ("key", tls.key)):
+        if path and not Path(path).is_file():
+            raise ValueError(f"the scheduler's TLS {what} {path!r} is not a file")
+    try:
+        from distributed.security import Security  # reads distributed.comm.tls.* for what is not given
+    except ImportError as exc:
+        raise ValueError(f"a tls:// scheduler needs dask distributed: {exc}") from None
+
+    security = Security(tls_ca_file=tls.ca_file or None, tls_client_cert=tls.cert or None,
+                        tls_client_key=tls.key or None, require_encryption=True)
+    if not security.tls_ca_file or not security.tls_client_cert:
+        raise ValueError(f"the scheduler address {scheduler!r} is TLS: it needs the CA file and this client's "
+                         "certificate (--tls-ca-file, --tls-cert, --tls-key; the trainer node's tls_ca_file, "
+                         "tls_cert, tls_key; or Dask's distributed.comm.tls configuration)")
+    return security
+
+
+def make_executor(workers: int, scheduler: str = "", mp_context: Any = None,
+                  tls: SchedulerTLS | None = None) -> tuple[Executor, Callable[[], None]]:
+    """(executor, close): a local process pool, or a Dask ``Client(scheduler).get_executor()``
+    (``tls``: certificates for a ``tls://`` scheduler, :func:`scheduler_security`).
+
+    Dask sends the tasks (:func:`solve_cases` and its :class:`CaseTask` arguments) and their results
+    pickled: the scheduler and its workers must be on a trusted network, or reached by TLS.
+    """
     if scheduler:
         try:
             from distributed import Client
         except ImportError as exc:
             raise RuntimeError(f"--scheduler needs dask distributed: {exc}") from None
-        client = Client(scheduler, timeout=20)
+        security = scheduler_security(scheduler, tls)
+        client = Client(scheduler, timeout=20, security=security)
         executor = client.get_executor()
 
         def close() -> None:
             executor.shutdown(wait=True)
             client.close()
         return executor, close
+    if tls is not None and tls.given():
+        raise ValueError("TLS certificates were given without a tls:// scheduler address: they would not be used")
     n = workers if workers > 0 else (os.cpu_count() or 1)
     pool = ProcessPoolExecutor(max_workers=n, mp_context=mp_context)
     return pool, lambda: pool.shutdown(wait=True, cancel_futures=True)

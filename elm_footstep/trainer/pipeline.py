@@ -17,7 +17,8 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .campaign import BAGS_DIR, MANIFEST, CampaignSummary, atomic_write_json, make_executor, run_campaign
+from .campaign import (BAGS_DIR, MANIFEST, CampaignSummary, SchedulerTLS, atomic_write_json, make_executor,
+                       run_campaign)
 from .dataset import build_dataset
 from .fit import fit_model
 from .presets import TrainerPreset
@@ -95,15 +96,17 @@ def _write_figures(root: Path, model_path: Path) -> str:
 
 def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, workers: int = 0,
           scheduler: str = "", command: str = "", progress: Callable[[dict[str, Any]], None] | None = None,
-          mp_context: Any = None, extra_campaigns: Sequence[str | os.PathLike[str]] = ()) -> dict[str, Any]:
+          mp_context: Any = None, extra_campaigns: Sequence[str | os.PathLike[str]] = (),
+          tls: SchedulerTLS | None = None) -> dict[str, Any]:
     """Run or resume the campaign, build the dataset, fit and save the model; returns the flat summary.
 
     ``extra_campaigns``: directories of earlier campaigns whose bags join the dataset (their held-out
     split included), e.g. the IP-rule campaign a campaign around its model (``base_model``) refines.
+    ``tls``: certificates for a ``tls://`` scheduler (:func:`~elm_footstep.trainer.campaign.scheduler_security`).
     """
     t0 = time.perf_counter()
     root = Path(out)
-    executor, close = make_executor(workers, scheduler, mp_context)
+    executor, close = make_executor(workers, scheduler, mp_context, tls)
     try:
         camp: CampaignSummary = run_campaign(root, preset, seed, executor, progress=progress, command=command)
     finally:

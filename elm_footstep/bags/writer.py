@@ -1,8 +1,17 @@
-"""Write rosbag2-compatible bags: a directory with ``metadata.yaml`` (v9) and one ROS 2 MCAP file.
+"""Write rosbag2-compatible bags: a directory with ``metadata.yaml`` (v9) and ROS 2 MCAP files.
 
 The bag is written under ``<path>.partial/`` and renamed to ``<path>`` only by :meth:`BagWriter.close`
 once the MCAP summary (schemas, channels, Statistics, indexes) and metadata.yaml are on disk, so a
-half-written bag is never mistaken for a finished one. Messages can be rclpy message objects
+half-written bag is never mistaken for a finished one. With ``max_bag_size`` / ``max_bag_duration_s``
+(as rosbag2's) the bag is split: the current ``.mcap`` is finished and writing goes on in the next
+(``NAME_0.mcap``, ``NAME_1.mcap``, ...), all listed in metadata.yaml.
+
+A write that fails (a full disk: ENOSPC; a file-size limit: EFBIG) stops the writer: it raises
+:class:`~elm_footstep.bags.errors.BagWriteError` (the OSError in :attr:`BagWriter.failure`) and
+accepts no more messages, and :meth:`BagWriter.close` then finishes the bag from what is on disk:
+the file is cut back to the end of its last complete chunk (MCAP records are written whole, one
+group per write), ended with a DataEnd and a Footer (no summary section: readers scan the file,
+as for any MCAP without one), and metadata.yaml lists the messages up to there. Messages can be rclpy message objects
 (constructed without starting rclpy), dicts/namespaces with the same fields, or CDR bytes.
 """
 from __future__ import annotations
@@ -16,6 +25,8 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import yaml
+from mcap.data_stream import RecordBuilder
+from mcap.records import DataEnd, Footer
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer as McapWriter
 
@@ -37,15 +48,65 @@ def partial_path(path: str | os.PathLike[str]) -> Path:
     return path.with_name(path.name + PARTIAL_SUFFIX)
 
 
+_OP_CHUNK = 0x06
+_MAGIC = b"\x89MCAP0\r\n"
+# (topic -> (messages, first ns, last ns)) of the messages on disk at a commit point
+_Snapshot = dict[str, tuple[int, int | None, int | None]]
+
+
+class _Sink:
+    """The MCAP writer's output stream: unbuffered writes to one file (so what the writer wrote
+    survives a killed process), remembering the end of the last write that leaves a valid MCAP
+    (the mcap writer writes whole records, a chunk then its message indexes: the file is complete
+    again after the message indexes)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_CLOEXEC", 0), 0o644)
+        self.pos = 0
+        self.committed = 0  # end of the last complete record group
+        self.commits = 0
+
+    def write(self, data: Any) -> int:
+        view = memoryview(data).cast("B")
+        size = view.nbytes
+        if not size:
+            return 0
+        done = 0
+        while done < size:
+            done += os.write(self.fd, view[done:])  # OSError (ENOSPC, EFBIG...) goes to the caller
+        self.pos += size
+        if view[0] != _OP_CHUNK:  # a chunk's message indexes follow it: complete only after them
+            self.committed = self.pos
+            self.commits += 1
+        return size
+
+    def tell(self) -> int:
+        return self.pos
+
+    def flush(self) -> None:
+        """Nothing buffered here: every write went to the file."""
+
+    def close(self) -> None:
+        if self.fd >= 0:
+            try:
+                os.close(self.fd)
+            finally:
+                self.fd = -1
+
+
 @dataclass
 class _Topic:
     info: TopicInfo
     channel_id: int
     definition: str
     codec: cdr.Codec | None = None
-    first_ns: int | None = None
-    last_ns: int | None = None
     sequence: int = 0
+    first_file: int = 0  # the storage file it was declared in
+    # in the current storage file
+    file_count: int = 0
+    file_first: int | None = None
+    file_last: int | None = None
 
 
 class BagWriter:
@@ -58,6 +119,9 @@ class BagWriter:
         chunk_size: bytes buffered per chunk before it is written out.
         overwrite: replace an existing finished bag at ``path``.
         custom_data: string key/values stored in metadata.yaml's ``custom_data``.
+        max_bag_size: split the bag when its current file reaches this many bytes (0: never), checked
+            as chunks are written, so a file may pass it by up to one chunk (rosbag2's ``max_bag_size``).
+        max_bag_duration_s: split when a message is this much later than the first of its file (0: never).
 
     Not thread-safe: write from one thread (the recorder writes from its executor's callbacks).
 
@@ -76,9 +140,13 @@ class BagWriter:
         chunk_size: int = 256 * 1024,
         overwrite: bool = False,
         custom_data: Mapping[str, str] | None = None,
+        max_bag_size: int = 0,
+        max_bag_duration_s: float = 0.0,
     ) -> None:
         if compression not in _COMPRESSION:
             raise ValueError(f"compression must be one of none, zstd, lz4 (got {compression!r})")
+        if max_bag_size < 0 or max_bag_duration_s < 0:
+            raise ValueError(f"max_bag_size and max_bag_duration_s must be >= 0 (got {max_bag_size}, {max_bag_duration_s})")
         self.path = Path(path)
         if self.path.name in ("", ".", ".."):
             raise ValueError(f"bag path {path!r} must name a directory to create")
@@ -91,17 +159,137 @@ class BagWriter:
             shutil.rmtree(self.partial)
         self.partial.mkdir(parents=True)
         self._overwrite = overwrite
-        self.file_name = f"{self.path.name}_0.mcap"
-        self._fh = open(self.partial / self.file_name, "wb")
-        # CRCs everywhere: chunks, the data section and the summary, so readers detect any damage.
-        self._mcap = McapWriter(self._fh, chunk_size=chunk_size, compression=_COMPRESSION[compression],
-                                enable_crcs=True, enable_data_crcs=True)
-        self._mcap.start(profile="ros2", library="elm_footstep.bags (mcap python)")
+        self._chunk_size, self._compression = chunk_size, _COMPRESSION[compression]
+        self._max_size = int(max_bag_size)
+        self._max_duration_ns = int(round(max_bag_duration_s * 1e9))
+        self._split = bool(self._max_size or self._max_duration_ns)
         self._schemas: dict[str, int] = {}
         self._topics: dict[str, _Topic] = {}
         self._custom = {str(k): str(v) for k, v in (custom_data or {}).items()}
         self._closed = False
         self.message_count = 0
+        #: the OSError that stopped writing (a full disk), None while writes succeed
+        self.failure: OSError | None = None
+        # finished files: (name, start ns, duration ns, messages), as metadata.yaml lists them
+        self._files: list[tuple[str, int, int, int]] = []
+        self._open_file()
+
+    # --- storage files ----------------------------------------------------------------------------
+    def _open_file(self) -> None:
+        """Start the next storage file, declaring in it every topic declared so far."""
+        self.file_name = f"{self.path.name}_{len(self._files)}.mcap"
+        self._sink = _Sink(self.partial / self.file_name)
+        # CRCs everywhere: chunks, the data section and the summary, so readers detect any damage.
+        self._mcap = McapWriter(self._sink, chunk_size=self._chunk_size, compression=self._compression,
+                                enable_crcs=True, enable_data_crcs=True)
+        self._mcap.start(profile="ros2", library="elm_footstep.bags (mcap python)")
+        self._file_count = 0
+        self._file_first: int | None = None
+        self._file_last: int | None = None
+        self._seen_commits = self._sink.commits
+        self._snapshot: _Snapshot = {}  # what the file holds at its last commit point
+        self._snapshot_total = 0
+        self._schemas = {}
+        for entry in self._topics.values():
+            entry.channel_id = self._register(entry.info, entry.definition)
+
+    def _register(self, info: TopicInfo, text: str) -> int:
+        """Schema (once per type and file) and channel of a topic in the current file; its channel id."""
+        schema_id = self._schemas.get(info.type)
+        if schema_id is None:
+            schema_id = self._mcap.register_schema(info.type, SchemaEncoding.ROS2, text.encode("utf-8"))
+            self._schemas[info.type] = schema_id
+        return self._mcap.register_channel(
+            topic=info.name,
+            message_encoding=MessageEncoding.CDR,
+            schema_id=schema_id,
+            metadata={"offered_qos_profiles": dump_qos(info.offered_qos_profiles),
+                      "topic_type_hash": info.type_description_hash},
+        )
+
+    def _file_entry(self) -> tuple[str, int, int, int]:
+        first = self._file_first or 0
+        return (self.file_name, first, (self._file_last - first) if self._file_last is not None else 0,
+                self._file_count)
+
+    def _document(self, files: Sequence[tuple[str, int, int, int]]) -> dict[str, Any]:
+        return metadata_dict(files=files, topics=[t.info for t in self._topics.values()], custom_data=self._custom)
+
+    def _finish_file(self) -> None:
+        """Finish the current storage file (summary, footer, fsync) and close it."""
+        document = self._document([*self._files, self._file_entry()])
+        # As rosbag2_storage_mcap (Jazzy) does: the bag's metadata inside the MCAP too. Without it,
+        # rosbag2 reading the .mcap alone assumes version 8 and cannot parse v9 QoS profiles.
+        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
+            document["rosbag2_bagfile_information"], sort_keys=False)})
+        self._mcap.finish()
+        os.fsync(self._sink.fd)
+        self._sink.close()
+        self._files.append(self._file_entry())
+
+    def _next_file(self) -> None:
+        """Split: finish this storage file and go on in the next one."""
+        try:
+            self._finish_file()
+            self._open_file()
+        except OSError as exc:
+            self._fail(exc)
+        _log.info("bag %s: split into %s", self.path, self.file_name)
+
+    def _fail(self, exc: OSError) -> None:
+        """A write failed: stop writing (close() finishes the bag from what is on disk) and raise."""
+        if self.failure is None:
+            self.failure = exc
+            _log.error("bag %s: writing %s failed (%s); no more messages are written, %d are on disk",
+                       self.path, self.file_name, exc.strerror or exc, self._on_disk())
+        raise BagWriteError(f"bag {self.path}: cannot write {self.file_name}: {exc.strerror or exc}") from exc
+
+    def _commit(self) -> None:
+        """The file is complete up to here (the sink's last write): remember what it holds."""
+        self._seen_commits = self._sink.commits
+        self._snapshot = {name: (t.file_count, t.file_first, t.file_last) for name, t in self._topics.items()}
+        self._snapshot_total = self._file_count
+
+    def _on_disk(self) -> int:
+        return sum(f[3] for f in self._files) + self._snapshot_total
+
+    def _end_from_disk(self) -> None:
+        """After a failed write: cut the current file back to its last complete record group and
+        end it there (DataEnd, Footer without a summary: a few dozen bytes); the topics' counts
+        become those of the messages kept."""
+        sink = self._sink
+        lost = self._file_count - self._snapshot_total
+        try:
+            os.ftruncate(sink.fd, sink.committed)
+            builder = RecordBuilder()
+            DataEnd(data_section_crc=0).write(builder)  # 0: no CRC (the chunks keep theirs)
+            Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+            tail = builder.end() + _MAGIC
+            written = 0
+            while written < len(tail):
+                written += os.pwrite(sink.fd, tail[written:], sink.committed + written)
+            os.fsync(sink.fd)
+        except OSError as exc:
+            _log.error("bag %s: cannot end %s after the failure (%s): it stays without a footer; the bag "
+                       "reader still reads it up to its last complete chunk", self.path, self.file_name,
+                       exc.strerror or exc)
+        finally:
+            sink.close()
+        here = len(self._files)
+        for name in [n for n, t in self._topics.items() if t.first_file == here and n not in self._snapshot]:
+            del self._topics[name]  # declared after the last complete chunk: no channel on disk
+        for name, entry in self._topics.items():
+            count, first, last = self._snapshot.get(name, (0, None, None))
+            entry.info.message_count -= entry.file_count - count
+            entry.file_count, entry.file_first, entry.file_last = count, first, last
+        self.message_count -= lost
+        firsts = [t.file_first for t in self._topics.values() if t.file_first is not None]
+        lasts = [t.file_last for t in self._topics.values() if t.file_last is not None]
+        self._file_count = self._snapshot_total
+        self._file_first = min(firsts) if firsts else None
+        self._file_last = max(lasts) if lasts else None
+        self._files.append(self._file_entry())
+        _log.warning("bag %s: %d messages lost with the failed write; %d kept", self.path, lost, self.message_count)
 
     # --- topics ---------------------------------------------------------------------------------
     def add_topic(
@@ -128,20 +316,15 @@ class BagWriter:
         if not topic.startswith("/"):
             raise BagWriteError(f"topic {topic!r} must be absolute (start with '/') as rosbag2 stores it")
         text = definition if definition is not None else message_definition(type_name)
-        schema_id = self._schemas.get(type_name)
-        if schema_id is None:
-            schema_id = self._mcap.register_schema(type_name, SchemaEncoding.ROS2, text.encode("utf-8"))
-            self._schemas[type_name] = schema_id
-        type_hash = type_description_hash(type_name)
-        qos_list = [dict(p) for p in qos]
-        channel_id = self._mcap.register_channel(
-            topic=topic,
-            message_encoding=MessageEncoding.CDR,
-            schema_id=schema_id,
-            metadata={"offered_qos_profiles": dump_qos(qos_list), "topic_type_hash": type_hash},
-        )
-        info = TopicInfo(name=topic, type=type_name, offered_qos_profiles=qos_list, type_description_hash=type_hash)
-        self._topics[topic] = _Topic(info=info, channel_id=channel_id, definition=text)
+        info = TopicInfo(name=topic, type=type_name, offered_qos_profiles=[dict(p) for p in qos],
+                         type_description_hash=type_description_hash(type_name))
+        try:
+            channel_id = self._register(info, text)
+        except OSError as exc:  # registering may write out the chunk in progress
+            self._fail(exc)
+        if self._sink.commits != self._seen_commits:  # it did: every message so far is on disk
+            self._commit()
+        self._topics[topic] = _Topic(info=info, channel_id=channel_id, definition=text, first_file=len(self._files))
 
     @property
     def topics(self) -> dict[str, TopicInfo]:
@@ -185,54 +368,79 @@ class BagWriter:
         stamp = int(timestamp_ns)
         if stamp < 0:
             raise BagWriteError(f"timestamp {stamp} ns on {entry.info.name} is negative")
-        self._mcap.add_message(
-            channel_id=entry.channel_id,
-            log_time=stamp,
-            publish_time=stamp if publish_time_ns is None else int(publish_time_ns),
-            data=data,
-            sequence=entry.sequence,
-        )
+        if self._split and self._file_count and (
+                (self._max_size and self._sink.pos >= self._max_size)
+                or (self._max_duration_ns and stamp - self._file_first >= self._max_duration_ns)):
+            self._next_file()
+        try:
+            self._mcap.add_message(
+                channel_id=entry.channel_id,
+                log_time=stamp,
+                publish_time=stamp if publish_time_ns is None else int(publish_time_ns),
+                data=data,
+                sequence=entry.sequence,
+            )
+        except OSError as exc:  # the chunk this message completed could not be written
+            self._fail(exc)
         entry.sequence += 1
         entry.info.message_count += 1
-        entry.first_ns = stamp if entry.first_ns is None else min(entry.first_ns, stamp)
-        entry.last_ns = stamp if entry.last_ns is None else max(entry.last_ns, stamp)
+        entry.file_count += 1
+        entry.file_first = stamp if entry.file_first is None else min(entry.file_first, stamp)
+        entry.file_last = stamp if entry.file_last is None else max(entry.file_last, stamp)
+        self._file_count += 1
+        self._file_first = stamp if self._file_first is None else min(self._file_first, stamp)
+        self._file_last = stamp if self._file_last is None else max(self._file_last, stamp)
         self.message_count += 1
+        if self._sink.commits != self._seen_commits:  # this message completed a chunk, now on disk
+            self._commit()
 
     def flush(self) -> None:
         """Write the chunk in progress to the file now (a later crash keeps those messages)."""
         self._check_open()
-        self._mcap.flush()
+        try:
+            self._mcap.flush()
+        except OSError as exc:
+            self._fail(exc)
+        if self._sink.commits != self._seen_commits:
+            self._commit()
 
     # --- end ------------------------------------------------------------------------------------
     def close(self) -> Path:
-        """Finish the MCAP (summary + Statistics), write metadata.yaml, rename into place."""
+        """Finish the MCAP (summary + Statistics), write metadata.yaml, rename into place.
+
+        After a failed write (:attr:`failure`), or if finishing fails, the bag is finished from what
+        is on disk (see the module docstring) and still renamed into place; a BagWriteError only if
+        even metadata.yaml cannot be written (the ``.partial`` bag stays, readable by BagReader).
+        """
         if self._closed:
             return self.path
         self._closed = True
-        firsts = [t.first_ns for t in self._topics.values() if t.first_ns is not None]
-        lasts = [t.last_ns for t in self._topics.values() if t.last_ns is not None]
-        start = min(firsts) if firsts else 0
-        duration = (max(lasts) - start) if lasts else 0
-        document = metadata_dict(
-            files=[(self.file_name, start, duration, self.message_count)],
-            topics=[t.info for t in self._topics.values()],
-            custom_data=self._custom,
-        )
-        # As rosbag2_storage_mcap (Jazzy) does: the bag's metadata inside the MCAP too. Without it,
-        # rosbag2 reading the .mcap alone assumes version 8 and cannot parse v9 QoS profiles.
-        self._mcap.add_metadata("rosbag2", {"serialized_metadata": yaml.safe_dump(
-            document["rosbag2_bagfile_information"], sort_keys=False)})
-        self._mcap.finish()
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
-        self._fh.close()
-        write_metadata(self.partial, document)
-        if self.path.exists() and self._overwrite:
-            shutil.rmtree(self.path)
-        os.replace(self.partial, self.path)
-        _log.debug("wrote bag %s: %d messages on %d topics, %.3f s",
-                  self.path, self.message_count, len(self._topics), duration * 1e-9)
+        if self.failure is None:
+            try:
+                self._finish_file()
+            except OSError as exc:
+                self.failure = exc
+                _log.error("bag %s: finishing %s failed (%s)", self.path, self.file_name, exc.strerror or exc)
+        if self.failure is not None:
+            self._end_from_disk()
+        document = self._document(self._files)
+        try:
+            write_metadata(self.partial, document)
+            if self.path.exists() and self._overwrite:
+                shutil.rmtree(self.path)
+            os.replace(self.partial, self.path)
+        except OSError as exc:
+            raise BagWriteError(f"bag {self.path}: cannot write {self.partial / 'metadata.yaml'} "
+                                f"({exc.strerror or exc}); the unfinished bag stays in {self.partial}") from exc
+        info = document["rosbag2_bagfile_information"]
+        _log.debug("wrote bag %s: %d messages on %d topics in %d files, %.3f s", self.path, self.message_count,
+                   len(self._topics), len(self._files), info["duration"]["nanoseconds"] * 1e-9)
         return self.path
+
+    @property
+    def files(self) -> list[str]:
+        """The storage files of the bag so far (relative names, as metadata.yaml lists them)."""
+        return [f[0] for f in self._files] + ([] if self._closed else [self.file_name])
 
     def abort(self) -> None:
         """Drop the unfinished bag (its ``.partial`` directory) without finishing it."""
@@ -240,7 +448,7 @@ class BagWriter:
             return
         self._closed = True
         try:
-            self._fh.close()
+            self._sink.close()
         finally:
             shutil.rmtree(self.partial, ignore_errors=True)
 
@@ -267,6 +475,9 @@ class BagWriter:
     def _check_open(self) -> None:
         if self._closed:
             raise BagWriteError(f"bag {self.path} is already closed")
+        if self.failure is not None:
+            raise BagWriteError(f"bag {self.path}: writing already stopped by a failed write "
+                                f"({self.failure.strerror or self.failure}); close() finishes it")
 
 
 def now_ns() -> int:

@@ -8,6 +8,11 @@ publisher is, transient_local only if every one is), re-subscribing when new pub
 ``.partial``) on SIGINT, SIGTERM or after ``max_duration_s``; chunks are flushed to disk every
 ``flush_period_s`` so a recorder killed outright still leaves a readable (truncated) bag. With
 ``tf_from_state`` it also writes ``/tf``, derived from the recorded ``/odom`` and ``/joint_states``.
+``max_bag_size`` / ``max_bag_duration`` split the bag into several ``.mcap`` files, as rosbag2's do.
+
+When a write fails (a full disk, a file-size limit) the recorder stops recording, finishes the bag
+from what is on disk (the messages up to the last complete chunk; see ``elm_footstep.bags.writer``),
+says so in its log and exits with code 1.
 """
 from __future__ import annotations
 
@@ -18,6 +23,8 @@ from elm_footstep.bags import UnknownMessageTypeError, message_class, message_de
 from elm_footstep.frames import DEFAULT_TF_RATE_HZ
 from elm_footstep.nodes.common import NodeSpec, Param, StartupError, run_node
 
+EXIT_WRITE_FAILED = 1  # the bag could not be written to the end (full disk): finished from what is on disk
+
 PARAMS = (
     Param("output", "", "bag directory to create; '' = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory"),
     Param("topics", [], "topics to record, each 'NAME' (type from the graph) or 'NAME:pkg/msg/Type'; [] = all", str),
@@ -27,6 +34,9 @@ PARAMS = (
     Param("compression", "none", "MCAP chunk compression: none, zstd or lz4"),
     Param("chunk_size", 262144, "bytes buffered per MCAP chunk"),
     Param("flush_period_s", 1.0, "write the chunk in progress to disk at least this often, s (0 = only when full)"),
+    Param("max_bag_size", 0, "split the bag into a new .mcap file when the current one reaches this many bytes "
+          "(0 = never; checked per chunk written, so a file may pass it by up to chunk_size)"),
+    Param("max_bag_duration", 0.0, "split the bag into a new .mcap file when its messages span this long, s (0 = never)"),
     Param("overwrite", False, "replace an existing bag at 'output'"),
     Param("trim_padding", True, "drop bytes past a message's end, which strict readers (rosbags) reject"),
     Param("tf_from_state", False, "also write /tf (tf2_msgs/TFMessage: every link's pose by MuJoCo's kinematics, "

@@ -16,9 +16,9 @@ from rclpy.task import Future
 
 from elm_footstep.bags import BagWriter, UnknownMessageTypeError, message_class, message_definition, normalize_type_name
 from elm_footstep.bags.cdr import trim_payload
-from elm_footstep.bags.errors import BagError
+from elm_footstep.bags.errors import BagError, BagWriteError
 from elm_footstep.nodes.common import StartupError, declare_parameters, wall_timer
-from elm_footstep.nodes.record import (PARAMS, default_output, parse_topic_list, qos_dict,
+from elm_footstep.nodes.record import (EXIT_WRITE_FAILED, PARAMS, default_output, parse_topic_list, qos_dict,
                                        subscription_policy)
 
 ODOM_TOPIC, JOINTS_TOPIC = "/odom", "/joint_states"  # the state /tf is derived from (tf_from_state)
@@ -36,10 +36,14 @@ class Recorder(Node):
             raise StartupError(f"parameter 'compression' must be none, zstd or lz4 (got {self.p.compression!r})")
         if self.p.chunk_size < 1024:
             raise StartupError(f"parameter 'chunk_size' must be at least 1024 bytes (got {self.p.chunk_size})")
+        if self.p.max_bag_size < 0 or self.p.max_bag_duration < 0:
+            raise StartupError(f"parameters 'max_bag_size' and 'max_bag_duration' must be >= 0 (got "
+                               f"{self.p.max_bag_size}, {self.p.max_bag_duration})")
         output = self.p.output or default_output()
         try:
             self.writer = BagWriter(output, compression=self.p.compression,
-                                    chunk_size=self.p.chunk_size, overwrite=self.p.overwrite)
+                                    chunk_size=self.p.chunk_size, overwrite=self.p.overwrite,
+                                    max_bag_size=self.p.max_bag_size, max_bag_duration_s=self.p.max_bag_duration)
         except (BagError, OSError, ValueError) as exc:
             raise StartupError(f"cannot create bag {output!r}: {exc}") from None
         self.finished = Future()
@@ -126,8 +130,16 @@ class Recorder(Node):
 
     # -- data --
     def _on_message(self, topic: str, data: bytes, info: Any = None) -> None:
-        if self.writer.closed:
+        if self.writer.closed or self.writer.failure is not None:
             return
+        try:
+            self._record(topic, data, info)
+        except BagWriteError:
+            if self.writer.failure is None:
+                raise
+            self._write_failed()
+
+    def _record(self, topic: str, data: bytes, info: Any) -> None:
         stamp = self.get_clock().now().nanoseconds
         # publish time: the sender's source timestamp, as rosbag2 records it
         sent = info.get("source_timestamp") if isinstance(info, dict) else None
@@ -163,9 +175,24 @@ class Recorder(Node):
             self.writer.write_serialized(TF_TOPIC, out[1], stamp)
 
     def _flush(self) -> None:
-        if self._dirty and not self.writer.closed:
-            self.writer.flush()
+        if self._dirty and not self.writer.closed and self.writer.failure is None:
+            try:
+                self.writer.flush()
+            except BagWriteError:
+                if self.writer.failure is None:
+                    raise
+                self._write_failed()
             self._dirty = False
+
+    def _write_failed(self) -> None:
+        """A write failed (disk full, file-size limit): stop recording; close() finishes the bag."""
+        exc = self.writer.failure
+        self.get_logger().error(
+            f"cannot write the bag {self.writer.path}: {exc.strerror or exc} (disk full or file-size limit?); "
+            "recording stopped, the bag is finished with the messages already on disk")
+        self.exit_code = EXIT_WRITE_FAILED
+        if not self.finished.done():
+            self.finished.set_result(EXIT_WRITE_FAILED)
 
     def _stop(self) -> None:
         self._stop_timer.cancel()
@@ -180,11 +207,25 @@ class Recorder(Node):
         for sub in self._subs.values():
             self.destroy_subscription(sub)
         self._subs.clear()
-        path = self.writer.close()
+        failed_before = self.writer.failure is not None
+        try:
+            path = self.writer.close()
+        except BagWriteError as exc:
+            self._say(f"the bag is not finished: {exc}", error=True)
+            raise SystemExit(EXIT_WRITE_FAILED) from None
         counts = ", ".join(f"{t}: {i.message_count}" for t, i in self.writer.topics.items()) or "no messages"
-        # rclpy's logger may be gone after a signal; log through it only if the context lives.
         text = f"finished bag {path} ({self.writer.message_count} messages; {counts})"
+        if self.writer.failure is None:
+            self._say(text)
+            return
+        self._say(f"{text}, after a failed write ({self.writer.failure.strerror or self.writer.failure}): "
+                  "messages received after its last complete chunk are lost", error=True)
+        if not failed_before:  # finishing itself failed: run_node already has its exit code
+            raise SystemExit(EXIT_WRITE_FAILED)
+
+    def _say(self, text: str, error: bool = False) -> None:
+        # rclpy's logger may be gone after a signal; log through it only if the context lives.
         if rclpy.ok():
-            self.get_logger().info(text)
+            (self.get_logger().error if error else self.get_logger().info)(text)
         else:
             sys.stderr.write(f"[record] {text}\n")

@@ -20,6 +20,7 @@ import logging
 import os
 import shutil
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -49,6 +50,7 @@ def partial_path(path: str | os.PathLike[str]) -> Path:
 
 
 _OP_CHUNK = 0x06
+_POINTS_KEPT = 4  # complete-prefix points remembered per file (a full disk may leave no room for the last)
 _MAGIC = b"\x89MCAP0\r\n"
 # (topic -> (messages, first ns, last ns)) of the messages on disk at a commit point
 _Snapshot = dict[str, tuple[int, int | None, int | None]]
@@ -187,8 +189,9 @@ class BagWriter:
         self._file_first: int | None = None
         self._file_last: int | None = None
         self._seen_commits = self._sink.commits
-        self._snapshot: _Snapshot = {}  # what the file holds at its last commit point
-        self._snapshot_total = 0
+        # the last few points where the file is a complete MCAP prefix: (offset, what it holds, messages);
+        # after a failed write the file ends at the newest one where its DataEnd and Footer still fit
+        self._points: deque[tuple[int, _Snapshot, int]] = deque([(self._sink.committed, {}, 0)], maxlen=_POINTS_KEPT)
         self._schemas = {}
         for entry in self._topics.values():
             entry.channel_id = self._register(entry.info, entry.definition)
@@ -247,45 +250,54 @@ class BagWriter:
     def _commit(self) -> None:
         """The file is complete up to here (the sink's last write): remember what it holds."""
         self._seen_commits = self._sink.commits
-        self._snapshot = {name: (t.file_count, t.file_first, t.file_last) for name, t in self._topics.items()}
-        self._snapshot_total = self._file_count
+        self._points.append((self._sink.committed,
+                             {name: (t.file_count, t.file_first, t.file_last) for name, t in self._topics.items()},
+                             self._file_count))
 
     def _on_disk(self) -> int:
-        return sum(f[3] for f in self._files) + self._snapshot_total
+        return sum(f[3] for f in self._files) + self._points[-1][2]
 
     def _end_from_disk(self) -> None:
         """After a failed write: cut the current file back to its last complete record group and
         end it there (DataEnd, Footer without a summary: a few dozen bytes); the topics' counts
         become those of the messages kept."""
         sink = self._sink
-        lost = self._file_count - self._snapshot_total
+        builder = RecordBuilder()
+        DataEnd(data_section_crc=0).write(builder)  # 0: no CRC (the chunks keep theirs)
+        Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+        tail = builder.end() + _MAGIC
+        snapshot: _Snapshot = {}
+        kept = 0
+        error = OSError("no complete point")
         try:
-            os.ftruncate(sink.fd, sink.committed)
-            builder = RecordBuilder()
-            DataEnd(data_section_crc=0).write(builder)  # 0: no CRC (the chunks keep theirs)
-            Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
-            tail = builder.end() + _MAGIC
-            written = 0
-            while written < len(tail):
-                written += os.pwrite(sink.fd, tail[written:], sink.committed + written)
-            os.fsync(sink.fd)
-        except OSError as exc:
-            _log.error("bag %s: cannot end %s after the failure (%s): it stays without a footer; the bag "
-                       "reader still reads it up to its last complete chunk", self.path, self.file_name,
-                       exc.strerror or exc)
+            while self._points:
+                offset, snapshot, kept = self._points.pop()
+                try:
+                    os.ftruncate(sink.fd, offset)
+                    written = 0
+                    while written < len(tail):
+                        written += os.pwrite(sink.fd, tail[written:], offset + written)
+                    os.fsync(sink.fd)
+                    break
+                except OSError as exc:  # no room for the tail there: one complete chunk earlier
+                    error = exc
+            else:
+                _log.error("bag %s: cannot end %s after the failure (%s): it stays without a footer",
+                           self.path, self.file_name, error.strerror or error)
         finally:
             sink.close()
+        lost = self._file_count - kept
         here = len(self._files)
-        for name in [n for n, t in self._topics.items() if t.first_file == here and n not in self._snapshot]:
-            del self._topics[name]  # declared after the last complete chunk: no channel on disk
+        for name in [n for n, t in self._topics.items() if t.first_file == here and n not in snapshot]:
+            del self._topics[name]  # declared after the last complete chunk kept: no channel on disk
         for name, entry in self._topics.items():
-            count, first, last = self._snapshot.get(name, (0, None, None))
+            count, first, last = snapshot.get(name, (0, None, None))
             entry.info.message_count -= entry.file_count - count
             entry.file_count, entry.file_first, entry.file_last = count, first, last
         self.message_count -= lost
         firsts = [t.file_first for t in self._topics.values() if t.file_first is not None]
         lasts = [t.file_last for t in self._topics.values() if t.file_last is not None]
-        self._file_count = self._snapshot_total
+        self._file_count = kept
         self._file_first = min(firsts) if firsts else None
         self._file_last = max(lasts) if lasts else None
         self._files.append(self._file_entry())

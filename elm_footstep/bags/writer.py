@@ -53,7 +53,8 @@ _OP_CHUNK = 0x06
 _POINTS_KEPT = 4  # complete-prefix points remembered per file (a full disk may leave no room for the last)
 _MAGIC = b"\x89MCAP0\r\n"
 # (topic -> (messages, first ns, last ns)) of the messages on disk at a commit point
-_Snapshot = dict[str, tuple[int, int | None, int | None]]
+# what a file holds at a point where it is complete: (offset, messages per topic, messages, first ns, last ns)
+_Point = tuple[int, dict[str, int], int, int | None, int]
 
 
 class _Sink:
@@ -107,8 +108,6 @@ class _Topic:
     first_file: int = 0  # the storage file it was declared in
     # in the current storage file
     file_count: int = 0
-    file_first: int | None = None
-    file_last: int | None = None
 
 
 class BagWriter:
@@ -187,11 +186,11 @@ class BagWriter:
         self._mcap.start(profile="ros2", library="elm_footstep.bags (mcap python)")
         self._file_count = 0
         self._file_first: int | None = None
-        self._file_last: int | None = None
+        self._file_last = -1
         self._seen_commits = self._sink.commits
         # the last few points where the file is a complete MCAP prefix: (offset, what it holds, messages);
         # after a failed write the file ends at the newest one where its DataEnd and Footer still fit
-        self._points: deque[tuple[int, _Snapshot, int]] = deque([(self._sink.committed, {}, 0)], maxlen=_POINTS_KEPT)
+        self._points: deque[_Point] = deque([(self._sink.committed, {}, 0, None, -1)], maxlen=_POINTS_KEPT)
         self._schemas = {}
         for entry in self._topics.values():
             entry.channel_id = self._register(entry.info, entry.definition)
@@ -212,7 +211,7 @@ class BagWriter:
 
     def _file_entry(self) -> tuple[str, int, int, int]:
         first = self._file_first or 0
-        return (self.file_name, first, (self._file_last - first) if self._file_last is not None else 0,
+        return (self.file_name, first, (self._file_last - first) if self._file_first is not None else 0,
                 self._file_count)
 
     def _document(self, files: Sequence[tuple[str, int, int, int]]) -> dict[str, Any]:
@@ -250,9 +249,8 @@ class BagWriter:
     def _commit(self) -> None:
         """The file is complete up to here (the sink's last write): remember what it holds."""
         self._seen_commits = self._sink.commits
-        self._points.append((self._sink.committed,
-                             {name: (t.file_count, t.file_first, t.file_last) for name, t in self._topics.items()},
-                             self._file_count))
+        self._points.append((self._sink.committed, {name: t.file_count for name, t in self._topics.items()},
+                             self._file_count, self._file_first, self._file_last))
 
     def _on_disk(self) -> int:
         return sum(f[3] for f in self._files) + self._points[-1][2]
@@ -266,12 +264,12 @@ class BagWriter:
         DataEnd(data_section_crc=0).write(builder)  # 0: no CRC (the chunks keep theirs)
         Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
         tail = builder.end() + _MAGIC
-        snapshot: _Snapshot = {}
-        kept = 0
+        snapshot: dict[str, int] = {}
+        kept, first, last = 0, None, -1
         error = OSError("no complete point")
         try:
             while self._points:
-                offset, snapshot, kept = self._points.pop()
+                offset, snapshot, kept, first, last = self._points.pop()
                 try:
                     os.ftruncate(sink.fd, offset)
                     written = 0
@@ -291,15 +289,12 @@ class BagWriter:
         for name in [n for n, t in self._topics.items() if t.first_file == here and n not in snapshot]:
             del self._topics[name]  # declared after the last complete chunk kept: no channel on disk
         for name, entry in self._topics.items():
-            count, first, last = snapshot.get(name, (0, None, None))
+            count = snapshot.get(name, 0)
             entry.info.message_count -= entry.file_count - count
-            entry.file_count, entry.file_first, entry.file_last = count, first, last
+            entry.file_count = count
         self.message_count -= lost
-        firsts = [t.file_first for t in self._topics.values() if t.file_first is not None]
-        lasts = [t.file_last for t in self._topics.values() if t.file_last is not None]
         self._file_count = kept
-        self._file_first = min(firsts) if firsts else None
-        self._file_last = max(lasts) if lasts else None
+        self._file_first, self._file_last = first, last
         self._files.append(self._file_entry())
         _log.warning("bag %s: %d messages lost with the failed write; %d kept", self.path, lost, self.message_count)
 
@@ -397,11 +392,11 @@ class BagWriter:
         entry.sequence += 1
         entry.info.message_count += 1
         entry.file_count += 1
-        entry.file_first = stamp if entry.file_first is None else min(entry.file_first, stamp)
-        entry.file_last = stamp if entry.file_last is None else max(entry.file_last, stamp)
         self._file_count += 1
-        self._file_first = stamp if self._file_first is None else min(self._file_first, stamp)
-        self._file_last = stamp if self._file_last is None else max(self._file_last, stamp)
+        if self._file_first is None or stamp < self._file_first:
+            self._file_first = stamp
+        if stamp > self._file_last:
+            self._file_last = stamp
         self.message_count += 1
         if self._sink.commits != self._seen_commits:  # this message completed a chunk, now on disk
             self._commit()

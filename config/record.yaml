@@ -23,6 +23,8 @@
     compression: none               # none keeps every complete message of a recorder killed mid-write
     chunk_size: 262144
     flush_period_s: 1.0
+    max_bag_size: 0                 # bytes: split into NAME_1.mcap, NAME_2.mcap... when a file reaches it; 0 = one file
+    max_bag_duration: 0.0           # s: split when a file's messages span this long; 0 = never
     overwrite: false
     trim_padding: true
     tf_from_state: false            # true on pip-only installs (no tf2_msgs): /tf derived from /odom + /joint_states

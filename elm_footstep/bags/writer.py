@@ -4,22 +4,25 @@ The bag is written under ``<path>.partial/`` and renamed to ``<path>`` only by :
 once the MCAP summary (schemas, channels, Statistics, indexes) and metadata.yaml are on disk, so a
 half-written bag is never mistaken for a finished one. With ``max_bag_size`` / ``max_bag_duration_s``
 (as rosbag2's) the bag is split: the current ``.mcap`` is finished and writing goes on in the next
-(``NAME_0.mcap``, ``NAME_1.mcap``, ...), all listed in metadata.yaml.
+(``NAME_0.mcap``, ``NAME_1.mcap``, ...), all listed in metadata.yaml. Messages can be rclpy message
+objects (constructed without starting rclpy), dicts/namespaces with the same fields, or CDR bytes.
 
 A write that fails (a full disk: ENOSPC; a file-size limit: EFBIG) stops the writer: it raises
 :class:`~elm_footstep.bags.errors.BagWriteError` (the OSError in :attr:`BagWriter.failure`) and
 accepts no more messages, and :meth:`BagWriter.close` then finishes the bag from what is on disk:
 the file is cut back to the end of its last complete chunk (MCAP records are written whole, one
-group per write), ended with a DataEnd and a Footer (no summary section: readers scan the file,
-as for any MCAP without one), and metadata.yaml lists the messages up to there. Messages can be rclpy message objects
-(constructed without starting rclpy), dicts/namespaces with the same fields, or CDR bytes.
+group per write), ended with a summary of what it holds there (schemas, channels, Statistics, chunk
+indexes: the sink keeps the index of each chunk it wrote) and a Footer, and metadata.yaml lists the
+messages up to there.
 """
 from __future__ import annotations
 
 import logging
 import os
 import shutil
+import struct
 import time
+import zlib
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +30,8 @@ from typing import Any, Mapping, Sequence
 
 import yaml
 from mcap.data_stream import RecordBuilder
-from mcap.records import DataEnd, Footer
+from mcap.opcode import Opcode
+from mcap.records import Channel, ChunkIndex, DataEnd, Footer, Schema, Statistics, SummaryOffset
 from mcap.well_known import MessageEncoding, SchemaEncoding
 from mcap.writer import CompressionType, Writer as McapWriter
 
@@ -49,19 +53,23 @@ def partial_path(path: str | os.PathLike[str]) -> Path:
     return path.with_name(path.name + PARTIAL_SUFFIX)
 
 
-_OP_CHUNK = 0x06
-_POINTS_KEPT = 4  # complete-prefix points remembered per file (a full disk may leave no room for the last)
+_OP_CHUNK, _OP_MESSAGE_INDEX = 0x06, 0x07
+_CHUNK_HEAD = struct.Struct("<BQQQQI")  # opcode, length, start time, end time, uncompressed size, CRC
+_U32, _U64, _INDEX_HEAD = struct.Struct("<I"), struct.Struct("<Q"), struct.Struct("<BQH")
+_POINTS_KEPT = 8  # complete-prefix points remembered per file (a full disk may leave no room for the last)
 _MAGIC = b"\x89MCAP0\r\n"
 # (topic -> (messages, first ns, last ns)) of the messages on disk at a commit point
-# what a file holds at a point where it is complete: (offset, messages per topic, messages, first ns, last ns)
-_Point = tuple[int, dict[str, int], int, int | None, int]
+# what a file holds at a point where it is complete:
+# (offset, chunks written, messages per topic, messages, first ns, last ns)
+_Point = tuple[int, int, dict[str, int], int, int | None, int]
 
 
 class _Sink:
     """The MCAP writer's output stream: unbuffered writes to one file (so what the writer wrote
     survives a killed process), remembering the end of the last write that leaves a valid MCAP
     (the mcap writer writes whole records, a chunk then its message indexes: the file is complete
-    again after the message indexes)."""
+    again after the message indexes), and the index of every chunk written (from the records'
+    headers), so that a file cut back after a failed write can still get its summary."""
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -69,6 +77,8 @@ class _Sink:
         self.pos = 0
         self.committed = 0  # end of the last complete record group
         self.commits = 0
+        self.chunks: list[ChunkIndex] = []  # of the chunks written with their message indexes
+        self._chunk: ChunkIndex | None = None  # written, its message indexes not yet
 
     def write(self, data: Any) -> int:
         view = memoryview(data).cast("B")
@@ -78,10 +88,17 @@ class _Sink:
         done = 0
         while done < size:
             done += os.write(self.fd, view[done:])  # OSError (ENOSPC, EFBIG...) goes to the caller
-        self.pos += size
-        if view[0] != _OP_CHUNK:  # a chunk's message indexes follow it: complete only after them
-            self.committed = self.pos
-            self.commits += 1
+        start, self.pos = self.pos, self.pos + size
+        if view[0] == _OP_CHUNK:  # its message indexes follow: the file is complete only after them
+            self._chunk = _chunk_index(view, start)
+            return size
+        if self._chunk is not None and view[0] == _OP_MESSAGE_INDEX:
+            self._chunk.message_index_offsets = _message_index_offsets(view, start)
+            self._chunk.message_index_length = size
+            self.chunks.append(self._chunk)
+        self._chunk = None
+        self.committed = self.pos
+        self.commits += 1
         return size
 
     def tell(self) -> int:
@@ -96,6 +113,34 @@ class _Sink:
                 os.close(self.fd)
             finally:
                 self.fd = -1
+
+
+def _channel_metadata(info: TopicInfo) -> dict[str, str]:
+    """An MCAP channel's metadata as rosbag2 writes it."""
+    return {"offered_qos_profiles": dump_qos(info.offered_qos_profiles), "topic_type_hash": info.type_description_hash}
+
+
+def _chunk_index(record: memoryview, offset: int) -> ChunkIndex:
+    """The ChunkIndex of the Chunk record ``record`` written at ``offset`` (its header read back)."""
+    _, _, start_ns, end_ns, uncompressed, _ = _CHUNK_HEAD.unpack_from(record)
+    pos = _CHUNK_HEAD.size
+    (name_len,) = _U32.unpack_from(record, pos)
+    compression = bytes(record[pos + 4:pos + 4 + name_len]).decode("utf-8")
+    (compressed,) = _U64.unpack_from(record, pos + 4 + name_len)
+    return ChunkIndex(message_start_time=start_ns, message_end_time=end_ns, chunk_start_offset=offset,
+                      chunk_length=record.nbytes, message_index_offsets={}, message_index_length=0,
+                      compression=compression, compressed_size=compressed, uncompressed_size=uncompressed)
+
+
+def _message_index_offsets(records: memoryview, offset: int) -> dict[int, int]:
+    """{channel id: file offset} of the MessageIndex records ``records`` written at ``offset``."""
+    out: dict[int, int] = {}
+    pos = 0
+    while pos < records.nbytes:
+        _, length, channel_id = _INDEX_HEAD.unpack_from(records, pos)
+        out[channel_id] = offset + pos
+        pos += 9 + length
+    return out
 
 
 @dataclass
@@ -190,7 +235,7 @@ class BagWriter:
         self._seen_commits = self._sink.commits
         # the last few points where the file is a complete MCAP prefix: (offset, what it holds, messages);
         # after a failed write the file ends at the newest one where its DataEnd and Footer still fit
-        self._points: deque[_Point] = deque([(self._sink.committed, {}, 0, None, -1)], maxlen=_POINTS_KEPT)
+        self._points: deque[_Point] = deque([(self._sink.committed, 0, {}, 0, None, -1)], maxlen=_POINTS_KEPT)
         self._schemas = {}
         for entry in self._topics.values():
             entry.channel_id = self._register(entry.info, entry.definition)
@@ -201,13 +246,8 @@ class BagWriter:
         if schema_id is None:
             schema_id = self._mcap.register_schema(info.type, SchemaEncoding.ROS2, text.encode("utf-8"))
             self._schemas[info.type] = schema_id
-        return self._mcap.register_channel(
-            topic=info.name,
-            message_encoding=MessageEncoding.CDR,
-            schema_id=schema_id,
-            metadata={"offered_qos_profiles": dump_qos(info.offered_qos_profiles),
-                      "topic_type_hash": info.type_description_hash},
-        )
+        return self._mcap.register_channel(topic=info.name, message_encoding=MessageEncoding.CDR,
+                                           schema_id=schema_id, metadata=_channel_metadata(info))
 
     def _file_entry(self) -> tuple[str, int, int, int]:
         first = self._file_first or 0
@@ -249,41 +289,90 @@ class BagWriter:
     def _commit(self) -> None:
         """The file is complete up to here (the sink's last write): remember what it holds."""
         self._seen_commits = self._sink.commits
-        self._points.append((self._sink.committed, {name: t.file_count for name, t in self._topics.items()},
+        self._points.append((self._sink.committed, len(self._sink.chunks),
+                             {name: t.file_count for name, t in self._topics.items()},
                              self._file_count, self._file_first, self._file_last))
 
     def _on_disk(self) -> int:
-        return sum(f[3] for f in self._files) + self._points[-1][2]
+        return sum(f[3] for f in self._files) + self._points[-1][3]
 
-    def _end_from_disk(self) -> None:
-        """After a failed write: cut the current file back to its last complete record group and
-        end it there (DataEnd, Footer without a summary: a few dozen bytes); the topics' counts
-        become those of the messages kept."""
-        sink = self._sink
-        builder = RecordBuilder()
-        DataEnd(data_section_crc=0).write(builder)  # 0: no CRC (the chunks keep theirs)
-        Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
-        tail = builder.end() + _MAGIC
-        snapshot: dict[str, int] = {}
-        kept, first, last = 0, None, -1
-        error = OSError("no complete point")
-        try:
-            while self._points:
-                offset, snapshot, kept, first, last = self._points.pop()
+    def _end_file(self, sink: _Sink, points: Sequence[_Point]) -> _Point:
+        """Cut the file back to the newest of ``points`` where its end fits, and end it; that point."""
+        error: OSError | None = None
+        for point in points:  # the newest first: a summary if it fits, else a footer only
+            for with_summary in (True, False):
+                offset, n_chunks, counts, messages, first, last = point
+                tail = self._summary(offset, sink.chunks[:n_chunks], counts, messages, first, last, with_summary)
                 try:
                     os.ftruncate(sink.fd, offset)
                     written = 0
                     while written < len(tail):
                         written += os.pwrite(sink.fd, tail[written:], offset + written)
                     os.fsync(sink.fd)
-                    break
-                except OSError as exc:  # no room for the tail there: one complete chunk earlier
+                    if not with_summary:
+                        _log.warning("bag %s: no room for a summary in %s; ended with a footer only",
+                                     self.path, self.file_name)
+                    return point
+                except OSError as exc:  # no room for it there: try one complete chunk earlier
                     error = exc
-            else:
-                _log.error("bag %s: cannot end %s after the failure (%s): it stays without a footer",
-                           self.path, self.file_name, error.strerror or error)
+        _log.error("bag %s: cannot end %s after the failure (%s): it stays without a footer",
+                   self.path, self.file_name, getattr(error, "strerror", None) or error)
+        return points[-1]
+
+    def _summary(self, offset: int, chunks: Sequence[ChunkIndex], counts: Mapping[str, int], messages: int,
+                 first: int | None, last: int, with_summary: bool = True) -> bytes:
+        """What ends the current file cut back to ``offset``: DataEnd, a summary (schemas, channels,
+        Statistics, chunk indexes, summary offsets) of what it holds there, Footer, magic; without
+        the summary (``with_summary`` False), DataEnd, Footer and magic: 58 bytes."""
+        topics = [t for name, t in self._topics.items() if name in counts]
+        schemas = {t.info.type: Schema(id=self._schemas[t.info.type], name=t.info.type, encoding=SchemaEncoding.ROS2,
+                                       data=t.definition.encode("utf-8")) for t in topics}
+        groups: list[tuple[int, list[Any]]] = [
+            (Opcode.SCHEMA, list(schemas.values())),
+            (Opcode.CHANNEL, [Channel(id=t.channel_id, topic=t.info.name, message_encoding=MessageEncoding.CDR,
+                                      schema_id=self._schemas[t.info.type], metadata=_channel_metadata(t.info))
+                              for t in topics]),
+            (Opcode.STATISTICS, [Statistics(
+                message_count=messages, schema_count=len(schemas), channel_count=len(topics), attachment_count=0,
+                metadata_count=0, chunk_count=len(chunks), message_start_time=first or 0,
+                message_end_time=max(last, 0), channel_message_counts={t.channel_id: counts[t.info.name] for t in topics})]),
+            (Opcode.CHUNK_INDEX, list(chunks)),
+        ]
+        end = RecordBuilder()
+        DataEnd(data_section_crc=0).write(end)  # 0: no CRC of the data section (each chunk keeps its own)
+        data_end = end.end()
+        if not with_summary:
+            Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(end)
+            return data_end + end.end() + _MAGIC
+        summary_start = offset + len(data_end)
+        summary = RecordBuilder()
+        offsets = []
+        for opcode, records in groups:
+            group_start = summary.count
+            for record in records:
+                record.write(summary)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=summary_start + group_start,
+                                         group_length=summary.count - group_start))
+        summary_offset_start = summary_start + summary.count
+        for record in offsets:
+            record.write(summary)
+        data = summary.end()
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start, summary_offset_start), zlib.crc32(data))
+        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start, summary_crc=crc).write(end)
+        return data_end + data + end.end() + _MAGIC
+
+    def _end_from_disk(self) -> None:
+        """After a failed write: cut the current file back to its last complete record group and
+        end it there (DataEnd, summary, Footer: a few kB); where they do not fit, at an earlier
+        complete point, and where no summary fits, with a Footer only (readers then scan the file).
+        The topics' counts become those of the messages kept."""
+        sink = self._sink
+        point: _Point = (sink.committed, 0, {}, 0, None, -1)
+        try:
+            point = self._end_file(sink, list(reversed(self._points)))
         finally:
             sink.close()
+        _, _, snapshot, kept, first, last = point
         lost = self._file_count - kept
         here = len(self._files)
         for name in [n for n, t in self._topics.items() if t.first_file == here and n not in snapshot]:

@@ -59,13 +59,14 @@ def _run_child(bag: Path, limit: int, chunk_size: int, compression: str = "none"
     return run, (json.loads(lines[-1]) if lines else None)
 
 
-def _check_readable(bag: Path, n: int) -> None:
+def _check_readable(bag: Path, n: int, summary_expected: bool = True) -> None:
     """A finished bag holding exactly the first n messages, for BagReader, rosbags and mcap."""
     assert bag.is_dir() and not partial_path(bag).exists()
     reader = BagReader(bag)  # strict: any damage raises
     positions = [m.message.position[0] for m in reader.messages()]
     assert positions == [float(i) for i in range(n)]
     assert reader.damage is None and reader.finished
+    assert (reader.unverified == []) == summary_expected  # its chunks matched the summary's chunk index
     info = read_metadata(bag / "metadata.yaml")
     assert info.message_count == n
     if n == 0:  # the topic's channel never reached the disk: metadata.yaml does not list it
@@ -77,19 +78,31 @@ def _check_readable(bag: Path, n: int) -> None:
     assert got == [float(i) for i in range(n)]
     from mcap.reader import make_reader
     with open(bag / info.files[0], "rb") as fh:
-        assert sum(1 for _ in make_reader(fh).iter_messages()) == n
+        mcap = make_reader(fh)
+        summary = mcap.get_summary()
+        if summary_expected:  # the summary written from what is on disk
+            assert summary.statistics.message_count == n == sum(summary.statistics.channel_message_counts.values())
+            assert len(summary.chunk_indexes) == summary.statistics.chunk_count
+        else:  # no room for one: the file ends with a footer only
+            assert summary is None
+        assert sum(1 for _ in mcap.iter_messages()) == n
 
 
-@pytest.mark.parametrize("compression", ["none", "zstd"])
-def test_disk_full_while_recording_finishes_a_readable_bag(tmp_path, compression):
+@pytest.mark.parametrize("compression, limit, summary", [
+    ("none", 40_000, True),  # the chunk that failed left room for the summary
+    ("none", 60_000, False),  # it did not: the file ends with a footer only
+    ("zstd", 60_000, False),
+])
+def test_disk_full_while_recording_finishes_a_readable_bag(tmp_path, compression, limit, summary):
     bag = tmp_path / "full"
-    run, out = _run_child(bag, limit=60_000, chunk_size=4096, compression=compression)
+    run, out = _run_child(bag, limit=limit, chunk_size=4096, compression=compression)
     assert run.returncode == 1, run.stdout + run.stderr
     assert out["errno"] == errno.EFBIG and "File too large" in out["error"], out
     assert "already stopped by a failed write" in out["again"], out
     assert 0 < out["kept"] <= out["written"]  # the messages of the chunk that did not fit are lost
     assert "no more messages are written" in run.stderr and "lost with the failed write" in run.stderr
-    _check_readable(bag, out["kept"])
+    assert ("no room for a summary" in run.stderr) == (not summary), run.stderr
+    _check_readable(bag, out["kept"], summary)
 
 
 def test_disk_full_when_finishing_still_finishes_the_bag(tmp_path):

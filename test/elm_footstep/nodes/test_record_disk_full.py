@@ -75,3 +75,22 @@ def test_recorder_splits_by_size(ros, tmp_path):
         got = [reader.deserialize(raw, c.msgtype).position[0] for c, _, raw in reader.messages()]
     assert got == [m.message.position[0] for m in BagReader(bag).messages()]
     assert len(got) == info.message_count and len(got) >= 0.9 * sent  # reliable: nothing lost
+
+
+def test_recorder_whose_disk_fills_while_finishing_exits_1(ros, tmp_path):
+    """Nothing reaches the disk before SIGINT (one big chunk, no periodic flush): finishing the bag
+    fails; the bag is still finished (empty, readable) and the exit code says it failed."""
+    ctx, start, _ = ros
+    bag = tmp_path / "late"
+    rec = start("elm_footstep.nodes.record", "-p", f"output:={bag}", "-p", TOPICS, "-p", "chunk_size:=10000000",
+                "-p", "flush_period_s:=0.0", preexec_fn=_file_size_limit(20_000))
+    sent = _publish_until(ctx, rec, 200)
+    ctx.spin(0.5)
+    rec.signal(signal.SIGINT)
+    code = rec.wait(20)
+    out = rec.output()
+    assert code == 1 and sent == 200, out
+    assert "finishing late_0.mcap failed" in out and "after a failed write" in out, out
+    assert bag.is_dir() and not partial_path(bag).exists(), out
+    assert read_metadata(bag / "metadata.yaml").message_count == 0
+    assert list(BagReader(bag).messages()) == []

@@ -218,17 +218,24 @@ class BagWriter:
         self.failure: OSError | None = None
         # finished files: (name, start ns, duration ns, messages), as metadata.yaml lists them
         self._files: list[tuple[str, int, int, int]] = []
+        self._current = False  # a storage file is open (False once finished, or when the next could not start)
         self._open_file()
 
     # --- storage files ----------------------------------------------------------------------------
     def _open_file(self) -> None:
         """Start the next storage file, declaring in it every topic declared so far."""
-        self.file_name = f"{self.path.name}_{len(self._files)}.mcap"
-        self._sink = _Sink(self.partial / self.file_name)
+        name = f"{self.path.name}_{len(self._files)}.mcap"
+        sink = _Sink(self.partial / name)
         # CRCs everywhere: chunks, the data section and the summary, so readers detect any damage.
-        self._mcap = McapWriter(self._sink, chunk_size=self._chunk_size, compression=self._compression,
-                                enable_crcs=True, enable_data_crcs=True)
-        self._mcap.start(profile="ros2", library="elm_footstep.bags (mcap python)")
+        mcap = McapWriter(sink, chunk_size=self._chunk_size, compression=self._compression,
+                          enable_crcs=True, enable_data_crcs=True)
+        try:
+            mcap.start(profile="ros2", library="elm_footstep.bags (mcap python)")
+        except OSError:  # not even its header: no such file in the bag
+            sink.close()
+            (self.partial / name).unlink(missing_ok=True)
+            raise
+        self.file_name, self._sink, self._mcap, self._current = name, sink, mcap, True
         self._file_count = 0
         self._file_first: int | None = None
         self._file_last = -1
@@ -268,11 +275,12 @@ class BagWriter:
         os.fsync(self._sink.fd)
         self._sink.close()
         self._files.append(self._file_entry())
+        self._current = False
 
     def _next_file(self) -> None:
         """Split: finish this storage file and go on in the next one."""
         try:
-            self._finish_file()
+            self._finish_file()  # on failure the file stays current: close() ends it from disk
             self._open_file()
         except OSError as exc:
             self._fail(exc)
@@ -294,7 +302,7 @@ class BagWriter:
                              self._file_count, self._file_first, self._file_last))
 
     def _on_disk(self) -> int:
-        return sum(f[3] for f in self._files) + self._points[-1][3]
+        return sum(f[3] for f in self._files) + (self._points[-1][3] if self._current else 0)
 
     def _end_file(self, sink: _Sink, points: Sequence[_Point]) -> _Point:
         """Cut the file back to the newest of ``points`` where its end fits, and end it; that point."""
@@ -385,6 +393,7 @@ class BagWriter:
         self._file_count = kept
         self._file_first, self._file_last = first, last
         self._files.append(self._file_entry())
+        self._current = False
         _log.warning("bag %s: %d messages lost with the failed write; %d kept", self.path, lost, self.message_count)
 
     # --- topics ---------------------------------------------------------------------------------
@@ -517,7 +526,7 @@ class BagWriter:
             except OSError as exc:
                 self.failure = exc
                 _log.error("bag %s: finishing %s failed (%s)", self.path, self.file_name, exc.strerror or exc)
-        if self.failure is not None:
+        if self.failure is not None and self._current:  # else it failed to start the next file
             self._end_from_disk()
         document = self._document(self._files)
         try:
@@ -536,7 +545,7 @@ class BagWriter:
     @property
     def files(self) -> list[str]:
         """The storage files of the bag so far (relative names, as metadata.yaml lists them)."""
-        return [f[0] for f in self._files] + ([] if self._closed else [self.file_name])
+        return [f[0] for f in self._files] + ([self.file_name] if self._current else [])
 
     def abort(self) -> None:
         """Drop the unfinished bag (its ``.partial`` directory) without finishing it."""

@@ -156,3 +156,49 @@ def _check_readable_split(bag: Path, n: int) -> None:
         got = [rb.deserialize(raw, c.msgtype).position[0] for c, _, raw in rb.messages()]
         assert sum(c.msgcount for c in rb.connections) == n
     assert got == [float(i) for i in range(n)]
+
+
+class _FullDisk:
+    """A disk of ``free`` bytes shared by every file the writer makes: writes past it fail with
+    ENOSPC after writing what fits (as a real full disk does)."""
+
+    def __init__(self, free: int) -> None:
+        self.free = free
+
+    def sink(self, base):
+        disk = self
+
+        class Sink(base):
+            def write(self, data):
+                view = memoryview(data).cast("B")
+                if view.nbytes > disk.free:
+                    os.write(self.fd, view[:disk.free])
+                    disk.free = 0
+                    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+                disk.free -= view.nbytes
+                return super().write(data)
+        return Sink
+
+
+@pytest.mark.parametrize("free", [500, 3_000, 9_000, 17_000, 23_456, 31_000])
+def test_full_disk_across_split_files(tmp_path, monkeypatch, free):
+    """ENOSPC whichever file it hits (the first, a later one, while finishing one, while starting the
+    next): the bag lists exactly the files on disk and every message it counts is readable."""
+    from elm_footstep.bags import BagWriteError
+    from elm_footstep.bags import writer as writer_module
+
+    monkeypatch.setattr(writer_module, "_Sink", _FullDisk(free).sink(writer_module._Sink))
+    bag = tmp_path / "enospc"
+    writer = BagWriter(bag, chunk_size=2048, max_bag_size=6_000)
+    with pytest.raises(BagWriteError, match="No space left on device"):
+        _joint_states(writer, 5000)
+    writer.close()
+    assert writer.failure is not None and writer.failure.errno == errno.ENOSPC
+    info = read_metadata(bag / "metadata.yaml")
+    assert sorted(p.name for p in bag.glob("*.mcap")) == sorted(info.files) == sorted(writer.files)
+    reader = BagReader(bag)
+    positions = [m.message.position[0] for m in reader.messages()]
+    assert positions == [float(i) for i in range(len(positions))] and len(positions) == info.message_count
+    if positions:
+        with rosbags_highlevel.AnyReader([bag]) as rb:
+            assert sum(1 for _ in rb.messages()) == len(positions)

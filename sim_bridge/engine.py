@@ -524,24 +524,24 @@ class RolloutEngine:
             self._learned(ids, maps, nq)
         K.post(ids, *self._post_args)
         ended: list[tuple[int, bool]] = []
-        todo = ids[s["qp_todo"][ids]]
+        todo = np.flatnonzero(s["qp_todo"][ids])
         if len(todo):  # the constrained force distributions: quadprog, as the serial path solves them
             keep = np.ones(len(ids), dtype=bool)
-            for i in todo:
-                n = int(s["qp_n"][i])
+            qp_h, qp_g, qp_n, qp_legs, ffd = s["qp_h"], s["qp_g"], s["qp_n"], s["qp_legs"], s["ffd"]
+            cons, bounds = self._dist._c, self._dist._b
+            for k in todo:
+                i = ids[k]
+                n = int(qp_n[i])
                 nv = 3 * n
                 try:
-                    forces = quadprog.solve_qp(np.ascontiguousarray(s["qp_h"][i, :nv, :nv]), s["qp_g"][i, :nv].copy(),
-                                               self._dist._c[n], self._dist._b[n], 0)[0]
+                    forces = quadprog.solve_qp(qp_h[i, :nv, :nv].copy(), qp_g[i, :nv].copy(), cons[n], bounds[n], 0)[0]
                 except ValueError:  # NaN / inf in the problem: the member diverged inside the controller
                     s["failure"][i] = K.F_DIVERGED
                     s["failure_tick"][i] = s["tick"][i]
                     ended.append((int(i), True))
-                    keep[np.flatnonzero(ids == i)[0]] = False
+                    keep[k] = False
                     continue
-                for kk in range(n):
-                    leg = int(s["qp_legs"][i, kk])
-                    s["ffd"][i, 3 * leg:3 * leg + 3] = forces[3 * kk:3 * kk + 3]
+                ffd[i].reshape(4, 3)[qp_legs[i, :n]] = forces.reshape(n, 3)
             ids = ids[keep]
         K.finish(ids, *self._finish_args)
         if not len(ids):

@@ -193,15 +193,18 @@ class SLFN:
         if X.ndim != 2 or X.shape[1] != self._d:
             raise ValueError(f"predict_each expects an array of shape (n, {self._d}), got {X.shape}")
         n = X.shape[0]
-        exact = self._has_sig and not self._has_gau and self.dtype == np.float32
-        if exact:
-            try:
-                from sim_bridge.blas import numpy_cblas
+        sgemv = getattr(self, "_each_sgemv", None)
+        if sgemv is None:  # numpy's own sgemv, for the exact batched path (False: row by row instead)
+            sgemv = False
+            if self._has_sig and not self._has_gau and self.dtype == np.float32:
+                try:
+                    from sim_bridge.blas import numpy_cblas
 
-                sgemv = numpy_cblas().sgemv
-            except RuntimeError:
-                exact = False
-        if not exact:
+                    sgemv = numpy_cblas().sgemv
+                except RuntimeError:
+                    pass
+            self._each_sgemv = sgemv
+        if sgemv is False:
             return np.array([self.predict_one(x) for x in X]).reshape(n, self.n_outputs)
         k = self.kernels.n_sigmoid
         bufs = getattr(self._tls, "each", None)  # per-thread buffers, grown to the largest batch seen

@@ -90,9 +90,23 @@ def run(args: argparse.Namespace) -> int:
             mujoco.mj_step(bare_model, d)
     bare_wall = (time.perf_counter() - t0) / len(few)
     rate, rate_serial, rate_bare = 1.0 / engine_wall, 1.0 / serial_wall, 1.0 / bare_wall
-    rollout_wall = engine_wall
     log.info("rollouts of %.1f s: engine %.2f /s/core (batch %d), serial %.2f, bare MuJoCo %.2f; engine = serial: %s",
              sim_s, rate, batch, rate_serial, rate_bare, same)
+    # the paper preset's own rollouts, what its campaign runs: candidates of CorrectedPolicy around its base
+    # (corrections of the size its CMA-ES starts from), on the same cases and batch
+    from sim_bridge import CorrectedPolicy
+
+    from elm_footstep.trainer.campaign import base_policy
+
+    rng = np.random.default_rng(args.seed)
+    base = base_policy(paper)
+    candidates = [(c, CorrectedPolicy(base, paper.sigma_cold_m * rng.standard_normal((paper.n_events, 2)),
+                                      first_event=r.first_window_swing_event - paper.events_before_impact))
+                  for c, r in zip(cases, results)]
+    t0 = time.perf_counter()
+    engine.run(candidates)
+    rollout_wall = (time.perf_counter() - t0) / len(candidates)
+    rate_paper = 1.0 / rollout_wall
 
     # 2. case optimisation, cold then warm (leave-one-out neighbours), on the preset's cases
     bench_cases = sample_campaign(replace(preset, n_cases=args.cases), args.seed)
@@ -137,6 +151,8 @@ def run(args: argparse.Namespace) -> int:
         "engine_equals_serial": same,
         "rollout_policy": policy_name,
         "rollout_batch_size": batch,
+        "paper_rollouts_per_s_per_core": rate_paper,
+        "paper_rollout_policy": f"CorrectedPolicy around {paper.name}'s base (the estimate's rate)",
         "rollout_simulated_s": sim_s,
         "rollout_window_s": paper.opt_duration_s,
         "case_optimisation_s": case_s,
@@ -167,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
           f"the paper: 3 days on 4 cores")
     print(f"rollouts per s per core: engine {rate:.2f} (batch {batch}), serial {rate_serial:.2f}, bare MuJoCo "
           f"{rate_bare:.2f}: engine / bare = {rate / rate_bare:.2f} (target >= 0.6), engine / serial = "
-          f"{rate / rate_serial:.2f}; engine rollouts equal the serial ones: {same}")
+          f"{rate / rate_serial:.2f}; engine rollouts equal the serial ones: {same}; the paper preset's own rollouts "
+          f"(the estimate's rate): {rate_paper:.2f}")
     write_json(args.json, figures)
     return 0

@@ -12,3 +12,4 @@
     wait_for_subscribers_s: 0.0
     delay_s: 0.0                    # pause before each pass (discovery settles before the first message)
     queue_depth: 100
+    wait_for_acked_s: 2.0           # at the end, wait for reliable subscribers to acknowledge the last messages

@@ -27,6 +27,8 @@ PARAMS = (
     Param("wait_for_subscribers_s", 0.0, "before playing, wait up to this long for a subscriber on every played topic, s", range=AT_LEAST_0),
     Param("delay_s", 0.0, "sleep this long before each pass (after the wait for subscribers), s", range=AT_LEAST_0),
     Param("queue_depth", 100, "publisher history depth", range=AT_LEAST_1),
+    Param("wait_for_acked_s", 2.0, "when playing ends, wait up to this long for reliable subscribers to acknowledge "
+          "every message before the node exits, s (0 = don't wait)", range=AT_LEAST_0),
 )
 
 

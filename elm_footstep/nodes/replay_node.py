@@ -9,6 +9,7 @@ import threading
 import time
 from typing import Any, Iterator
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
@@ -131,9 +132,22 @@ class Replay(Node):
             stats = self.player.run()
             self.get_logger().info(f"replay done: {stats.published} messages, {stats.loops} pass(es), "
                                    f"worst lateness {stats.max_late_s * 1e3:.1f} ms")
+            self._wait_for_acks()
         except Exception as exc:  # noqa: BLE001 - reported, and the node exits non-zero
             self.get_logger().error(f"replay failed: {exc}")
             self.exit_code = 1
+
+    def _wait_for_acks(self) -> None:
+        """Let reliable subscribers acknowledge the last messages: a publisher destroyed before
+        that takes its unacknowledged messages with it (rosbag2's --wait-for-all-acked)."""
+        if self.p.wait_for_acked_s <= 0:
+            return
+        deadline = time.monotonic() + self.p.wait_for_acked_s
+        for topic, pub in self.pubs.items():
+            left = max(deadline - time.monotonic(), 0.0)
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"{topic}: not every message acknowledged after "
+                                          f"{self.p.wait_for_acked_s} s")
 
     def close(self) -> None:
         self.player.stop()

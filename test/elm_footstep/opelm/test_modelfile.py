@@ -92,10 +92,15 @@ def _binary_with_header(header: bytes, version: int = 1, payload: bytes = b"") -
     return body + struct.pack("<I", zlib.crc32(body))
 
 
-def test_binary_wrong_version_and_hostile_headers(tmp_path, model):
-    data = save_model(model, tmp_path / "m.slfn").read_bytes()
+def _split_binary(path) -> tuple[bytes, bytes]:
+    """A binary model file's JSON header and array payload (without magic, sizes and CRC)."""
+    data = path.read_bytes()
     hlen = struct.unpack_from("<I", data, 12)[0]
-    header, payload = data[16:16 + hlen], data[16 + hlen:-4]
+    return data[16:16 + hlen], data[16 + hlen:-4]
+
+
+def test_binary_wrong_version_and_hostile_headers(tmp_path, model):
+    header, payload = _split_binary(save_model(model, tmp_path / "m.slfn"))
     (tmp_path / "v.slfn").write_bytes(_binary_with_header(header, version=99, payload=payload))
     _expect(tmp_path / "v.slfn", "unsupported binary model version 99")
     (tmp_path / "j.slfn").write_bytes(_binary_with_header(b"{not json", payload=payload))
@@ -117,10 +122,8 @@ def test_binary_wrong_version_and_hostile_headers(tmp_path, model):
 
 def test_binary_shape_mismatch_is_inconsistent(tmp_path, model):
     import json
-    data = save_model(model, tmp_path / "m.slfn").read_bytes()
-    hlen = struct.unpack_from("<I", data, 12)[0]
-    h = json.loads(data[16:16 + hlen])
-    payload = data[16 + hlen:-4]
+    header, payload = _split_binary(save_model(model, tmp_path / "m.slfn"))
+    h = json.loads(header)
     # swap the declared shape of output_weight (k, p) -> (p, k): same bytes, wrong shape
     for a in h["arrays"]:
         if a["name"] == "output_weight":
@@ -131,10 +134,9 @@ def test_binary_shape_mismatch_is_inconsistent(tmp_path, model):
 
 def test_binary_nan_parameters_rejected(tmp_path, model):
     import json
-    data = save_model(model, tmp_path / "m.slfn").read_bytes()
-    hlen = struct.unpack_from("<I", data, 12)[0]
-    h = json.loads(data[16:16 + hlen])
-    payload = bytearray(data[16 + hlen:-4])
+    header, payload = _split_binary(save_model(model, tmp_path / "m.slfn"))
+    h = json.loads(header)
+    payload = bytearray(payload)
     off = 0
     for a in h["arrays"]:
         nbytes = int(np.prod(a["shape"])) * np.dtype(a["dtype"]).itemsize

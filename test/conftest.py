@@ -11,24 +11,13 @@ TEST_ROOT = str(Path(__file__).resolve().parent)
 if TEST_ROOT not in sys.path:  # the tests import the helpers by name from any subfolder
     sys.path.insert(0, TEST_ROOT)
 
-from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id  # noqa: E402 - after the path
+from ros_testing import NodeProcess, ros_session  # noqa: E402 - after the path
 
 
 @pytest.fixture
 def ros(tmp_path):
     """(context, start, env): an rclpy context on a private domain, a function starting node
     processes on it (stopped at teardown), and the environment those processes get."""
-    domain = unique_domain_id()
-    ctx = RosContext(domain)
-    procs: list[NodeProcess] = []
-    env = ros_env(domain, tmp_path / "log")
-
-    def start(module, *ros_args, **kw):
-        p = NodeProcess(module, list(ros_args), env, tmp_path, **kw)
-        procs.append(p)
-        return p
-
-    yield ctx, start, env
-    for p in procs:
-        p.stop()
-    ctx.close()
+    with ros_session(tmp_path, lambda env, tmp, module, *ros_args, **kw:
+                     NodeProcess(module, list(ros_args), env, tmp, **kw), NodeProcess.stop) as session:
+        yield session

@@ -2,6 +2,7 @@
 and an in-process rclpy context (its own domain id) for publishing and subscribing."""
 from __future__ import annotations
 
+import contextlib
 import itertools
 import os
 import signal
@@ -9,7 +10,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any, Callable, Iterator, Sequence
 
 from elm_footstep.nodes.launcher import RosContext, wait_for  # noqa: F401 - one definition, re-exported
 from repo_paths import REPO  # noqa: F401 - re-exported
@@ -20,6 +21,27 @@ _counter = itertools.count()
 def unique_domain_id() -> int:
     """A ROS_DOMAIN_ID no parallel test run shares (0..101 are the valid Fast DDS ids)."""
     return 1 + (os.getpid() * 7 + next(_counter)) % 100
+
+
+@contextlib.contextmanager
+def ros_session(tmp_path: Path, make: Callable[..., Any], stop: Callable[[Any], None]) -> Iterator[tuple]:
+    """(context, start, env): an rclpy context on a private domain, ``start(*args, **kw)`` =
+    ``make(env, tmp_path, *args, **kw)`` (each one ``stop``ped at the end), and the environment
+    the started processes get."""
+    domain = unique_domain_id()
+    ctx = RosContext(domain)
+    started: list[Any] = []
+    env = ros_env(domain, tmp_path / "log")
+
+    def start(*args, **kw):
+        p = make(env, tmp_path, *args, **kw)
+        started.append(p)
+        return p
+
+    yield ctx, start, env
+    for p in started:
+        stop(p)
+    ctx.close()
 
 
 def ros_env(domain_id: int, log_dir: Path) -> dict[str, str]:

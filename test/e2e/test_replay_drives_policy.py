@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ros_testing import NodeProcess, RosContext, ros_env, unique_domain_id, wait_for
+from ros_testing import wait_for
 
 pytestmark = pytest.mark.ros
 
@@ -30,7 +30,7 @@ def _write_bag(path):
     return states
 
 
-def test_replayed_bag_drives_the_policy_node(tmp_path):
+def test_replayed_bag_drives_the_policy_node(ros, tmp_path):
     from geometry_msgs.msg import PoseArray
 
     from elm_footstep import messages as M
@@ -38,28 +38,19 @@ def test_replayed_bag_drives_the_policy_node(tmp_path):
     from sim_bridge.footholds import InvertedPendulumPolicy
 
     states = _write_bag(tmp_path / "trot")
-    domain = unique_domain_id()
-    env = ros_env(domain, tmp_path)
-    ctx = RosContext(domain)
+    ctx, start, _ = ros
     got: dict[tuple[int, int], PoseArray] = {}
     ctx.node.create_subscription(PoseArray, "footholds",
                                  lambda m: got.__setitem__((m.header.stamp.sec, m.header.stamp.nanosec), m), 200)
-    procs = [NodeProcess("elm_footstep.nodes.policy", ["-p", "model:=ip"], env, tmp_path)]
-    try:
-        wait_for(lambda: ctx.node.count_publishers("footholds") >= 1, 30, "the policy node's publisher", ctx.spin)
-        ctx.spin(1.0)  # discovery is one-sided: let the footholds connection match both ways
-        procs.append(NodeProcess("elm_footstep.nodes.replay", ["-p", f"bag:={tmp_path / 'trot'}",
-                                                               "-p", "wait_for_subscribers_s:=20.0",
-                                                               "-p", "delay_s:=1.5"], env, tmp_path))
-        replay = procs[-1]
-        wait_for(lambda: replay.proc.poll() is not None, 90, "the replay to finish", ctx.spin)
-        ctx.spin(1.0)
-        # fresh-state semantics (keep-last queues) and discovery may drop a few; most must be answered
-        assert len(got) >= 0.8 * len(states), f"{len(got)} footholds for {len(states)} replayed states"
-    finally:
-        for p in procs:
-            p.stop()
-        ctx.close()
+    start("elm_footstep.nodes.policy", "-p", "model:=ip")
+    wait_for(lambda: ctx.node.count_publishers("footholds") >= 1, 30, "the policy node's publisher", ctx.spin)
+    ctx.spin(1.0)  # discovery is one-sided: let the footholds connection match both ways
+    replay = start("elm_footstep.nodes.replay", "-p", f"bag:={tmp_path / 'trot'}", "-p", "wait_for_subscribers_s:=20.0",
+                   "-p", "delay_s:=1.5")
+    wait_for(lambda: replay.proc.poll() is not None, 90, "the replay to finish", ctx.spin)
+    ctx.spin(1.0)
+    # fresh-state semantics (keep-last queues) and discovery may drop a few; most must be answered
+    assert len(got) >= 0.8 * len(states), f"{len(got)} footholds for {len(states)} replayed states"
     # each answer equals the IP rule on the same recorded state (command: none recorded -> zero)
     ip = InvertedPendulumPolicy()
     checked = 0

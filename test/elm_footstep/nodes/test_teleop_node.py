@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from elm_footstep.nodes.teleop import Command, TeleopKeys
-from ros_testing import REPO, NodeProcess, RosContext, ros_env, unique_domain_id, wait_for
+from ros_testing import REPO, NodeProcess, ros_env, ros_session, unique_domain_id, wait_for
 
 
 def test_keymap_matches_teleop_twist_keyboard():
@@ -76,20 +76,9 @@ class Pty:
 
 @pytest.fixture
 def ros(tmp_path):
-    domain = unique_domain_id()
-    ctx = RosContext(domain)
-    env = ros_env(domain, tmp_path / "log")
-    ptys: list[Pty] = []
-
-    def start(*ros_args):
-        p = Pty(env, tmp_path, *ros_args)
-        ptys.append(p)
-        return p
-
-    yield ctx, start, env
-    for p in ptys:
-        p.close()
-    ctx.close()
+    """The shared fixture's session, its nodes started on a pseudo-terminal (``Pty``)."""
+    with ros_session(tmp_path, Pty, Pty.close) as session:
+        yield session
 
 
 def _drive(ctx, pty, received, steps, value):

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, EstimatedStateIPPolicy, FootholdPolicy,
+from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy, EstimatedStateIPPolicy, FootholdPolicy,
                                   InvertedPendulumPolicy, RandomCorrectionIPPolicy, StanceOffsetPolicy,
                                   stance_rule)
 
@@ -83,6 +83,18 @@ def _offset(args: list[str]) -> FootholdPolicy:
     return StanceOffsetPolicy(outward, base=make_policy(base), forward_front_m=front, forward_hind_m=hind)
 
 
+def _gated(args: list[str]) -> FootholdPolicy:
+    if len(args) < 3:
+        raise ValueError(f"{len(args)} arguments")
+    low, high = _numbers(args[:2], (2,))
+    if not 0 <= low < high:
+        raise ValueError("0 <= LOW_MPS < HIGH_MPS")
+    inner = ":".join(args[2:])
+    if inner.split(":", 1)[0].lower() == "gated":
+        raise ValueError("a gate around a gate")
+    return DisturbanceGatedPolicy(make_policy(inner), low, high)
+
+
 def _estimated(args: list[str]) -> FootholdPolicy:
     delay_ms, error_mps = _numbers(args, (0, 2)) or (20.0, 0.1)
     return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error_mps)
@@ -135,6 +147,10 @@ FAMILIES: tuple[Family, ...] = (
            "drawn at random from the corrections the model applies on the states it visits (its touch-down "
            "corrections on 16 cases of a seed used for nothing else; elm_footstep/null_model.py), deterministic per "
            "case and swing", _null),
+    Family("gated", "gated:LOW_MPS:HIGH_MPS:POLICY", "gated:0.3:0.6:ip-base:medium_tuned",
+           "any other policy where the robot is disturbed and the IP rule where it is not: the footholds blend from "
+           "the IP rule's to POLICY's as the velocity error the IP rule feeds back grows from LOW_MPS to HIGH_MPS "
+           "(sim_bridge.DisturbanceGatedPolicy; undisturbed trotting stays below 0.3 m/s, bench trot)", _gated),
     Family("ip-estimated", "ip-estimated or ip-estimated:DELAY_MS:ERROR_MPS", "ip-estimated:40:0.15",
            "the IP rule on a delayed, erroneous velocity estimate (the calibration study)", _estimated),
 )

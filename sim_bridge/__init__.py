@@ -16,14 +16,14 @@ Quick use::
 from .controller import ControllerParameters, TrotController
 from .cost import CostWeights, FailureCriteria
 from .disturbances import IMPULSE_METHOD, BallThrow, Impulse
-from .footholds import (FEATURE_NAMES, CorrectedPolicy, ExternalPolicy, FootholdPolicy, FootholdRecorder,
+from .footholds import (FEATURE_NAMES, CorrectedPolicy, DisturbanceGatedPolicy, ExternalPolicy, FootholdPolicy, FootholdRecorder,
                         FootholdState, InvertedPendulumPolicy, EstimatedStateIPPolicy,
                         RandomCorrectionIPPolicy, StanceOffsetPolicy, stance_rule)
 from .robot import JOINT_NAMES, LEGS, StarlETH, load_model, model_path
 from .simulation import Case, PhysicsVariant, RolloutResult, SimConfig, Simulation, rollout
 
 __all__ = [
-    "BallThrow", "Case", "ControllerParameters", "CorrectedPolicy", "CostWeights", "ExternalPolicy",
+    "BallThrow", "Case", "ControllerParameters", "CorrectedPolicy", "DisturbanceGatedPolicy", "CostWeights", "ExternalPolicy",
     "FEATURE_NAMES", "FailureCriteria", "FootholdPolicy", "FootholdRecorder", "FootholdState", "IMPULSE_METHOD",
     "EstimatedStateIPPolicy", "Impulse", "RandomCorrectionIPPolicy", "InvertedPendulumPolicy", "JOINT_NAMES", "LEGS", "PhysicsVariant", "RolloutResult", "SimConfig",
     "Simulation", "StanceOffsetPolicy", "StarlETH", "stance_rule", "TrotController", "load_model", "model_path", "rollout",

@@ -388,6 +388,69 @@ class StanceOffsetPolicy(FootholdPolicy):
         return min(max(ax, -c), c), min(max(ay, -c), c)
 
 
+class DisturbanceGatedPolicy(FootholdPolicy):
+    """``policy`` where the robot is disturbed, the IP rule where it is not, blended in between:
+
+        a = a_IP + g (a_policy - a_IP),   g = clip((e - low_mps) / (high_mps - low_mps), 0, 1)
+
+    with e = |v_ref - v*| the horizontal velocity error the IP rule feeds back (v_ref = (v_hip + v_base)/2
+    of the swing leg, v* the command; heading frame). Undisturbed trotting keeps e below ``low_mps``
+    (:meth:`disturbance_mps` measures it; ``bench trot`` prints its maximum), so there the footholds are
+    the IP rule's, bit for bit; a push that leaves e above ``high_mps`` gets ``policy``'s. ``ip`` is the
+    rule it falls back to (default: the onboard controller's IP rule)."""
+
+    def __init__(self, policy: FootholdPolicy, low_mps: float, high_mps: float,
+                 ip: InvertedPendulumPolicy | None = None) -> None:
+        if not (math.isfinite(low_mps) and math.isfinite(high_mps) and 0.0 <= low_mps < high_mps):
+            raise ValueError(f"the gate needs 0 <= low_mps < high_mps, got {low_mps!r}, {high_mps!r}")
+        self.base = policy
+        self.ip = ip if ip is not None else InvertedPendulumPolicy()
+        self.low_mps = float(low_mps)
+        self.high_mps = float(high_mps)
+        self._base_xy = None
+        self._base_xy_of = None
+
+    def reset(self) -> None:
+        self.base.reset()
+        self.ip.reset()
+
+    def start_run(self, run_seed: tuple[int, ...]) -> None:
+        self.base.start_run(run_seed)
+        self.ip.start_run(run_seed)
+
+    @staticmethod
+    def disturbance_mps(state: FootholdState, leg: int) -> float:
+        """e of the module's formula for ``leg`` in ``state``."""
+        fast = state._tick_floats
+        if fast is not None:
+            _hip, hip_vel, bvx, bvy, cy, sy = fast
+            hv = hip_vel[leg]
+        else:
+            hv = state.hip_velocity_world[leg].tolist()
+            bvx, bvy = state.base_linear_velocity_world[:2].tolist()
+            cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        vrx, vry = 0.5 * (hv[0] + bvx), 0.5 * (hv[1] + bvy)
+        ex = cy * vrx + sy * vry - state.command_vx_mps
+        ey = -sy * vrx + cy * vry - state.command_vy_mps
+        return math.sqrt(ex * ex + ey * ey)
+
+    def gate(self, state: FootholdState, leg: int) -> float:
+        """g of the module's formula, 0..1."""
+        e = self.disturbance_mps(state, leg)
+        return min(max((e - self.low_mps) / (self.high_mps - self.low_mps), 0.0), 1.0)
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        return np.array(self.foothold_xy(state, leg))
+
+    def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        ix, iy = self.ip.foothold_xy(state, leg)
+        g = self.gate(state, leg)
+        if g <= 0.0:
+            return ix, iy
+        ax, ay = _base_caller(self)(state, leg)
+        return ix + g * (ax - ix), iy + g * (ay - iy)
+
+
 #: The numbers of a stance rule (:func:`stance_rule`), in order.
 STANCE_RULE_PARAMETERS: tuple[str, ...] = ("outward_m", "forward_front_m", "forward_hind_m", "gain_x", "gain_y")
 

@@ -46,7 +46,7 @@ class TrainerNode(Node):
         self.pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.finished = Future()
         self.exit_code = 0
-        self._progress: dict[str, Any] = {"done": 0, "total": self.preset.n_cases, "wave": 0}
+        self._progress: dict[str, Any] = {"done": 0, "total": self.preset.n_cases + self.preset.undisturbed_cases, "wave": 0}
         self._lock = threading.Lock()
         self._t0 = time.monotonic()
         self._summary: dict[str, Any] | None = None

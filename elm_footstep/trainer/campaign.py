@@ -16,6 +16,13 @@ best solution over the full window, and writes ``results/case_NNNNN.json`` and t
 the result JSON being moved in right after the bag. A case is done exactly when its bag and result
 exist, so a campaign killed at any moment resumes with the unfinished cases only; ``campaign.json``
 (atomic) describes the campaign and its progress.
+
+A preset's ``undisturbed_cases`` adds cases without a push (:func:`undisturbed_cases`: trotting and
+standing across the command range) after its pushes, optimised the same way, so the dataset says what
+to do when nothing happens. ``robust_variants`` makes each candidate's cost the mean over the case and
+copies of it with the impulse scaled and moved a little (:func:`robust_variants`), and ``solution: mean``
+returns CMA-ES's final mean instead of its best sample: both aim at optima that are a function of the
+state (``elm-footstep bench optimise`` measures how far they are: its ``repeatability_ratio``).
 """
 from __future__ import annotations
 
@@ -32,7 +39,7 @@ from typing import Any, Callable, Generator, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, CorrectedPolicy, FootholdPolicy, Simulation
+from sim_bridge import Case, CorrectedPolicy, FootholdPolicy, Impulse, Simulation
 from sim_bridge.gait import GaitPattern
 
 from ..policies import preset_base_name
@@ -75,7 +82,7 @@ class CampaignCase:
 
     def key(self, preset: TrainerPreset) -> np.ndarray:
         """Normalised neighbour-search coordinates: impulse, phase on the unit circle, command."""
-        imp = self.case.impulse
+        imp = self.case.impulse or Impulse(0.0, 0.0, self.case.warmup_s)
         pr = preset.protocol
         ix_w = pr.impulse_scale * max(abs(v) for v in pr.ix_range_nsec) or 1.0
         iy_w = pr.impulse_scale * max(abs(v) for v in pr.iy_range_nsec) or 1.0
@@ -86,9 +93,29 @@ class CampaignCase:
                          self.case.command[0] / vx_w, self.case.command[2] / wz_w])
 
 
+#: The stream the undisturbed cases' commands are drawn from: default_rng((seed, this)).
+UNDISTURBED_STREAM = 17
+
+
+def undisturbed_cases(n: int, seed: int, preset: TrainerPreset) -> list[Case]:
+    """``n`` cases without a disturbance: commands uniform in the protocol's v_x and omega_z ranges, every
+    fourth (indices 0, 4, 8, ...) standing (zero command); ``duration_s`` of trotting after the warm-up."""
+    pr = preset.protocol
+    u = np.random.default_rng((int(seed), UNDISTURBED_STREAM)).random((n, 2))
+    out = []
+    for k, (a, b) in enumerate(u):
+        vx = 0.0 if k % 4 == 0 else pr.vx_range_mps[0] + a * (pr.vx_range_mps[1] - pr.vx_range_mps[0])
+        wz = 0.0 if k % 4 == 0 else pr.wz_range_radps[0] + b * (pr.wz_range_radps[1] - pr.wz_range_radps[0])
+        out.append(Case(command=(float(vx), 0.0, float(wz)), warmup_s=pr.warmup_s, duration_s=pr.duration_s,
+                        run_seed=(int(seed), preset.n_cases + k)))
+    return out
+
+
 def sample_campaign(preset: TrainerPreset, seed: int) -> list[CampaignCase]:
-    """The preset's cases, deterministic in ``seed``, in sampling order (index = position)."""
-    return [CampaignCase(i, c) for i, c in enumerate(sample_cases(preset.n_cases, seed, preset.protocol))]
+    """The preset's cases, deterministic in ``seed``, in sampling order (index = position): the ``n_cases``
+    pushes of its protocol, then its ``undisturbed_cases``."""
+    cases = sample_cases(preset.n_cases, seed, preset.protocol) + undisturbed_cases(preset.undisturbed_cases, seed, preset)
+    return [CampaignCase(i, c) for i, c in enumerate(cases)]
 
 
 def make_waves(cases: Sequence[CampaignCase], wave_size: int) -> list[list[CampaignCase]]:
@@ -204,9 +231,15 @@ def _drive(steps: Generator[list[np.ndarray], list[float], Any], costs_of: Calla
 
 def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, max_evals: int, patience: int,
                     min_improvement: float, seed: int, initial_cost: float,
-                    abort: Callable[[], bool] | None = None) -> Generator[list[np.ndarray], list[float], tuple]:
+                    abort: Callable[[], bool] | None = None, min_sigma: float = 0.0,
+                    solution: str = "best") -> Generator[list[np.ndarray], list[float], tuple]:
     """:func:`optimise` as a generator: yields each batch of candidates (the warm start, then each
-    generation), is sent their costs, returns (best x, best cost, history)."""
+    generation), is sent their costs, returns (solution x, its cost, history).
+
+    ``solution`` "best" returns the best sample; "mean" evaluates CMA-ES's final distribution mean (one
+    more rollout) and returns it where it beats ``initial_cost`` (else x = 0): on a rugged cost the best
+    sample is the luckiest dip, the mean the optimum of the cost smoothed at the search's scale, which
+    ``min_sigma`` (cma's ``minstd``) keeps from shrinking below the ruggedness."""
     import cma
 
     dim = x0.size
@@ -219,6 +252,10 @@ def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, m
         history.append(best_f)
     opts = {"popsize": popsize, "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9, "bounds": [-bound, bound],
             "maxfevals": max_evals, "CMA_diagonal": False}
+    if min_sigma > 0:
+        opts["minstd"] = min_sigma
+    if solution not in ("best", "mean"):
+        raise ValueError(f"solution must be 'best' or 'mean', got {solution!r}")
     es = cma.CMAEvolutionStrategy(np.clip(x0, -0.9 * bound, 0.9 * bound).tolist(), sigma0, opts)
     # cma samples from numpy's global random state (seeded above): keep this search's own state, so that
     # searches run side by side (solve_cases) draw what each draws alone
@@ -253,6 +290,14 @@ def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, m
             stale += 1
             if stale >= patience:
                 break
+    if solution == "mean":
+        mean = np.clip(np.asarray(es.result.xfavorite, dtype=float), -bound, bound)
+        f_mean = (yield [mean])[0]
+        if f_mean < initial_cost:
+            best_x, best_f = mean, f_mean
+        else:
+            best_x, best_f = np.zeros(dim), float(initial_cost)
+        history.append(best_f)
     return best_x, best_f, history
 
 
@@ -289,6 +334,29 @@ def _prune_steps(x: np.ndarray, f: float, tolerance: float,
         if ft <= f + tolerance * abs(f):
             x, f = trial, ft
     return x, f
+
+
+#: Where robust_variants puts the copies of a case: (impulse magnitude, onset) offsets in units of the
+#: preset's robust_impulse_frac and robust_time_s (a fixed pattern, so the objective is deterministic).
+VARIANT_OFFSETS = ((1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (0.5, 0.0), (-0.5, 0.0), (0.0, 0.5),
+                   (0.0, -0.5))
+
+
+def robust_variants(case: Case, preset: TrainerPreset) -> list[Case]:
+    """``case`` and ``preset.robust_variants - 1`` copies with the impulse scaled and shifted
+    (:data:`VARIANT_OFFSETS`); cases without an impulse have no copies (their mean is the case)."""
+    k = preset.robust_variants
+    if k > len(VARIANT_OFFSETS) + 1:
+        raise ValueError(f"robust_variants must be <= {len(VARIANT_OFFSETS) + 1}, got {k}")
+    out = [case]
+    if case.impulse is None:
+        return out
+    for du, dt in VARIANT_OFFSETS[:k - 1]:
+        f = 1.0 + du * preset.robust_impulse_frac
+        imp = case.impulse
+        out.append(replace(case, impulse=replace(imp, ix_nsec=imp.ix_nsec * f, iy_nsec=imp.iy_nsec * f,
+                                                  time_s=imp.time_s + dt * preset.robust_time_s)))
+    return out
 
 
 def solve_case(task: CaseTask) -> CaseResult:
@@ -347,19 +415,24 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         rollout_s += sum(r.wall_time_s for r in results)
         return results
 
-    base = counted((yield [(opt_case, base_pol)]))[0]
+    variants = robust_variants(opt_case, p)
+    bases = counted((yield [(v, base_pol) for v in variants]))
+    base = bases[0]
+    base_cost = float(np.mean([r.cost for r in bases]))  # the objective at x = 0
     first_event = max(0, base.first_window_swing_event - p.events_before_impact)
 
     def costed(inner: Generator) -> Generator[list, list, Any]:
         """An optimiser's steps (candidates in, costs out) as rollout jobs: eq. (9) plus a small quadratic
         penalty, so that corrections that do not pay are driven back to zero and the dataset does not
         learn the optimiser's noise."""
+        k = len(variants)
         try:
             xs = next(inner)
             while True:
-                results = counted((yield [(opt_case, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event))
-                                          for x in xs]))
-                xs = inner.send([float(r.cost) + p.correction_penalty * float(x @ x) for x, r in zip(xs, results)])
+                results = counted((yield [(v, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event))
+                                          for x in xs for v in variants]))
+                xs = inner.send([float(np.mean([r.cost for r in results[i * k:(i + 1) * k]]))
+                                 + p.correction_penalty * float(x @ x) for i, x in enumerate(xs)])
         except StopIteration as stop:
             return stop.value
 
@@ -369,7 +442,8 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
     sigma = p.sigma_cold_m if task.x0 is None else p.sigma_warm_m
     best_x, best_f, history = yield from costed(_optimise_steps(
         x0, sigma, p.correction_bound_m, p.popsize, p.max_evals, p.patience_generations, p.min_improvement,
-        task.seed * 100003 + task.index, base.cost, abort=lambda: os.getppid() != parent))
+        task.seed * 100003 + task.index, base_cost, abort=lambda: os.getppid() != parent,
+        min_sigma=p.min_sigma_m, solution=p.solution))
     if p.prune_tolerance > 0 and np.any(best_x != 0):
         best_x, best_f = yield from costed(_prune_steps(best_x, best_f, p.prune_tolerance, history))
     policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
@@ -388,13 +462,13 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         best_x = np.zeros_like(best_x)
         policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
         final = full_ip
-    imp = case.impulse
+    imp = case.impulse or Impulse(0.0, 0.0, case.window_start_s)  # an undisturbed case: no impulse
     result = CaseResult(
         index=task.index, ix_nsec=imp.ix_nsec, iy_nsec=imp.iy_nsec, impulse_time_s=imp.time_s,
         vx_mps=case.command[0], wz_radps=case.command[2],
         impulse_cycle_phase=float(base.impulse_cycle_phase if base.impulse_cycle_phase is not None else float("nan")),
         warm=task.x0 is not None, first_event=first_event, corrections=best_x.reshape(-1, 2).tolist(),
-        ip_cost_opt=float(base.cost), best_cost_opt=float(best_f), ip_cost=float(full_ip.cost), cost=float(final.cost),
+        ip_cost_opt=base_cost, best_cost_opt=float(best_f), ip_cost=float(full_ip.cost), cost=float(final.cost),
         ip_failed=bool(full_ip.failed), failed=bool(final.failed), failure_reason=final.failure_reason or "",
         evaluations=len(history), evals_to_95=evals_to_fraction(history), rollouts=rollouts,
         wall_s=0.0, rollout_s=rollout_s, history=[float(h) for h in history])

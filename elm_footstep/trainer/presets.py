@@ -36,6 +36,10 @@ class TrainerPreset:
     # docs/calibration.md); its duration_s is the recorded (and finally costed) window after the impulse
     n_cases: int = 880
     protocol: ProtocolParameters = field(default_factory=ProtocolParameters)
+    #: cases without a disturbance besides the n_cases pushes (trainer.campaign.sample_campaign): trotting
+    #: at commands drawn from the protocol's range, one in four standing (zero command); their optimised
+    #: footholds teach the map what to do when nothing happens (0 = none)
+    undisturbed_cases: int = 0
     # ---- what is optimised
     n_events: int = 8  # correction vectors (2 numbers each): consecutive swing events
     events_before_impact: int = 2  # of which this many start before the impulse (the swings under way at impact)
@@ -63,6 +67,17 @@ class TrainerPreset:
     max_evals: int = 200  # rollouts per case at most
     patience_generations: int = 5  # stop after this many generations without a relative improvement of min_improvement
     min_improvement: float = 0.002
+    #: what a case's optimisation returns: "best" (CMA-ES's best sample) or "mean" (its final distribution
+    #: mean, trainer.campaign._optimise_steps: on the rugged eq. (9) cost the best sample is the luckiest
+    #: dip, which no state -> foothold map can learn)
+    solution: str = "best"
+    min_sigma_m: float = 0.0  # floor on CMA-ES's step (cma's minstd; 0 = none): the scale the cost is smoothed at
+    #: each candidate's cost is the mean over the case and robust_variants - 1 copies with the impulse's
+    #: magnitude and onset moved by up to robust_impulse_frac and robust_time_s (trainer.campaign
+    #: .robust_variants): an optimum of a neighbourhood of cases, as the learned map has to be
+    robust_variants: int = 1
+    robust_impulse_frac: float = 0.05
+    robust_time_s: float = 0.005
     # initial step sizes: measured on 3 small-preset cases (48 rollouts, no penalty), 0.02 m gained 8-22 %
     # where 0.05 m gained 0-10 % (random 5 cm corrections mostly hurt)
     sigma_cold_m: float = 0.02  # from the IP rule
@@ -96,7 +111,16 @@ class TrainerPreset:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"preset {self.name!r}: {name} must be an integer >= 1, got {v!r}")
-        for name in ("n_cases", "n_events", "popsize", "max_evals", "patience_generations", "wave_size",
+        if self.solution not in ("best", "mean"):
+            raise ValueError(f"preset {self.name!r}: solution must be best or mean, got {self.solution!r}")
+        if not (math.isfinite(self.min_sigma_m) and 0 <= self.min_sigma_m < self.correction_bound_m):
+            raise ValueError(f"preset {self.name!r}: min_sigma_m must lie in [0, correction_bound_m)")
+        if not (0 <= self.robust_impulse_frac < 0.5 and 0 <= self.robust_time_s <= 0.1):
+            raise ValueError(f"preset {self.name!r}: robust_impulse_frac must lie in [0, 0.5), robust_time_s in [0, 0.1] s")
+        if not isinstance(self.undisturbed_cases, int) or isinstance(self.undisturbed_cases, bool) \
+                or self.undisturbed_cases < 0:
+            raise ValueError(f"preset {self.name!r}: undisturbed_cases must be an integer >= 0")
+        for name in ("robust_variants", "n_cases", "n_events", "popsize", "max_evals", "patience_generations", "wave_size",
                      "neighbours", "n_sigmoid", "n_kernels"):
             positive_int(name)
         if not (0 <= self.events_before_impact <= self.n_events):

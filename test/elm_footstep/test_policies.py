@@ -53,7 +53,18 @@ def test_offset_wraps_any_policy():
         make_policy("offset:0:0:0:offset:0:0:0:ip")
 
 
+def test_gated_wraps_any_policy():
+    from sim_bridge import DisturbanceGatedPolicy
+
+    pol = make_policy("gated:0.3:0.6:offset:0.05:0:0:ip")
+    assert isinstance(pol, DisturbanceGatedPolicy) and (pol.low_mps, pol.high_mps) == (0.3, 0.6)
+    assert isinstance(pol.base, StanceOffsetPolicy) and pol.base.outward_m == 0.05
+    with pytest.raises(ValueError, match="a gate around a gate"):
+        make_policy("gated:0.3:0.6:gated:0.1:0.2:ip")
+
+
 @pytest.mark.parametrize("bad, says", [
+    ("gated:0.3:ip", "2 arguments"), ("gated:0.6:0.3:ip", "LOW_MPS < HIGH_MPS"),
     ("", "a foothold policy name is needed"), ("ip:1.1", "use ip or ip:GAIN:CLAMP_M"),
     ("ip:1.1:0", "clamp must be > 0"), ("ip-stance:0.1:0:0:1", "4 arguments"),
     ("ip-stance:0.9:0:0:1:1", "outward_m"), ("ip-random:x", "could not convert"),

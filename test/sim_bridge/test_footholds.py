@@ -207,3 +207,27 @@ def test_stance_offset_policy_widens_the_stance_symmetrically():
     from sim_bridge import Case
     res = sim.run(Case(command=(0.3, 0.0, 0.0), warmup_s=0.5, duration_s=0.5))
     assert not res.failed
+
+
+def test_disturbance_gated_policy_blends_from_the_ip_rule_to_its_policy():
+    """Below low_mps of velocity error the gate gives the IP rule's footholds exactly, above high_mps its
+    policy's, linearly in between; an undisturbed trot stays below the gate, so its rollout is the IP
+    rule's bit for bit."""
+    from sim_bridge import Case, DisturbanceGatedPolicy, Simulation, StanceOffsetPolicy
+
+    st = make_state()  # v_ref - v* = (0.6 - 0.4, 0.0): e = 0.2 m/s for leg 0
+    ip, wide = InvertedPendulumPolicy(), StanceOffsetPolicy(0.1)
+    assert DisturbanceGatedPolicy.disturbance_mps(st, 0) == pytest.approx(0.2, abs=1e-12)
+    closed = DisturbanceGatedPolicy(wide, 0.25, 0.5)
+    assert closed.foothold_xy(st, 0) == ip.foothold_xy(st, 0)
+    assert DisturbanceGatedPolicy(wide, 0.0, 0.15).foothold_xy(st, 0) == wide.foothold_xy(st, 0)
+    half = DisturbanceGatedPolicy(wide, 0.1, 0.3)  # g = 0.5
+    np.testing.assert_allclose(half.foothold(st, 0), 0.5 * (ip.foothold(st, 0) + wide.foothold(st, 0)), atol=1e-12)
+    for lo, hi in ((0.3, 0.3), (-0.1, 0.2), (float("nan"), 1.0)):
+        with pytest.raises(ValueError, match="low_mps < high_mps"):
+            DisturbanceGatedPolicy(wide, lo, hi)
+    case = Case(command=(0.4, 0.0, 0.2), warmup_s=1.0, duration_s=1.5)
+    gated = Simulation(policy=DisturbanceGatedPolicy(wide, 0.35, 0.7)).run(case)
+    plain = Simulation(policy=InvertedPendulumPolicy()).run(case)
+    assert (gated.cost, gated.failed) == (plain.cost, plain.failed)
+    assert Simulation(policy=wide).run(case).cost != plain.cost  # the policy inside does differ

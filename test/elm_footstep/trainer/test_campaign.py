@@ -124,3 +124,62 @@ def test_cases_optimised_together_are_those_optimised_alone(tmp_path):
         assert got.corrections == alone.corrections and got.history == alone.history
         assert (got.cost, got.ip_cost, got.best_cost_opt, got.rollouts) == (alone.cost, alone.ip_cost,
                                                                             alone.best_cost_opt, alone.rollouts)
+
+
+def test_undisturbed_cases_follow_the_pushes_and_are_optimised(tmp_path):
+    """undisturbed_cases adds cases without an impulse after the n_cases pushes (which stay the cases they
+    were), every fourth standing, commands within the protocol's range; the optimiser solves them."""
+    from dataclasses import replace
+
+    from elm_footstep.trainer import load_preset
+    from elm_footstep.trainer.campaign import CaseTask, sample_campaign, solve_case
+
+    preset = replace(load_preset("tiny"), n_cases=3, max_evals=5, popsize=3)
+    pushes = sample_campaign(preset, seed=4)
+    both = sample_campaign(replace(preset, undisturbed_cases=5), seed=4)
+    assert [c.case for c in both[:3]] == [c.case for c in pushes]
+    quiet = both[3:]
+    assert [c.index for c in quiet] == [3, 4, 5, 6, 7] and all(c.case.impulse is None for c in quiet)
+    assert quiet[0].case.command == (0.0, 0.0, 0.0) and quiet[4].case.command == (0.0, 0.0, 0.0)
+    pr = preset.protocol
+    for c in quiet[1:4]:
+        vx, _, wz = c.case.command
+        assert pr.vx_range_mps[0] <= vx <= pr.vx_range_mps[1] and pr.wz_range_radps[0] <= wz <= pr.wz_range_radps[1]
+        assert vx != 0.0
+    assert all(len(c.key(preset)) == 6 for c in quiet)
+    res = solve_case(CaseTask(str(tmp_path), quiet[1].index, quiet[1].case, replace(preset, undisturbed_cases=5),
+                              4, None, record_bag=False))
+    assert (res.ix_nsec, res.iy_nsec) == (0.0, 0.0) and not res.failed and res.cost <= res.ip_cost
+
+
+def test_robust_objective_and_mean_solution(tmp_path):
+    """robust_variants costs each candidate on the case and copies with the impulse scaled and moved (the
+    mean of those rollouts is the objective: at x = 0 the base's mean cost); solution "mean" returns
+    CMA-ES's final mean, costed once more, or zero where it does not beat the base."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from elm_footstep.trainer import load_preset
+    from elm_footstep.trainer.campaign import CaseTask, robust_variants, sample_campaign, solve_case
+    from elm_footstep.worker import current
+
+    preset = replace(load_preset("tiny"), n_cases=1, max_evals=4, popsize=3, robust_variants=3,
+                     robust_impulse_frac=0.1, robust_time_s=0.004)
+    case = sample_campaign(preset, seed=5)[0].case
+    copies = robust_variants(case, preset)
+    assert copies[0] == case and len(copies) == 3
+    assert copies[1].impulse.ix_nsec == case.impulse.ix_nsec * 1.1 and copies[1].impulse.time_s == case.impulse.time_s + 0.004
+    assert copies[2].impulse.iy_nsec == case.impulse.iy_nsec * 0.9 and copies[2].impulse.time_s == case.impulse.time_s - 0.004
+    assert robust_variants(replace(case, impulse=None), preset) == [replace(case, impulse=None)]
+    task = CaseTask(str(tmp_path), 0, case, preset, 5, None, record_bag=False)
+    res = solve_case(task)
+    opt_copies = robust_variants(replace(case, duration_s=preset.opt_duration_s), preset)
+    base = current().run_many([(c, "ip") for c in opt_copies])
+    assert res.ip_cost_opt == float(np.mean([r.cost for r in base]))
+    assert res.rollouts >= 3 * 4  # every candidate on the three copies
+    mean = solve_case(replace(task, preset=replace(preset, solution="mean", min_sigma_m=0.004)))
+    assert len(mean.history) == len(res.history) + 1  # the mean's own rollouts
+    assert mean.best_cost_opt <= mean.ip_cost_opt
+    with pytest.raises(ValueError, match="solution"):
+        replace(preset, solution="median")

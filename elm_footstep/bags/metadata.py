@@ -53,10 +53,17 @@ class _NoAliasLoader(yaml.SafeLoader):
 
 
 def load_yaml(text: str) -> Any:
-    """``yaml.safe_load`` of bag metadata, refusing aliases (raises yaml.YAMLError)."""
+    """``yaml.safe_load`` of bag metadata, refusing aliases (raises yaml.YAMLError, also for a scalar
+    that PyYAML's safe constructors fail to build: they raise ValueError for ``2001-13-45``,
+    ``!!float abc`` or an integer of more than 4,300 digits, AttributeError for ``!!timestamp x``...)."""
     loader = _NoAliasLoader(text)  # what yaml.safe_load does, with this SafeLoader subclass
     try:
         return loader.get_single_data()
+    except yaml.YAMLError:
+        raise
+    except (ValueError, TypeError, AttributeError, OverflowError, IndexError, KeyError) as exc:
+        raise yaml.constructor.ConstructorError(
+            None, None, f"a value cannot be built: {type(exc).__name__}: {exc}") from None
     finally:
         loader.dispose()
 
@@ -266,5 +273,6 @@ def read_metadata(path: Path) -> BagInfo:
         )
     except BagFormatError:
         raise
-    except (KeyError, TypeError, ValueError) as exc:
+    except (KeyError, TypeError, ValueError, AttributeError, IndexError, OverflowError) as exc:
+        # a field of another type (a list for a mapping: AttributeError; .inf for an integer: OverflowError)
         raise BagFormatError(f"{path} is not rosbag2 metadata: {type(exc).__name__}: {exc}") from None

@@ -76,9 +76,9 @@ class Graph:
     def _on_odom(self, msg: Any) -> None:
         self.odom = msg
 
-    def start(self, node: str, *args: str) -> NodeProcess:
+    def start(self, node: str, *args: str, preexec_fn: Callable[[], None] | None = None) -> NodeProcess:
         n = sum(p.name == node for p in self.procs)
-        proc = NodeProcess(node, list(args), self.env, self.workdir / f"{node}_{n}")
+        proc = NodeProcess(node, list(args), self.env, self.workdir / f"{node}_{n}", preexec_fn=preexec_fn)
         self.procs.append(proc)
         return proc
 
@@ -392,6 +392,67 @@ def recorder_signalled(workdir: Path, signals: Sequence[int] = (signal.SIGINT, s
     survived, logs = g.run(body, fig, 0)
     summary = ", ".join(f"{k}: {v}" for k, v in fig.items() if k.endswith(("_exit", "_messages")) or k == "error")
     return Outcome("recorder signalled", len(signals), survived, fig, summary, logs)
+
+
+def file_size_limit(limit_bytes: int) -> Callable[[], None]:
+    """A ``preexec_fn`` giving a process a file-size limit (RLIMIT_FSIZE) with SIGXFSZ ignored, so a
+    write past it fails with EFBIG, as one on a full disk fails with ENOSPC."""
+    def apply() -> None:  # in the child, before exec: both survive it
+        import resource
+
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+        resource.setrlimit(resource.RLIMIT_FSIZE, (limit_bytes, limit_bytes))
+    return apply
+
+
+def recorder_disk_full(workdir: Path, limit_bytes: int = 60_000, rate_hz: float = 400.0,
+                       max_messages: int = 5000) -> Outcome:
+    """The recorder's disk fills while it records a ``rate_hz`` stream (a file-size limit of
+    ``limit_bytes``: its writes fail with EFBIG). It must stop recording by itself, say so, finish a
+    bag of what reached the disk (no ``.partial``; read without damage, strictly; metadata.yaml
+    counting exactly the messages in it, some but not all of those sent, in order) and exit 1."""
+    from sensor_msgs.msg import JointState
+
+    from elm_footstep.bags import BagError, BagReader, partial_path, read_metadata
+
+    g = Graph(workdir)
+    bag = Path(workdir) / "full"
+    fig: dict[str, Any] = {"limit_bytes": limit_bytes}
+
+    def body() -> bool:
+        rec = g.start("record", "-p", f"output:={bag}", "-p", "topics:=['/joint_states:sensor_msgs/msg/JointState']",
+                      "-p", "chunk_size:=4096", "-p", "flush_period_s:=0.2", preexec_fn=file_size_limit(limit_bytes))
+        pub = g.ros.node.create_publisher(JointState, "/joint_states", 1000)
+        g.until(lambda: pub.get_subscription_count() > 0, 60, "the recorder to subscribe")
+        g.spin(1.0)
+        sent = 0
+        while sent < max_messages and rec.alive():
+            pub.publish(JointState(name=["LF_HAA"] * 12, position=[float(sent)] * 12))
+            sent += 1
+            g.spin(1.0 / rate_hz)
+        fig["sent"] = sent
+        fig["stopped_by_itself"] = sent < max_messages
+        code = fig["exit"] = rec.wait(30)  # None: still running
+        out = rec.output()
+        fig["said_so"] = "cannot write the bag" in out and "recording stopped" in out
+        fig["partial_left"] = partial_path(bag).exists()
+        try:
+            positions = [m.message.position[0] for m in BagReader(bag).messages()]  # strict: damage raises
+            fig["metadata_count"] = read_metadata(bag / "metadata.yaml").message_count
+            fig["readable"] = True
+        except BagError as exc:
+            positions, fig["readable"], fig["error"] = [], False, str(exc)
+        fig["kept"] = len(positions)
+        in_order = all(a < b for a, b in zip(positions, positions[1:]))  # each once, in order
+        return bool(code == 1 and fig["stopped_by_itself"] and fig["said_so"] and not fig["partial_left"]
+                    and fig["readable"] and in_order and 0 < len(positions) == fig["metadata_count"] < sent)
+
+    survived, logs = g.run(body, fig, False)
+    summary = (f"exit {fig.get('exit')}; a finished bag of {fig.get('kept', 0)} of {fig.get('sent', 0)} messages "
+               f"(the chunk that did not fit lost), read strictly, metadata.yaml counting "
+               f"{fig.get('metadata_count', '?')}" + (f" ({fig['error']})" if "error" in fig else ""))
+    return Outcome(f"recorder on a full disk (file-size limit {limit_bytes // 1000} kB: writes fail with EFBIG)",
+                   1, int(survived), fig, summary, logs)
 
 
 # ---------------------------------------------------------------------------------- bags

@@ -3,9 +3,11 @@ input reader, and hold the policy node and the sim bridge under load; print what
 
 Faults (``elm_footstep.bench.fault_scenarios``, the same the tests assert on): the policy node
 killed while trotting, the sim bridge killed, cmd_vel publishers that come and go and flood at
-1 kHz, the recorder signalled at random moments, bags cut at random bytes, the trainer killed at
-random moments. Bad input (``elm_footstep.bench.fuzz_targets``): hypothesis inputs to the model
-loaders, the bag reader, the feature map, parameter files and path parameters. Load: the policy
+1 kHz, the recorder signalled at random moments, the recorder's disk full (a file-size limit), bags
+cut at random bytes, the trainer killed at random moments. Bad input
+(``elm_footstep.bench.fuzz_targets``): hypothesis inputs to the model loaders, the bag reader, the
+feature map, parameter files and path parameters (mutations of good files and values), and generated
+CDR schemas, bag metadata documents and message stamps. Load: the policy
 node under 1 kHz state input on reliable QoS (lost, p99 latency, resident memory growth) and the sim
 bridge at its highest rate (``rate_factor`` 0: as fast as possible) for minutes of simulated time
 (memory growth, /clock monotonic); the policy row also runs with the default queue and with one core
@@ -23,7 +25,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-CHECKS = ("policy", "sim", "cmd_vel", "recorder", "bags", "trainer", "fuzz", "policy_load", "sim_load")
+CHECKS = ("policy", "sim", "cmd_vel", "recorder", "disk_full", "bags", "trainer", "fuzz", "policy_load", "sim_load")
 RSS_LIMIT_MB = 10.0
 
 
@@ -250,6 +252,8 @@ def run(args: argparse.Namespace) -> int:
             fault("cmd_vel", lambda d: F.cmd_vel_chaos(d, flood_s=2.0 if q else 10.0))
         if "recorder" in only:
             fault("recorder", lambda d: F.recorder_signalled(d, seed=0) if q else _recorder_seeds(F, d))
+        if "disk_full" in only:
+            fault("disk_full", lambda d: F.recorder_disk_full(d))
         if "bags" in only:
             fault("bags", lambda d: F.truncated_bags(d, offsets=10 if q else 100))
         if "trainer" in only:

@@ -53,7 +53,9 @@ def private_domain_id() -> int:
 class NodeProcess:
     """One node process; ``stop()`` sends SIGINT and waits (then kills)."""
 
-    def __init__(self, node: str, ros_args: Sequence[str], env: dict[str, str], log_dir: Path) -> None:
+    def __init__(self, node: str, ros_args: Sequence[str], env: dict[str, str], log_dir: Path,
+                 preexec_fn: Callable[[], None] | None = None) -> None:
+        """``preexec_fn``: run in the child before the node starts (a resource limit, signal dispositions)."""
         module = NODE_MODULES.get(node, node)
         self.name = node
         log_dir.mkdir(parents=True, exist_ok=True)
@@ -63,7 +65,7 @@ class NodeProcess:
         if ros_args:
             cmd += ["--ros-args", *ros_args]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,
-                                     stdin=subprocess.DEVNULL)
+                                     stdin=subprocess.DEVNULL, preexec_fn=preexec_fn)
 
     def alive(self) -> bool:
         return self.proc.poll() is None

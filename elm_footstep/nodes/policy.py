@@ -23,6 +23,7 @@ on ``/diagnostics``.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -105,6 +106,42 @@ class StateHalves:
 
 def _stamp_of(msg: Any) -> tuple[int, int]:
     return msg.header.stamp.sec, msg.header.stamp.nanosec
+
+
+class StateAnswerer:
+    """What the policy node does with every state, without ROS: :meth:`answer` gives the serialised
+    footholds of ``policy`` for the fields of a state's two halves (``odom``, ``gait``, as
+    :class:`~elm_footstep.messages.StateFieldReader` reads them), stamped exactly as the state
+    (:class:`~elm_footstep.messages.FootholdsPayload`). One FootholdState, one (4, 2) array
+    (:attr:`xy`, the last footholds) and one payload, refilled for each state."""
+
+    def __init__(self, policy: Any) -> None:
+        import numpy as np
+
+        from elm_footstep import messages as M
+        from elm_footstep.features import StateError, state_from_fields
+        from sim_bridge.footholds import FootholdState
+
+        self.policy = policy
+        self.state = FootholdState()
+        self.xy = np.zeros((4, 2))
+        self._payload = M.FootholdsPayload()
+        self._state_from_fields, self._error, self._all_finite = state_from_fields, StateError, np.isfinite
+
+    def answer(self, time_s: float, odom: tuple, gait: tuple, command: Sequence[float]) -> tuple[bytes, Any]:
+        """(footholds payload, the FootholdState) for the state stamped ``time_s`` (its stamp in seconds)
+        with ``command`` (v_x, v_y, omega_z). StateError for a state that gives no foothold (NaN/inf,
+        wrong sizes, a non-finite answer); ValueError for a stamp no message carries."""
+        sec, nsec, pose, twist = odom
+        st = self._state_from_fields(time_s, pose[:3], (pose[6], pose[3], pose[4], pose[5]), twist[:3], twist[3:],
+                                     gait[2], gait[3], gait[4], command, self.state, tick_floats=True)
+        try:
+            xy = self.policy.footholds(st, out=self.xy)
+        finally:
+            st.clear_tick_floats()
+        if not math.isfinite(xy.sum()) and not self._all_finite(xy).all():  # the sum: 1 us, not 7
+            raise self._error("the policy produced a non-finite foothold")
+        return self._payload.payload_stamped(xy, sec, nsec), st
 
 
 def shipped_model() -> Path | None:

@@ -5,7 +5,6 @@ only when it builds the node.
 """
 from __future__ import annotations
 
-import math
 import sys
 import time
 from typing import Any
@@ -20,12 +19,11 @@ from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
 from elm_footstep import messages as M
-from elm_footstep.features import StateError, state_from_fields
+from elm_footstep.features import StateError
 from elm_footstep.nodes.common import StartupError, Window, declare_parameters, wall_timer
-from elm_footstep.nodes.policy import PARAMS, StateHalves, resolve_policy
+from elm_footstep.nodes.policy import PARAMS, StateAnswerer, StateHalves, resolve_policy
 from elm_footstep.opelm.slfn import single_thread_blas
 from sim_bridge.command import VelocityCommand
-from sim_bridge.footholds import FootholdState
 
 
 class PolicyNode(Node):
@@ -56,9 +54,9 @@ class PolicyNode(Node):
         self._cmd_wall = -1e9
         self.commands_rejected = 0
         self.stale_events = 0
-        self._state = FootholdState()
-        self._footholds = M.FootholdsPayload()  # published serialised: cheaper than a PoseArray object
-        self._xy = np.zeros((4, 2))
+        # the state -> footholds work (ROS-free: elm_footstep.nodes.policy), published serialised
+        self._answerer = StateAnswerer(self.policy)
+        self._xy = self._answerer.xy
         self._latency_us = Window(10_000)
         self.published = 0
         self.rejected = 0
@@ -121,19 +119,10 @@ class PolicyNode(Node):
         stamp, a policy that raises) rejects that state, counted and reported; the node goes on."""
         t0 = time.perf_counter()
         now = time.monotonic()
-        sec, nsec, pose, twist = odom
+        sec, nsec = odom[0], odom[1]
         try:
             time_s = sec + 1e-9 * nsec
-            cmd = self._command_at(time_s, now)
-            st = state_from_fields(time_s, pose[:3], (pose[6], pose[3], pose[4], pose[5]), twist[:3], twist[3:],
-                                   gait[2], gait[3], gait[4], cmd, self._state, tick_floats=True)
-            try:
-                xy = self.policy.footholds(st, out=self._xy)
-            finally:
-                st.clear_tick_floats()
-            if not math.isfinite(xy.sum()) and not np.all(np.isfinite(xy)):  # the sum: 1 us, not 7
-                raise StateError("the policy produced a non-finite foothold")
-            data = self._footholds.payload_stamped(xy, sec, nsec)
+            data, st = self._answerer.answer(time_s, odom, gait, self._command_at(time_s, now))
         except StateError as exc:
             self._reject(exc)
             return

@@ -81,6 +81,30 @@ def test_metadata_listing_a_file_twice_is_refused(tmp_path):
         BagReader(bag)
 
 
+@pytest.mark.parametrize("value", [
+    ".inf", "-.inf", ".nan", "9" * 5000,  # an integer field that int() cannot take: OverflowError, ValueError
+    "2001-13-45", "!!float abc", "!!int abc", "!!timestamp x",  # PyYAML's constructors fail (ValueError, AttributeError)
+    "[1, 2]", "{a: 1}",  # a list or a mapping for a number
+])
+def test_metadata_values_that_do_not_build_are_format_errors(tmp_path, value):
+    """Found by the bench's generated-metadata fuzz target: these escaped as OverflowError, ValueError
+    or AttributeError."""
+    bag = _write_bag(tmp_path / "b")
+    text = _metadata(bag).read_text()
+    assert "  version: 9\n" in text
+    _metadata(bag).write_text(text.replace("  version: 9\n", f"  version: {value}\n"))
+    with pytest.raises(BagFormatError, match="metadata.yaml"):
+        BagReader(bag)
+
+
+@pytest.mark.parametrize("info", ["[1, 2]", "abc", "~", "{topics_with_message_count: [abc]}"])
+def test_metadata_of_the_wrong_shape_is_a_format_error(tmp_path, info):
+    bag = _write_bag(tmp_path / "b")
+    _metadata(bag).write_text(f"rosbag2_bagfile_information: {info}\n")
+    with pytest.raises(BagFormatError, match="metadata.yaml"):
+        BagReader(bag)
+
+
 def test_metadata_that_is_a_fifo_is_refused(tmp_path):
     bag = _write_bag(tmp_path / "b")
     _metadata(bag).unlink()

@@ -3,25 +3,18 @@ fail with EFBIG): it stops recording, finishes a bag of what reached the disk (r
 says so and exits 1; with max_bag_size it splits the bag into several files."""
 from __future__ import annotations
 
-import resource
 import signal
 
 import pytest
 
 from elm_footstep.bags import BagReader, partial_path, read_metadata
+from elm_footstep.bench.fault_scenarios import file_size_limit
 from ros_testing import wait_for
 
 pytestmark = pytest.mark.ros
 rosbags_highlevel = pytest.importorskip("rosbags.highlevel")
 
 TOPICS = "topics:=['/joint_states:sensor_msgs/msg/JointState']"
-
-
-def _file_size_limit(limit: int):
-    def apply() -> None:  # in the child, before exec: both survive it
-        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
-        resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
-    return apply
 
 
 def _publish_until(ctx, rec, n_max: int, stop=lambda: False) -> int:
@@ -43,7 +36,7 @@ def test_recorder_on_a_full_disk_finishes_its_bag_and_exits_1(ros, tmp_path):
     ctx, start, _ = ros
     bag = tmp_path / "full"
     rec = start("elm_footstep.nodes.record", "-p", f"output:={bag}", "-p", TOPICS, "-p", "chunk_size:=4096",
-                "-p", "flush_period_s:=0.2", preexec_fn=_file_size_limit(60_000))
+                "-p", "flush_period_s:=0.2", preexec_fn=file_size_limit(60_000))
     sent = _publish_until(ctx, rec, 5000)
     code = rec.wait(20)
     out = rec.output()
@@ -83,7 +76,7 @@ def test_recorder_whose_disk_fills_while_finishing_exits_1(ros, tmp_path):
     ctx, start, _ = ros
     bag = tmp_path / "late"
     rec = start("elm_footstep.nodes.record", "-p", f"output:={bag}", "-p", TOPICS, "-p", "chunk_size:=10000000",
-                "-p", "flush_period_s:=0.0", preexec_fn=_file_size_limit(20_000))
+                "-p", "flush_period_s:=0.0", preexec_fn=file_size_limit(20_000))
     sent = _publish_until(ctx, rec, 200)
     ctx.spin(0.5)
     rec.signal(signal.SIGINT)

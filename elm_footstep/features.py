@@ -111,8 +111,9 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
         _check_finite("odom angular velocity", (wbx, wby, wbz))
     if len(command) != 3:
         raise StateError(f"command must be (v_x, v_y, omega_z), got {len(command)} values")
-    cvx, cvy, cwz = (float(c) for c in command)
-    _check_finite("command", (cvx, cvy, cwz))
+    cvx, cvy, cwz = float(command[0]), float(command[1]), float(command[2])
+    if not math.isfinite(cvx + cvy + cwz):  # as above
+        _check_finite("command", (cvx, cvy, cwz))
     names = leg_names if leg_names is _LEG_LIST else list(leg_names)
     pos, vel = swing_phase, stance_phase
     if len(names) != 4 or len(pos) != 4 or len(vel) != 4:
@@ -155,7 +156,8 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     flat += stance
     flat += hips
     flat += hip_vel
-    if not all(map(math.isfinite, flat)):  # finite but huge inputs can overflow in the rotations
+    # finite but huge inputs can overflow in the rotations (one sum tells that none did, as above)
+    if not math.isfinite(sum(flat)) and not all(map(math.isfinite, flat)):
         raise StateError("odom values overflow (inf) in the world-frame state")
     flat += st.foot_position_world.ravel().tolist()  # not in the messages: kept as it was
     st.fill_arrays(flat)

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
+from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, footholds_xy4
 
 from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, RIGHT_LEGS, mirror_action, mirror_features
 from .opelm import SLFN
@@ -89,8 +89,9 @@ class SLFNFootholdPolicy(FootholdPolicy):
         a = self.model.predict_rows(X)
         a[:, 1] *= MIRROR_ACTION_Y_4
         if self._base is not None:
-            for leg in range(4):
-                ax, ay = self._base.foothold_xy(state, leg)
+            for leg, (ax, ay) in enumerate(footholds_xy4(self._base, state)):
                 a[leg, 0] += ax
                 a[leg, 1] += ay
-        return np.clip(a, -self.clamp_m, self.clamp_m, out=out)
+        # np.clip's arithmetic (max, then min) without its Python wrapper (about 1 us of a state)
+        a = np.maximum(a, -self.clamp_m, out=a)
+        return np.minimum(a, self.clamp_m, out=a if out is None else out)

@@ -1,6 +1,7 @@
 """Bad input, fuzzed with hypothesis: the model loaders (XML and binary), the bag reader, the message
-→ feature map and path parameters fail only with their typed errors, never hang (a deadline per
-input), and whatever they accept is usable. The targets are elm_footstep.bench.fuzz_targets (the
+→ feature map and path parameters, and generated CDR schemas (through the bag writer and reader), bag
+metadata documents and message stamps (through the policy node's state path) fail only with their
+typed errors, never hang (a deadline per input), and whatever they accept is usable. The targets are elm_footstep.bench.fuzz_targets (the
 same ones `elm-footstep bench faults` counts); node parameter files are fuzzed per node in
 elm_footstep/nodes/test_common.py and bag damage in detail in elm_footstep/bags/test_reader.py."""
 from __future__ import annotations

@@ -163,7 +163,8 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     st.fill_arrays(flat)
     st.base_height_m = pz - terrain_height_m
     st.roll_rad = math.atan2(r21, r22)
-    st.pitch_rad = -math.asin(max(-1.0, min(1.0, r20)))
+    s20 = r20 if r20 < 1.0 else 1.0  # max(-1.0, min(1.0, r20)) without the builtins' calls
+    st.pitch_rad = -math.asin(s20 if s20 > -1.0 else -1.0)
     st.yaw_rad = math.atan2(r10, r00)
     st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = cvx, cvy, cwz
     st.in_swing[:] = [s > 0.0 for s in swing]

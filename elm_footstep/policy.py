@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, footholds_xy4
+from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
 
 from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, RIGHT_LEGS, mirror_action, mirror_features
 from .opelm import SLFN
@@ -89,7 +89,8 @@ class SLFNFootholdPolicy(FootholdPolicy):
         a = self.model.predict_rows(X)
         a[:, 1] *= MIRROR_ACTION_Y_4
         if self._base is not None:
-            for leg, (ax, ay) in enumerate(footholds_xy4(self._base, state)):
+            for leg in range(4):
+                ax, ay = self._base.foothold_xy(state, leg)
                 a[leg, 0] += ax
                 a[leg, 1] += ay
         # np.clip's arithmetic (max, then min) without its Python wrapper (about 1 us of a state)

@@ -247,7 +247,8 @@ class InvertedPendulumPolicy(FootholdPolicy):
         # v_ref in the heading frame
         vhx = cy * vrx + sy * vry
         vhy = -sy * vrx + cy * vry
-        h = max(hip_z - state.terrain_height_m, 0.0)
+        h = hip_z - state.terrain_height_m
+        h = 0.0 if 0.0 > h else h  # max(h, 0.0), NaN kept as max keeps it
         t_pend = math.sqrt(h / state.gravity_mps2)
         half_stance = 0.5 * state.stance_duration_s
         cvx, cvy = state.command_vx_mps, state.command_vy_mps
@@ -255,33 +256,8 @@ class InvertedPendulumPolicy(FootholdPolicy):
         ky = kx if self.lateral_gain is None else self.lateral_gain
         ax = cvx * half_stance + kx * (vhx - cvx) * t_pend
         ay = cvy * half_stance + ky * (vhy - cvy) * t_pend
-        c = self.clamp_m
-        return min(max(ax, -c), c), min(max(ay, -c), c)
-
-    def _rule4(self, state: FootholdState) -> list[tuple[float, float]]:
-        """:meth:`InvertedPendulumPolicy.foothold_xy` of the four legs from the tick floats (set)."""
-        hip, hip_vel, bvx, bvy, cy, sy = state._tick_floats
-        nsy = -sy
-        terrain, g = state.terrain_height_m, state.gravity_mps2
-        half_stance = 0.5 * state.stance_duration_s
-        cvx, cvy = state.command_vx_mps, state.command_vy_mps
-        ffx, ffy = cvx * half_stance, cvy * half_stance
-        kx = self.feedback_gain
-        ky = kx if self.lateral_gain is None else self.lateral_gain
-        c = self.clamp_m
-        nc = -c
-        sqrt = math.sqrt
-        out = []
-        for hv, hp in zip(hip_vel, hip):
-            vrx, vry = 0.5 * (hv[0] + bvx), 0.5 * (hv[1] + bvy)
-            h = hp[2] - terrain
-            t_pend = sqrt((0.0 if 0.0 > h else h) / g)  # max(h, 0.0)
-            ax = ffx + kx * ((cy * vrx + sy * vry) - cvx) * t_pend
-            ay = ffy + ky * ((nsy * vrx + cy * vry) - cvy) * t_pend
-            ax = nc if nc > ax else ax  # min(max(ax, -c), c), NaN kept as max and min keep it
-            ay = nc if nc > ay else ay
-            out.append((c if c < ax else ax, c if c < ay else ay))
-        return out
+        c, nc = self.clamp_m, -self.clamp_m  # min(max(v, -c), c) of each, NaN kept as they keep it (c >= 0)
+        return nc if nc > ax else (c if c < ax else ax), nc if nc > ay else (c if c < ay else ay)
 
 
 class EstimatedStateIPPolicy(FootholdPolicy):
@@ -404,18 +380,13 @@ class StanceOffsetPolicy(FootholdPolicy):
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))
 
-    def _offsets4(self) -> tuple[list[float], list[float]]:
-        """The offsets :meth:`foothold_xy` adds, per leg: (x of the four legs, y of the four legs)."""
-        return ([self.forward_front_m if leg in FRONT_LEGS else self.forward_hind_m for leg in range(4)],
-                [-self.outward_m if leg in RIGHT_LEGS else self.outward_m for leg in range(4)])
-
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
         base = _base_caller(self)
         ax, ay = base(state, leg)
         ay += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
         ax += self.forward_front_m if leg in FRONT_LEGS else self.forward_hind_m
-        c = self.clamp_m
-        return min(max(ax, -c), c), min(max(ay, -c), c)
+        c, nc = self.clamp_m, -self.clamp_m  # min(max(v, -c), c) of each, NaN kept as they keep it (c >= 0)
+        return nc if nc > ax else (c if c < ax else ax), nc if nc > ay else (c if c < ay else ay)
 
 
 #: The numbers of a stance rule (:func:`stance_rule`), in order.
@@ -452,11 +423,6 @@ class CorrectedPolicy(FootholdPolicy):
         if 0 <= k < len(self.corrections):
             a = a + self.corrections[k]
         return a
-
-    def _offsets4(self) -> tuple[list[float], list[float]]:
-        """The offsets :meth:`foothold_xy` adds, per leg: (x of the four legs, y of the four legs)."""
-        return ([self.forward_front_m if leg in FRONT_LEGS else self.forward_hind_m for leg in range(4)],
-                [-self.outward_m if leg in RIGHT_LEGS else self.outward_m for leg in range(4)])
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
         base = _base_caller(self)
@@ -527,33 +493,6 @@ class ExternalPolicy(FootholdPolicy):
 
     def start_run(self, run_seed: tuple[int, ...]) -> None:
         self.fallback.start_run(run_seed)
-
-
-def footholds_xy4(policy: FootholdPolicy, state: FootholdState) -> list[tuple[float, float]]:
-    """``[policy.foothold_xy(state, leg) for leg in range(4)]``, the same floats, with the IP rule and
-    a stance offset around it (the shipped model's base) computed for the four legs in one pass while
-    the state's tick floats are set: the terms common to the legs once, each leg's with the very
-    operations of :meth:`InvertedPendulumPolicy.rule` (the policy node's path: ~4 us instead of ~14).
-    Any other policy, a subclass or a policy whose methods are replaced on the instance, is asked
-    leg by leg."""
-    kind = type(policy)
-    if (kind is InvertedPendulumPolicy or kind is StanceOffsetPolicy) and state._tick_floats is not None \
-            and "foothold_xy" not in policy.__dict__ and "foothold" not in policy.__dict__:
-        if kind is InvertedPendulumPolicy:
-            return policy._rule4(state)
-        base = footholds_xy4(policy.base, state)
-        c = policy.clamp_m
-        nc = -c
-        out = []
-        for (ax, ay), dx, dy in zip(base, *policy._offsets4()):  # StanceOffsetPolicy.foothold_xy's arithmetic
-            ax += dx
-            ay += dy
-            ax = nc if nc > ax else ax  # min(max(ax, -c), c), NaN kept as max and min keep it
-            ay = nc if nc > ay else ay
-            out.append((c if c < ax else ax, c if c < ay else ay))
-        return out
-    fn = policy.foothold_xy
-    return [fn(state, leg) for leg in range(4)]
 
 
 @dataclass

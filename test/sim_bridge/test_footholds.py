@@ -209,66 +209,26 @@ def test_stance_offset_policy_widens_the_stance_symmetrically():
     assert not res.failed
 
 
-def _tick_state(rng, extreme=False):
-    """A state with random hips, velocities, command and terrain, its tick floats set (as the policy
-    node and the controller set them); ``extreme``: also NaN, inf, huge values and a hip below ground."""
-    st = FootholdState()
-    st.gravity_mps2 = 9.81
-    st.stance_duration_s = float(rng.uniform(0.1, 0.6))
-    st.terrain_height_m = float(rng.uniform(-0.1, 0.1))
-    st.command_vx_mps, st.command_vy_mps = (float(v) for v in rng.uniform(-1.5, 1.5, 2))
-    hip = [list(rng.uniform(-0.5, 0.6, 3)) for _ in range(4)]
-    hip_vel = [list(rng.uniform(-3, 3, 3)) for _ in range(4)]
-    bvx, bvy = (float(v) for v in rng.uniform(-2, 2, 2))
-    if extreme:
-        specials = [float("nan"), float("inf"), -float("inf"), 1e300, -1e300, 0.0, -0.0]
-        for rows in (hip, hip_vel):
-            for row in rows:
-                for j in range(3):
-                    if rng.random() < 0.3:
-                        row[j] = specials[rng.integers(len(specials))]
-    yaw = float(rng.uniform(-math.pi, math.pi))
-    st.set_tick_floats((hip, hip_vel, bvx, bvy, math.cos(yaw), math.sin(yaw)))
-    return st
-
-
-def _same_floats(a, b):
-    return [tuple(map(float.hex, map(float, xy))) for xy in a] == [tuple(map(float.hex, map(float, xy))) for xy in b]
-
-
-@pytest.mark.parametrize("extreme", [False, True])
-def test_four_legs_at_once_give_the_very_floats_of_each_leg(extreme):
-    """footholds_xy4 (the policy node's path) is foothold_xy leg by leg, bit for bit, for the IP rule,
-    a stance offset around it (the shipped model's base) and any other policy; NaN stays NaN."""
-    from sim_bridge.footholds import StanceOffsetPolicy, footholds_xy4, stance_rule
-
-    rng = np.random.default_rng(7 + extreme)
-    policies = [InvertedPendulumPolicy(), InvertedPendulumPolicy(feedback_gain=0.8, lateral_gain=1.4, clamp_m=0.3),
-                StanceOffsetPolicy(0.05, forward_front_m=0.02, forward_hind_m=-0.03), stance_rule(0.01, 0.1, -0.1, 1.2, 0.7),
-                StanceOffsetPolicy(0.0, base=CorrectedPolicy(InvertedPendulumPolicy(), np.zeros((4, 2))))]
-    for _ in range(300):
-        st = _tick_state(rng, extreme)
-        for policy in policies:
-            assert _same_floats(footholds_xy4(policy, st), [policy.foothold_xy(st, leg) for leg in range(4)])
-    st.clear_tick_floats()  # no tick floats: leg by leg (the numpy path)
-    st.hip_position_world[:, 2] = 0.4
-    assert _same_floats(footholds_xy4(policies[2], st), [policies[2].foothold_xy(st, leg) for leg in range(4)])
-
-
-def test_four_legs_at_once_never_bypass_an_override():
-    from sim_bridge.footholds import StanceOffsetPolicy, footholds_xy4
-
-    class Shifted(InvertedPendulumPolicy):
-        def foothold_xy(self, state, leg):
-            x, y = super().foothold_xy(state, leg)
-            return x + 1.0, y
-
-    st = _tick_state(np.random.default_rng(0))
-    patched = InvertedPendulumPolicy()
-    patched.foothold_xy = lambda state, leg: (float(leg), 0.0)
-    assert footholds_xy4(patched, st) == [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.0)]
-    shifted = footholds_xy4(Shifted(clamp_m=5.0), st)
-    plain = footholds_xy4(InvertedPendulumPolicy(clamp_m=5.0), st)
-    assert [x for x, _ in shifted] == [x + 1.0 for x, _ in plain]
-    wrapped = StanceOffsetPolicy(0.0, base=patched, clamp_m=5.0)
-    assert footholds_xy4(wrapped, st) == [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (3.0, 0.0)]
+@pytest.mark.parametrize("policy_of", [
+    lambda c: InvertedPendulumPolicy(clamp_m=c),
+    lambda c: __import__("sim_bridge.footholds").footholds.StanceOffsetPolicy(0.0, clamp_m=c,
+                                                                             base=InvertedPendulumPolicy(clamp_m=1e308)),
+])
+def test_clamp_is_min_of_max_bit_for_bit(policy_of):
+    """The rules' clamp (conditional expressions, cheaper than min(max(...)) in the policy node's path)
+    gives min(max(v, -c), c) exactly: NaN stays NaN, -0.0 stays -0.0, inf and huge values are clamped."""
+    rng = np.random.default_rng(3)
+    specials = [float("nan"), float("inf"), -float("inf"), 1e300, -1e300, 0.0, -0.0, 0.25, -0.25]
+    clamped, free = policy_of(0.25), policy_of(1e308)
+    for _ in range(400):
+        st = make_state(float(rng.uniform(-3, 3)))
+        for arr in (st.hip_velocity_world, st.base_linear_velocity_world, st.hip_position_world):
+            arr[...] = rng.uniform(-3, 3, arr.shape)
+            flat = arr.reshape(-1)
+            for j in range(flat.size):
+                if rng.random() < 0.2:
+                    flat[j] = specials[rng.integers(len(specials))]
+        for leg in range(4):
+            got = clamped.foothold_xy(st, leg)
+            want = tuple(min(max(v, -0.25), 0.25) for v in free.foothold_xy(st, leg))
+            assert tuple(map(float.hex, got)) == tuple(map(float.hex, want)), (got, want)

@@ -71,4 +71,5 @@ class VelocityCommand:
         for i in range(3):
             step = rates[i] * dt_s
             d = self.target[i] - self.current[i]
-            self.current[i] += max(-step, min(step, d))
+            d = d if d < step else step  # max(-step, min(step, d)) without the builtins' calls (~0.2 us each)
+            self.current[i] += d if d > -step else -step

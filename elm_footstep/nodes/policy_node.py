@@ -84,7 +84,9 @@ class PolicyNode(Node):
         if now - self._cmd_wall > self.p.cmd_vel_timeout_s and any(c.target):
             c.set(0.0, 0.0, 0.0)
         if self._command_t is not None:
-            c.advance(min(max(t_s - self._command_t, 0.0), 1.0))  # time may restart with the sim bridge
+            dt = t_s - self._command_t  # min(max(dt, 0.0), 1.0): time may restart with the sim bridge
+            dt = 0.0 if 0.0 > dt else dt
+            c.advance(1.0 if 1.0 < dt else dt)
         self._command_t = t_s
         return c.current[0], c.current[1], c.current[2]
 

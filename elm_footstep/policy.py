@@ -93,4 +93,6 @@ class SLFNFootholdPolicy(FootholdPolicy):
                 ax, ay = self._base.foothold_xy(state, leg)
                 a[leg, 0] += ax
                 a[leg, 1] += ay
-        return np.clip(a, -self.clamp_m, self.clamp_m, out=out)
+        # np.clip's arithmetic (max, then min) without its Python wrapper (about 1 us of a state)
+        a = np.maximum(a, -self.clamp_m, out=a)
+        return np.minimum(a, self.clamp_m, out=a if out is None else out)

@@ -247,7 +247,8 @@ class InvertedPendulumPolicy(FootholdPolicy):
         # v_ref in the heading frame
         vhx = cy * vrx + sy * vry
         vhy = -sy * vrx + cy * vry
-        h = max(hip_z - state.terrain_height_m, 0.0)
+        h = hip_z - state.terrain_height_m
+        h = 0.0 if 0.0 > h else h  # max(h, 0.0), NaN kept as max keeps it
         t_pend = math.sqrt(h / state.gravity_mps2)
         half_stance = 0.5 * state.stance_duration_s
         cvx, cvy = state.command_vx_mps, state.command_vy_mps
@@ -255,8 +256,8 @@ class InvertedPendulumPolicy(FootholdPolicy):
         ky = kx if self.lateral_gain is None else self.lateral_gain
         ax = cvx * half_stance + kx * (vhx - cvx) * t_pend
         ay = cvy * half_stance + ky * (vhy - cvy) * t_pend
-        c = self.clamp_m
-        return min(max(ax, -c), c), min(max(ay, -c), c)
+        c, nc = self.clamp_m, -self.clamp_m  # min(max(v, -c), c) of each, NaN kept as they keep it (c >= 0)
+        return nc if nc > ax else (c if c < ax else ax), nc if nc > ay else (c if c < ay else ay)
 
 
 class EstimatedStateIPPolicy(FootholdPolicy):
@@ -384,8 +385,8 @@ class StanceOffsetPolicy(FootholdPolicy):
         ax, ay = base(state, leg)
         ay += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
         ax += self.forward_front_m if leg in FRONT_LEGS else self.forward_hind_m
-        c = self.clamp_m
-        return min(max(ax, -c), c), min(max(ay, -c), c)
+        c, nc = self.clamp_m, -self.clamp_m  # min(max(v, -c), c) of each, NaN kept as they keep it (c >= 0)
+        return nc if nc > ax else (c if c < ax else ax), nc if nc > ay else (c if c < ay else ay)
 
 
 class DisturbanceGatedPolicy(FootholdPolicy):

@@ -231,3 +231,28 @@ def test_disturbance_gated_policy_blends_from_the_ip_rule_to_its_policy():
     plain = Simulation(policy=InvertedPendulumPolicy()).run(case)
     assert (gated.cost, gated.failed) == (plain.cost, plain.failed)
     assert Simulation(policy=wide).run(case).cost != plain.cost  # the policy inside does differ
+
+
+@pytest.mark.parametrize("policy_of", [
+    lambda c: InvertedPendulumPolicy(clamp_m=c),
+    lambda c: __import__("sim_bridge.footholds").footholds.StanceOffsetPolicy(0.0, clamp_m=c,
+                                                                             base=InvertedPendulumPolicy(clamp_m=1e308)),
+])
+def test_clamp_is_min_of_max_bit_for_bit(policy_of):
+    """The rules' clamp (conditional expressions, cheaper than min(max(...)) in the policy node's path)
+    gives min(max(v, -c), c) exactly: NaN stays NaN, -0.0 stays -0.0, inf and huge values are clamped."""
+    rng = np.random.default_rng(3)
+    specials = [float("nan"), float("inf"), -float("inf"), 1e300, -1e300, 0.0, -0.0, 0.25, -0.25]
+    clamped, free = policy_of(0.25), policy_of(1e308)
+    for _ in range(400):
+        st = make_state(float(rng.uniform(-3, 3)))
+        for arr in (st.hip_velocity_world, st.base_linear_velocity_world, st.hip_position_world):
+            arr[...] = rng.uniform(-3, 3, arr.shape)
+            flat = arr.reshape(-1)
+            for j in range(flat.size):
+                if rng.random() < 0.2:
+                    flat[j] = specials[rng.integers(len(specials))]
+        for leg in range(4):
+            got = clamped.foothold_xy(st, leg)
+            want = tuple(min(max(v, -0.25), 0.25) for v in free.foothold_xy(st, leg))
+            assert tuple(map(float.hex, got)) == tuple(map(float.hex, want)), (got, want)

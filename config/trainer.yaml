@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | small_refine | paper
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_robust | small_refine | paper
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -167,6 +167,35 @@
         sigma_warm_m: 0.02
         correction_penalty: 20000.0
         prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # the paper's setting around the plain IP rule (undisturbed, the IP rule's footholds), with optima a
+      # state -> foothold map can learn: each candidate costed on the case and 3 copies with the impulse
+      # +-5 % and its onset +-5 ms (robust_variants; bench optimise on 12 cases of seed 31: repeatability
+      # ratio 0.64 against 0.78 for medium_tuned's single-case objective, neighbour consistency 0.18 against
+      # 0.07), and 80 undisturbed cases (standing and trotting across the command range) beside 240 pushes
+      medium_robust:
+        n_cases: 240
+        undisturbed_cases: 80
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        robust_variants: 4
         n_events: 4
         events_before_impact: 2
         opt_duration_s: 2.5

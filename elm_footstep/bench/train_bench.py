@@ -62,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     model_path = shipped_model()
     policy_name = str(model_path) if model_path is not None else "ip"
     cases = [replace(c.case, duration_s=paper.opt_duration_s)
-             for c in sample_campaign(replace(paper, n_cases=args.rollouts), args.seed)]
+             for c in sample_campaign(replace(paper, n_cases=args.rollouts, undisturbed_cases=0), args.seed)]
     from elm_footstep.trainer.campaign import CASES_PER_TASK
 
     batch = CASES_PER_TASK * paper.popsize
@@ -137,8 +137,12 @@ def run(args: argparse.Namespace) -> int:
     # 4. the paper preset: 880 cases x (rollouts per case) at the measured rate, + bags, + the fit
     evals_frac = float(np.median([r.evaluations / preset.max_evals for r in warm]))
     paper_evals_expected = max(paper.popsize, evals_frac * paper.max_evals)
-    paper_case_s_max = paper.max_evals * rollout_wall + record_s * paper.protocol.duration_s / preset.protocol.duration_s
-    paper_case_s = paper_evals_expected * rollout_wall + record_s * paper.protocol.duration_s / preset.protocol.duration_s
+    # a push case costs each candidate on robust_variants rollouts, an undisturbed case on one
+    record_paper_s = record_s * paper.protocol.duration_s / preset.protocol.duration_s
+    paper_case_s_max = paper.max_evals * paper.robust_variants * rollout_wall + record_paper_s
+    paper_case_s = paper_evals_expected * paper.robust_variants * rollout_wall + record_paper_s
+    quiet_s = paper.undisturbed_cases * (paper_evals_expected * rollout_wall + record_paper_s)
+    quiet_s_max = paper.undisturbed_cases * (paper.max_evals * rollout_wall + record_paper_s)
     # MRSR scales with n x pool x kernels (one pass over H per few steps); the rest (pool, H, QR) with n x pool
     nm = (60000 / args.fit_tuples) * (30000 / args.fit_pool)
     paper_fit_s = mrsr_s * nm * (1000 / args.fit_kernels) + max(fit_s - mrsr_s, 0.0) * nm
@@ -172,12 +176,14 @@ def run(args: argparse.Namespace) -> int:
         "paper_case_s_max_evals": paper_case_s_max,
         "paper_fit_s_estimate": paper_fit_s,
         "paper_estimate_cores": args.cores,
-        "paper_estimate_h": (paper.n_cases * paper_case_s / args.cores + paper_fit_s) / 3600.0,
-        "paper_estimate_h_max_evals": (paper.n_cases * paper_case_s_max / args.cores + paper_fit_s) / 3600.0,
+        "paper_estimate_h": ((paper.n_cases * paper_case_s + quiet_s) / args.cores + paper_fit_s) / 3600.0,
+        "paper_estimate_h_max_evals": ((paper.n_cases * paper_case_s_max + quiet_s_max) / args.cores
+                                       + paper_fit_s) / 3600.0,
     }
     for k, v in figures.items():
         print(f"{k:32s} {v:.4g}" if isinstance(v, float) else f"{k:32s} {v}")
-    print(f"paper preset ({paper.n_cases} cases, <= {paper.max_evals} rollouts of {paper.opt_duration_s:.0f} s each, "
+    print(f"paper preset ({paper.n_cases} cases + {paper.undisturbed_cases} undisturbed, <= {paper.max_evals} "
+          f"candidates x {paper.robust_variants} rollouts of {paper.opt_duration_s:.0f} s each, "
           f"{args.cores} cores): about {figures['paper_estimate_h']:.1f} h expected "
           f"({figures['paper_estimate_h_max_evals']:.1f} h if every case uses its whole budget; target <= 2.5 h on 2 cores); "
           f"the paper: 3 days on 4 cores")

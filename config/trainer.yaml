@@ -237,9 +237,11 @@
         n_sigmoid: 8000
         n_kernels: 500
         eval_cases: 0
-      # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000
+      # the paper: 880 trajectories -> ~60,000 tuples, 30,000 linear + sigmoid kernels -> 1,000; and 88
+      # undisturbed cases (standing and trotting), so the map learns what to do when nothing happens
       paper:
         n_cases: 880
+        undisturbed_cases: 88
         protocol:
           impulse_scale: 3.0
           duration_s: 5.0

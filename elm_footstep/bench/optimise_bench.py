@@ -1,8 +1,8 @@
 """Optimisation quality: can a campaign teach anything? The trainer's per-case optimisation, measured.
 
 Runs :func:`elm_footstep.trainer.campaign.solve_case` (CMA-ES on the base footholds' corrections,
-prune, the full-window check; no bag) on ``--cases`` cases of ``--seed`` drawn from the preset's
-protocol, each case cold (from the base policy, no warm start: the optimiser alone is measured) and
+prune, the full-window check; no bag) on ``--cases`` push cases of ``--seed`` drawn from the preset's
+protocol (a preset's ``undisturbed_cases`` are left out), each case cold (from the base policy, no warm start: the optimiser alone is measured) and
 ``--optimiser-seeds`` times: the case stays fixed and only the optimiser's seed changes (the task's
 ``seed``; CMA-ES is seeded with ``seed * 100003 + index``, optimiser seeds 1..K).
 
@@ -168,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="optimise_bench_") as tmp, \
             ProcessPoolExecutor(max_workers=workers) as pool:
         for preset in presets:
-            cases = sample_campaign(replace(preset, n_cases=args.cases), args.seed)
+            cases = sample_campaign(replace(preset, n_cases=args.cases, undisturbed_cases=0), args.seed)
             tasks = [CaseTask(tmp, c.index, c.case, preset, s, None, record_bag=False) for c in cases for s in seeds]
             log.info("%s: %d cases x %d optimiser seeds = %d optimisations on %d workers", preset.name, len(cases),
                      len(seeds), len(tasks), workers)

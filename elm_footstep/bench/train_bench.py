@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     rate_paper = 1.0 / rollout_wall
 
     # 2. case optimisation, cold then warm (leave-one-out neighbours), on the preset's cases
-    bench_cases = sample_campaign(replace(preset, n_cases=args.cases), args.seed)
+    bench_cases = sample_campaign(replace(preset, n_cases=args.cases, undisturbed_cases=0), args.seed)
     cold, warm = [], []
     with tempfile.TemporaryDirectory(prefix="train_bench_") as tmp:
         for c in bench_cases:

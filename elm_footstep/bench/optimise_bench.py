@@ -17,6 +17,8 @@ Figures, per setting (the first setting's keys plain, the others' as ``setting2_
 - ``repeatability_ratio``: sqrt(mean over cases and coordinates of the sample variance across the
   optimiser seeds) / sqrt(mean over all optima of the squared corrections): 0 = every seed finds the
   same correction, 1 = the spread across seeds is as large as the corrections (the optimum is noise).
+  ``repeatability_ratio_vector1`` ...: the same for each correction vector alone (vector 1: the first
+  corrected swing event).
 - ``neighbour_consistency``: mean cosine similarity between a case's optimum and the optimum of its
   nearest neighbour (among the bench's cases, in the campaign's warm-start key space
   ``CampaignCase.key``), minus the mean cosine similarity over all pairs of cases, per optimiser seed
@@ -112,6 +114,15 @@ def quality_figures(results: list[list[Any]], keys: Any) -> dict[str, float]:
             rand_cos.append(_cosine_pairs(optima[:, s], every))
     nn = float(np.nanmean(nn_cos)) if nn_cos and not np.all(np.isnan(nn_cos)) else float("nan")
     rand = float(np.nanmean(rand_cos)) if rand_cos and not np.all(np.isnan(rand_cos)) else float("nan")
+    # the same ratio per correction vector (swing event k after the first corrected one: 2 coordinates each)
+    by_vector = {}
+    if n_seeds > 1:
+        var = optima.var(axis=1, ddof=1).reshape(n_cases, -1, 2)
+        sq = (optima ** 2).reshape(n_cases, n_seeds, -1, 2)
+        for k in range(var.shape[1]):
+            denom = float(np.sqrt(np.mean(sq[:, :, k])))
+            by_vector[f"repeatability_ratio_vector{k + 1}"] = (float(np.sqrt(np.mean(var[:, k]))) / denom
+                                                              if denom > 0 else float("nan"))
     return {
         "median_cost_reduction": float(np.median(reduction)) if reduction else float("nan"),
         "median_base_cost": float(np.median([r.ip_cost for r in runs])),
@@ -120,6 +131,7 @@ def quality_figures(results: list[list[Any]], keys: Any) -> dict[str, float]:
         "optimised_failures": float(sum(r.failed for r in runs)) / n_seeds,
         "rescue_rate": (sum(not r.failed for r in base_failed) / len(base_failed)) if base_failed else float("nan"),
         "repeatability_ratio": spread / rms if rms > 0 else float("nan"),
+        **by_vector,
         "correction_rms_m": rms,
         "correction_spread_rms_m": spread,
         "zero_optima": float(sum(not np.any(o) for o in optima.reshape(-1, optima.shape[2]))) / len(runs),
@@ -179,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
     differing = [k for k in presets[0].flat() if len({_setting_value(p, k) for p in presets}) > 1]
     shown = ["base", *SHOWN_FIELDS, *[k for k in differing if k not in SHOWN_FIELDS]]
     rows = [(k, *(_setting_value(p, k) for p in presets)) for k in shown]
-    rows += [(k, *(f"{f[k]:.4g}" for f in all_figures)) for k in all_figures[0]]
+    figure_keys = list(dict.fromkeys(k for f in all_figures for k in f))  # settings may differ in n_events
+    rows += [(k, *(f"{f.get(k, float('nan')):.4g}" for f in all_figures)) for k in figure_keys]
     print(f"{args.cases} cases of seed {args.seed}, {len(seeds)} optimiser seeds each, cold starts")
     print(format_table(rows, ("setting / figure", *(p.name for p in presets))))
     figures: dict[str, Any] = {"cases": args.cases, "seed": args.seed, "optimiser_seeds": len(seeds),

@@ -38,6 +38,11 @@ def test_quality_figures_follow_their_definitions():
     h = quality_figures(mixed, keys[:2])
     assert h["rescue_rate"] == 0.5 and h["base_failures"] == 1 and h["zero_optima"] == 0.5
     assert h["median_cost_reduction"] == pytest.approx(0.1)
+    # per correction vector: the first repeatable, the second the optimiser's noise
+    half = [[_result(np.r_[np.sin(3 * k[0] + np.arange(2)), rng.normal(size=2)]) for _ in range(3)] for k in keys]
+    v = quality_figures(half, keys)
+    assert v["repeatability_ratio_vector1"] < 1e-12 and 0.85 < v["repeatability_ratio_vector2"] < 1.15
+    assert v["repeatability_ratio_vector1"] < v["repeatability_ratio"] < v["repeatability_ratio_vector2"]
 
 
 def test_settings_adds_a_variant_of_the_first_preset():

@@ -184,7 +184,9 @@
       # state -> foothold map can learn: each candidate costed on the case and 3 copies with the impulse
       # +-5 % and its onset +-5 ms (robust_variants; bench optimise on 12 cases of seed 31: repeatability
       # ratio 0.64 against 0.78 for medium_tuned's single-case objective, neighbour consistency 0.18 against
-      # 0.07), and 80 undisturbed cases (standing and trotting across the command range) beside 240 pushes
+      # 0.07; on 30 cases around the IP rule, though, 0.91: docs/results.md), and 80 undisturbed cases
+      # (standing and trotting across the command range) beside 240 pushes. Seed 12: per case 56 of 58 IP
+      # failures rescued, the fitted map no better than the IP rule (docs/results.md)
       medium_robust:
         n_cases: 240
         undisturbed_cases: 80

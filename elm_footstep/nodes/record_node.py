@@ -23,6 +23,7 @@ from elm_footstep.nodes.record import (EXIT_WRITE_FAILED, PARAMS, default_output
                                        subscription_policy)
 
 ODOM_TOPIC, JOINTS_TOPIC = "/odom", "/joint_states"  # the state /tf is derived from (tf_from_state)
+SEEN_KEEP = 1000  # deliveries remembered per topic to drop repeats (_seen_before)
 BEFORE_CLOCK_KEEP = 1000  # messages held under use_sim_time until the first /clock (the oldest go first)
 
 
@@ -59,6 +60,7 @@ class Recorder(Node):
         # use_sim_time: messages that come before the first /clock (the latched /robot_description)
         # wait for it and are logged at its time, not at 0 (rosbag2 drops them)
         self._before_clock: collections.deque = collections.deque(maxlen=BEFORE_CLOCK_KEEP)
+        self._seen: dict[str, tuple[collections.deque, set]] = {}  # _seen_before
         self._frames = None
         if self.p.tf_from_state:
             if self.explicit and not {ODOM_TOPIC, JOINTS_TOPIC} <= set(self.explicit):
@@ -137,12 +139,31 @@ class Recorder(Node):
     def _on_message(self, topic: str, data: bytes, info: Any = None) -> None:
         if self.writer.closed or self.writer.failure is not None:
             return
+        if self._seen_before(topic, info):
+            return
         try:
             self._record(topic, data, info)
         except BagWriteError:
             if self.writer.failure is None:
                 raise
             self._write_failed()
+
+    def _seen_before(self, topic: str, info: Any) -> bool:
+        """Whether this delivery repeats one already recorded: a re-subscription (``_adapt``) to a transient
+        local topic gets the publisher's history again (the latched /robot_description twice). A message is
+        known by its source timestamp and publication sequence number; the last ``SEEN_KEEP`` per topic are
+        remembered."""
+        if not isinstance(info, dict) or not info.get("source_timestamp"):
+            return False
+        key = (info.get("source_timestamp"), info.get("publication_sequence_number"))
+        seen = self._seen.setdefault(topic, (collections.deque(maxlen=SEEN_KEEP), set()))
+        if key in seen[1]:
+            return True
+        if len(seen[0]) == seen[0].maxlen:
+            seen[1].discard(seen[0][0])
+        seen[0].append(key)
+        seen[1].add(key)
+        return False
 
     def _record(self, topic: str, data: bytes, info: Any) -> None:
         stamp = self.get_clock().now().nanoseconds

@@ -153,3 +153,28 @@ def test_sim_time_recorder_without_clock_still_stops(ros, tmp_path):
                 "-p", "max_duration_s:=1.0", "-p", "topics:=['/a:std_msgs/msg/Int32']")
     assert rec.wait(20) == 0, rec.output()
     assert BagReader(bag).finished and BagReader(bag).info.message_count == 0
+
+
+def test_a_repeated_delivery_is_recorded_once():
+    """A re-subscription to a transient-local topic (the recorder adapting its QoS to a publisher that
+    appeared) gets the publisher's history again: a delivery with the source timestamp and publication
+    sequence number of one already recorded is dropped; other messages, and messages without that
+    information, are kept."""
+    from types import SimpleNamespace
+
+    from elm_footstep.nodes.record_node import SEEN_KEEP, Recorder
+
+    rec = SimpleNamespace(_seen={})
+    seen = lambda topic, info: Recorder._seen_before(rec, topic, info)  # noqa: E731
+    first = {"source_timestamp": 5, "publication_sequence_number": 1}
+    assert not seen("/robot_description", first)
+    assert seen("/robot_description", dict(first))
+    assert not seen("/odom", first)  # another topic
+    assert not seen("/robot_description", {"source_timestamp": 5, "publication_sequence_number": 2})
+    assert not seen("/x", None) and not seen("/x", None) and not seen("/x", {})
+    for k in range(SEEN_KEEP):  # the oldest is forgotten once SEEN_KEEP newer ones came
+        seen("/y", {"source_timestamp": 10 + k, "publication_sequence_number": k})
+    assert seen("/y", {"source_timestamp": 10, "publication_sequence_number": 0})  # still remembered
+    seen("/y", {"source_timestamp": 10 + SEEN_KEEP, "publication_sequence_number": SEEN_KEEP})
+    assert not seen("/y", {"source_timestamp": 10, "publication_sequence_number": 0})  # forgotten now
+    assert seen("/y", {"source_timestamp": 10 + SEEN_KEEP - 1, "publication_sequence_number": SEEN_KEEP - 1})

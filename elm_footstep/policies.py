@@ -20,9 +20,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
-from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy, EstimatedStateIPPolicy, FootholdPolicy,
-                                  InvertedPendulumPolicy, RandomCorrectionIPPolicy, StanceOffsetPolicy,
-                                  stance_rule)
+from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy, EstimatedStateIPPolicy,
+                                  FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
+                                  StanceOffsetPolicy, stance_rule)
 
 from .opelm import ModelFileError, load_model
 from .policy import SLFNFootholdPolicy
@@ -150,7 +150,8 @@ FAMILIES: tuple[Family, ...] = (
     Family("gated", "gated:LOW_MPS:HIGH_MPS:POLICY", "gated:0.3:0.6:ip-base:medium_tuned",
            "any other policy where the robot is disturbed and the IP rule where it is not: the footholds blend from "
            "the IP rule's to POLICY's as the velocity error the IP rule feeds back grows from LOW_MPS to HIGH_MPS "
-           "(sim_bridge.DisturbanceGatedPolicy; undisturbed trotting stays below 0.3 m/s, bench trot)", _gated),
+           "(sim_bridge.DisturbanceGatedPolicy; undisturbed trotting stays below 0.23 m/s over bench trot's "
+           "commands)", _gated),
     Family("ip-estimated", "ip-estimated or ip-estimated:DELAY_MS:ERROR_MPS", "ip-estimated:40:0.15",
            "the IP rule on a delayed, erroneous velocity estimate (the calibration study)", _estimated),
 )

@@ -48,6 +48,8 @@ DISTURBANCES: tuple[str, ...] = ("push", "ball")
 _LATER_FIELDS: tuple[str, ...] = ("directions", "disturbance", "ball_speed_range_mps")
 #: The per-case stream a direction of ``directions: all`` is drawn from: default_rng((seed, index, this)).
 _DIRECTION_STREAM = 1
+#: The stream undisturbed cases' commands are drawn from (:func:`sample_undisturbed_cases`): default_rng((seed, this)).
+UNDISTURBED_STREAM = 17
 
 
 @dataclass(frozen=True)
@@ -161,4 +163,23 @@ def sample_cases(n: int, seed: int, protocol: ProtocolParameters | None = None,
             angle = 2.0 * math.pi * np.random.default_rng((int(seed), index, _DIRECTION_STREAM)).random()
             ix, iy = magnitude * math.cos(angle), magnitude * math.sin(angle)
         cases.append(Case(impulse=Impulse(float(ix), float(iy), float(t_dist), p.impulse_duration_s), **common))
+    return cases
+
+
+def sample_undisturbed_cases(n: int, seed: int, protocol: ProtocolParameters | None = None,
+                             first_index: int = 0) -> list[Case]:
+    """``n`` cases without a disturbance (a trainer campaign's ``undisturbed_cases``): commands uniform in the
+    protocol's v_x and omega_z ranges, every fourth (0, 4, 8, ...) standing (zero command), ``duration_s`` of
+    trotting after the warm-up; ``run_seed = (seed, first_index + k)``. Deterministic in ``seed``, from a
+    stream of its own (:data:`UNDISTURBED_STREAM`), so the pushes of the same seed are untouched."""
+    if n < 0:
+        raise ValueError("n must be >= 0")
+    p = protocol or ProtocolParameters()
+    u = np.random.default_rng((int(seed), UNDISTURBED_STREAM)).random((n, 2))
+    cases = []
+    for k, (a, b) in enumerate(u):
+        vx = 0.0 if k % 4 == 0 else _between(a, p.vx_range_mps)
+        wz = 0.0 if k % 4 == 0 else _between(b, p.wz_range_radps)
+        cases.append(Case(command=(float(vx), 0.0, float(wz)), warmup_s=p.warmup_s, duration_s=p.duration_s,
+                          run_seed=(int(seed), first_index + k)))
     return cases

@@ -228,6 +228,12 @@ class InvertedPendulumPolicy(FootholdPolicy):
         return np.array(self.foothold_xy(state, leg))
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        return self.rule(state, *self.inputs(state, leg))
+
+    @staticmethod
+    def inputs(state: FootholdState, leg: int) -> tuple[float, float, float, float, float]:
+        """What :meth:`rule` takes from ``state`` for ``leg``: v_ref = (v_hip + v_base)/2 (world x, y), the
+        hip height and the heading's cos / sin, as Python floats."""
         fast = state._tick_floats
         if fast is not None:  # inside the controller's tick: the same numbers as Python floats
             hip, hip_vel, bvx, bvy, cy, sy = fast
@@ -238,7 +244,7 @@ class InvertedPendulumPolicy(FootholdPolicy):
             bvx, bvy = state.base_linear_velocity_world[:2].tolist()
             hz = float(state.hip_position_world[leg, 2])
             cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
-        return self.rule(state, 0.5 * (hv[0] + bvx), 0.5 * (hv[1] + bvy), hz, cy, sy)
+        return 0.5 * (hv[0] + bvx), 0.5 * (hv[1] + bvy), hz, cy, sy
 
     def rule(self, state: FootholdState, vrx: float, vry: float, hip_z: float, cy: float,
              sy: float) -> tuple[float, float]:
@@ -395,10 +401,12 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         a = a_IP + g (a_policy - a_IP),   g = clip((e - low_mps) / (high_mps - low_mps), 0, 1)
 
     with e = |v_ref - v*| the horizontal velocity error the IP rule feeds back (v_ref = (v_hip + v_base)/2
-    of the swing leg, v* the command; heading frame). Undisturbed trotting keeps e below ``low_mps``
-    (:meth:`disturbance_mps` measures it; ``bench trot`` prints its maximum), so there the footholds are
-    the IP rule's, bit for bit; a push that leaves e above ``high_mps`` gets ``policy``'s. ``ip`` is the
-    rule it falls back to (default: the onboard controller's IP rule)."""
+    of the swing leg, v* the command; heading frame; :meth:`disturbance_mps`). Undisturbed trotting keeps e
+    small (20 s runs: below 0.23 m/s over ``bench trot``'s commands, v_x up to 0.8 m/s straight and 0.3 m/s
+    turning at +-0.5 rad/s; 0.31 m/s at v_x 0.6 m/s turning at 0.5 rad/s), so with ``low_mps`` above that
+    the footholds are the IP rule's, bit for bit; a push that leaves e above
+    ``high_mps`` gets ``policy``'s. ``ip`` is the rule it falls back to (default: the onboard controller's
+    IP rule)."""
 
     def __init__(self, policy: FootholdPolicy, low_mps: float, high_mps: float,
                  ip: InvertedPendulumPolicy | None = None) -> None:
@@ -421,31 +429,29 @@ class DisturbanceGatedPolicy(FootholdPolicy):
 
     @staticmethod
     def disturbance_mps(state: FootholdState, leg: int) -> float:
-        """e of the module's formula for ``leg`` in ``state``."""
-        fast = state._tick_floats
-        if fast is not None:
-            _hip, hip_vel, bvx, bvy, cy, sy = fast
-            hv = hip_vel[leg]
-        else:
-            hv = state.hip_velocity_world[leg].tolist()
-            bvx, bvy = state.base_linear_velocity_world[:2].tolist()
-            cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
-        vrx, vry = 0.5 * (hv[0] + bvx), 0.5 * (hv[1] + bvy)
+        """e of the class's formula for ``leg`` in ``state``."""
+        return DisturbanceGatedPolicy._error(state, *InvertedPendulumPolicy.inputs(state, leg))
+
+    @staticmethod
+    def _error(state: FootholdState, vrx: float, vry: float, _hip_z: float, cy: float, sy: float) -> float:
         ex = cy * vrx + sy * vry - state.command_vx_mps
         ey = -sy * vrx + cy * vry - state.command_vy_mps
         return math.sqrt(ex * ex + ey * ey)
 
-    def gate(self, state: FootholdState, leg: int) -> float:
-        """g of the module's formula, 0..1."""
-        e = self.disturbance_mps(state, leg)
+    def _gate(self, e: float) -> float:
         return min(max((e - self.low_mps) / (self.high_mps - self.low_mps), 0.0), 1.0)
+
+    def gate(self, state: FootholdState, leg: int) -> float:
+        """g of the class's formula, 0..1."""
+        return self._gate(self.disturbance_mps(state, leg))
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
-        ix, iy = self.ip.foothold_xy(state, leg)
-        g = self.gate(state, leg)
+        inputs = InvertedPendulumPolicy.inputs(state, leg)  # read once: the IP rule's and the gate's
+        ix, iy = self.ip.rule(state, *inputs)
+        g = self._gate(self._error(state, *inputs))
         if g <= 0.0:
             return ix, iy
         ax, ay = _base_caller(self)(state, leg)

@@ -17,8 +17,8 @@ the result JSON being moved in right after the bag. A case is done exactly when 
 exist, so a campaign killed at any moment resumes with the unfinished cases only; ``campaign.json``
 (atomic) describes the campaign and its progress.
 
-A preset's ``undisturbed_cases`` adds cases without a push (:func:`undisturbed_cases`: trotting and
-standing across the command range) after its pushes, optimised the same way, so the dataset says what
+A preset's ``undisturbed_cases`` adds cases without a push (:func:`elm_footstep.protocol.sample_undisturbed_cases`:
+trotting and standing across the command range) after its pushes, optimised the same way, so the dataset says what
 to do when nothing happens. ``robust_variants`` makes each candidate's cost the mean over the case and
 copies of it with the impulse scaled and moved a little (:func:`robust_variants`), and ``solution: mean``
 returns CMA-ES's final mean instead of its best sample: both aim at optima that are a function of the
@@ -43,7 +43,7 @@ from sim_bridge import Case, CorrectedPolicy, FootholdPolicy, Impulse, Simulatio
 from sim_bridge.gait import GaitPattern
 
 from ..policies import preset_base_name
-from ..protocol import sample_cases
+from ..protocol import sample_cases, sample_undisturbed_cases
 from ..worker import current as current_worker
 from .presets import FIT_FIELDS, TrainerPreset
 
@@ -93,28 +93,11 @@ class CampaignCase:
                          self.case.command[0] / vx_w, self.case.command[2] / wz_w])
 
 
-#: The stream the undisturbed cases' commands are drawn from: default_rng((seed, this)).
-UNDISTURBED_STREAM = 17
-
-
-def undisturbed_cases(n: int, seed: int, preset: TrainerPreset) -> list[Case]:
-    """``n`` cases without a disturbance: commands uniform in the protocol's v_x and omega_z ranges, every
-    fourth (indices 0, 4, 8, ...) standing (zero command); ``duration_s`` of trotting after the warm-up."""
-    pr = preset.protocol
-    u = np.random.default_rng((int(seed), UNDISTURBED_STREAM)).random((n, 2))
-    out = []
-    for k, (a, b) in enumerate(u):
-        vx = 0.0 if k % 4 == 0 else pr.vx_range_mps[0] + a * (pr.vx_range_mps[1] - pr.vx_range_mps[0])
-        wz = 0.0 if k % 4 == 0 else pr.wz_range_radps[0] + b * (pr.wz_range_radps[1] - pr.wz_range_radps[0])
-        out.append(Case(command=(float(vx), 0.0, float(wz)), warmup_s=pr.warmup_s, duration_s=pr.duration_s,
-                        run_seed=(int(seed), preset.n_cases + k)))
-    return out
-
-
 def sample_campaign(preset: TrainerPreset, seed: int) -> list[CampaignCase]:
     """The preset's cases, deterministic in ``seed``, in sampling order (index = position): the ``n_cases``
     pushes of its protocol, then its ``undisturbed_cases``."""
-    cases = sample_cases(preset.n_cases, seed, preset.protocol) + undisturbed_cases(preset.undisturbed_cases, seed, preset)
+    cases = (sample_cases(preset.n_cases, seed, preset.protocol)
+             + sample_undisturbed_cases(preset.undisturbed_cases, seed, preset.protocol, first_index=preset.n_cases))
     return [CampaignCase(i, c) for i, c in enumerate(cases)]
 
 

@@ -26,12 +26,12 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=["elm_footstep", "elm_footstep.*", "sim_bridge", "sim_bridge.*"]),
-    package_data={"sim_bridge": ["assets/*.xml"]},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*.yaml")),
         (f"share/{PACKAGE}/config/models", glob("config/models/*")),
+        *((f"share/{PACKAGE}/{folder}", glob(f"{folder}/*")) for folder in sorted(glob("config/robots/*"))),
         (f"share/{PACKAGE}/launch", glob("launch/*.py")),
     ],
     python_requires=">=3.10",
@@ -39,7 +39,7 @@ setup(
         "numpy",
         "scipy",
         # 3.16: a keyframe shorter than nq is completed with qpos0 (changelog 3.16.0, item 25); the
-        # robot's "stand" key (19 qpos) in sim_bridge/assets/scene_ball.xml (26) relies on it
+        # robot's "stand" key (19 qpos) in config/robots/*/scene_ball.xml (26) relies on it
         "mujoco>=3.16",
         "mcap",
         "mcap-ros2-support",

@@ -2,6 +2,7 @@
 /**:
   ros__parameters:
     model: ""                   # a policy name (docs/commands.md: ip, ip-base:medium_tuned, ...) or an SLFN file (.xml / .slfn); "" = the shipped model
+    robot: ""                   # the robot whose states arrive; "" = the model card's (StarlETH for a rule)
     cmd_vel_stamped: false
     cmd_vel_timeout_s: 0.5
     state_timeout_s: 0.5

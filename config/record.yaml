@@ -29,3 +29,4 @@
     trim_padding: true
     tf_from_state: false            # true on pip-only installs (no tf2_msgs): /tf derived from /odom + /joint_states
     tf_rate_hz: 50.0
+    robot: starleth             # the robot whose /tf is derived from the states (starleth | go1 | a folder)

@@ -13,6 +13,7 @@
       slip_speed_mps: 0.3
       stance_weight_drop: [0.7, 1.0, 0.15]
       stride_gravity_compensation: true
+      balance_com: false
       gait:
         cycle_at_rest_s: 0.8
         cycle_at_max_s: 0.47

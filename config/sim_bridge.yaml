@@ -11,8 +11,9 @@
     foothold_timeout_s: 0.1     # stale footholds (by stamp or arrival) -> the built-in IP rule steps
     momentum_budget_nsec: 200.0         # impulse + throw_ball: at most this much momentum at once, N s
     momentum_refill_nsec_per_s: 50.0    # ... refilled at this rate (N s per simulated s); beyond: refused
+    robot: starleth             # starleth | go1 | a robot folder's path (MJCF scene + robot.yaml)
     physics: nominal            # nominal | perturbed
-    sim_config: ""              # e.g. the installed share/elm_footstep/config/sim.yaml
+    sim_config: ""              # on top of the robot's, e.g. the installed share/elm_footstep/config/sim.yaml
     cost_config: ""
     reset_on_fall: true
     duration_s: 0.0             # 0 = run until stopped

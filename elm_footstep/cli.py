@@ -79,7 +79,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(asctime)s %(levelname)s %(name)s: %(message)s",
     )
-    from .share import ShareFileNotFound
+    from sim_bridge.share import ShareFileNotFound
 
     try:
         return int(args._run(args) or 0)

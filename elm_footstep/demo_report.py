@@ -21,7 +21,7 @@ def _t(stamp: Any) -> float:
 
 def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
     from sim_bridge.footholds import InvertedPendulumPolicy
-    from sim_bridge.robot import JOINT_NAMES
+    from sim_bridge.robots import load_robot_spec
 
     from .bags import BagReader, UnknownMessageTypeError, message_class
     from .features import StateError, state_from_messages
@@ -47,7 +47,7 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
         elif topic == "/footholds":
             foot.append(msg)
         elif topic == "/joint_states":
-            joints.append((_t(msg.header.stamp), [msg.position[msg.name.index(n)] for n in JOINT_NAMES]))
+            joints.append((_t(msg.header.stamp), [msg.position[msg.name.index(n)] for n in load_robot_spec().joint_names]))
         elif topic == "/ball/pose":
             p = msg.pose.position
             ball.append((_t(msg.header.stamp), (p.x, p.y, p.z)))
@@ -128,8 +128,9 @@ def write_plots(data: dict, out: Path, script: dict) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sim_bridge.robot import LEGS
+    from sim_bridge.robots import load_robot_spec
 
+    legs = load_robot_spec().legs
     paths = []
     t = data["t"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), dpi=110, sharex=True)
@@ -160,7 +161,7 @@ def write_plots(data: dict, out: Path, script: dict) -> list[Path]:
                 ax.plot(ft, np.where(mask, pol[:, leg, c], np.nan), lw=1.0, label="policy node")
                 ax.plot(ft, np.where(mask, ipf[:, leg, c], np.nan), lw=1.0, ls="--", label="IP rule, same states")
                 _mark_events(ax, data["events"])
-                ax.set_ylabel(f"{LEGS[leg]} {comp} [m]")
+                ax.set_ylabel(f"{legs[leg]} {comp} [m]")
                 ax.grid(alpha=0.3)
         axes[0, 0].legend(fontsize=7, loc="upper left")
         fig.suptitle("Footholds relative to the hip (heading frame) during swing")
@@ -205,10 +206,10 @@ def write_plots(data: dict, out: Path, script: dict) -> list[Path]:
 
 def qpos_frames(data: dict, fps: int):
     """(model, list of qpos) at ``fps`` from the recorded odom, joint states and ball pose."""
-    from sim_bridge.robot import StarlETH, load_model
+    from sim_bridge.robot import Robot, load_model
 
     model = load_model(with_ball=True)
-    robot = StarlETH(model)
+    robot = Robot(model)
     t = data["t"]
     frames_t = np.arange(max(t[0], 0.0), t[-1], 1.0 / fps)
     qpos = []

@@ -9,7 +9,8 @@ Inputs (what the sim bridge publishes, see ``elm_footstep.nodes.sim``):
 
 - ``odom`` (nav_msgs/Odometry): pose of the base in the odom frame (z up, terrain at z = 0);
   twist in the base frame (``child_frame_id``), REP 105;
-- ``gait_state`` (sensor_msgs/JointState): one entry per leg, ``name`` = LF, RF, LH, RH,
+- ``gait_state`` (sensor_msgs/JointState): one entry per leg, ``name`` = the robot's leg names (LF, RF, LH,
+  RH on StarlETH; any order: they are matched by name),
   ``position`` = swing phase (0..1 while the leg is planned in swing, 0 in stance),
   ``velocity`` = stance phase, ``effort`` = foot normal force (N);
 - the command (v_x, v_y, ω_z) from ``cmd_vel`` (geometry_msgs/Twist or TwistStamped).
@@ -25,16 +26,16 @@ from typing import Any, Sequence
 import numpy as np
 
 from sim_bridge.footholds import FEATURE_NAMES, N_FEATURES, FootholdState
-from sim_bridge.gait import GaitParameters, GaitPattern
-from sim_bridge.robot import LEGS, RIGHT_LEGS  # the model is fitted in the left legs' frame, mirrored for RIGHT_LEGS
+from sim_bridge.gait import GaitPattern
+from sim_bridge.robots import RobotSpec, load_robot_spec
 
 FEATURE_UNITS: tuple[str, ...] = ("m/s", "m/s", "m/s", "rad/s", "rad/s", "rad/s", "m", "rad", "rad", "m/s", "rad/s", "")
 ACTION_NAMES: tuple[str, ...] = ("foothold_x_heading_m", "foothold_y_heading_m")
 ACTION_UNITS: tuple[str, ...] = ("m", "m")
 
-__all__ = ["ACTION_NAMES", "ACTION_UNITS", "FEATURE_NAMES", "FEATURE_UNITS", "N_FEATURES", "LEGS", "StateError",
-           "hip_offsets_base", "mirror_features", "mirror_action", "state_from_fields", "state_from_messages",
-           "RIGHT_LEGS"]
+__all__ = ["ACTION_NAMES", "ACTION_UNITS", "FEATURE_NAMES", "FEATURE_UNITS", "MIRROR_SIGN", "N_FEATURES",
+           "RobotFrame", "StateError", "mirror_features", "mirror_action", "mirror_rows", "robot_frame",
+           "state_from_fields", "state_from_messages"]
 
 
 
@@ -42,17 +43,35 @@ class StateError(ValueError):
     """A state message that cannot give a foothold (NaN/inf, wrong sizes, unknown leg names)."""
 
 
-_HIP_OFFSETS: np.ndarray | None = None
+class RobotFrame:
+    """What the state messages need from the robot that sent them: its leg names (the gait state's order),
+    its abduction joints' positions in the base frame (the hips' states), its right and fore legs, and its
+    gait timing (the planned stance and swing durations at the commanded speed). Read once per robot
+    (:func:`robot_frame`)."""
+
+    def __init__(self, robot: RobotSpec | str | None = None) -> None:
+        from sim_bridge.config import sim_config_for
+        from sim_bridge.robot import Robot, load_model
+
+        self.spec = load_robot_spec(robot)
+        model = Robot(load_model(with_ball=False, robot=self.spec), spec=self.spec)
+        self.legs: list[str] = list(self.spec.legs)
+        self.hip_offsets_base = np.array(model.hip_offset_base, dtype=float)
+        self.hip_offsets_list = [tuple(float(v) for v in row) for row in self.hip_offsets_base]
+        self.right_legs, self.fore_legs = model.right_legs, model.fore_legs
+        self.gait = GaitPattern(sim_config_for(self.spec).controller.gait)
 
 
-def hip_offsets_base() -> np.ndarray:
-    """(4, 3) HAA joint positions in the base frame, m, read once from the shipped MJCF."""
-    global _HIP_OFFSETS
-    if _HIP_OFFSETS is None:
-        from sim_bridge.robot import StarlETH, load_model
+_FRAMES: dict[str, RobotFrame] = {}
 
-        _HIP_OFFSETS = np.array(StarlETH(load_model(with_ball=False)).hip_offset_base, dtype=float)
-    return _HIP_OFFSETS
+
+def robot_frame(robot: RobotSpec | str | None = None) -> RobotFrame:
+    """The :class:`RobotFrame` of ``robot`` (default: the default robot, StarlETH), built once."""
+    spec = load_robot_spec(robot)
+    key = str(spec.folder)
+    if key not in _FRAMES:
+        _FRAMES[key] = RobotFrame(spec)
+    return _FRAMES[key]
 
 
 def _check_finite(name: str, values: Sequence[float]) -> None:
@@ -61,12 +80,9 @@ def _check_finite(name: str, values: Sequence[float]) -> None:
             raise StateError(f"{name} contains NaN or inf")
 
 
-_GAIT = GaitPattern(GaitParameters())
-
-
 def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
                         state: FootholdState | None = None, terrain_height_m: float = 0.0,
-                        gravity_mps2: float = 9.81) -> FootholdState:
+                        gravity_mps2: float = 9.81, frame: RobotFrame | None = None) -> FootholdState:
     """Fill a :class:`FootholdState` from an Odometry, a gait-state JointState and (v_x, v_y, ω_z).
 
     The gait's planned stance/swing durations follow the speed adaptation law of the controller's
@@ -80,14 +96,15 @@ def state_from_messages(odom: Any, gait_state: Any, command: Sequence[float],
     return state_from_fields(odom.header.stamp.sec + 1e-9 * odom.header.stamp.nanosec, (p.x, p.y, p.z),
                              (q.w, q.x, q.y, q.z), (lin.x, lin.y, lin.z), (ang.x, ang.y, ang.z),
                              gait_state.name, gait_state.position, gait_state.velocity, command, state,
-                             terrain_height_m, gravity_mps2)
+                             terrain_height_m, gravity_mps2, frame=frame)
 
 
 def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz: Sequence[float],
                       linear_body: Sequence[float], angular_body: Sequence[float], leg_names: Sequence[str],
                       swing_phase: Sequence[float], stance_phase: Sequence[float], command: Sequence[float],
                       state: FootholdState | None = None, terrain_height_m: float = 0.0,
-                      gravity_mps2: float = 9.81, tick_floats: bool = False) -> FootholdState:
+                      gravity_mps2: float = 9.81, tick_floats: bool = False,
+                      frame: RobotFrame | None = None) -> FootholdState:
     """:func:`state_from_messages` from the messages' fields themselves: the stamp (s), the odom pose
     (position, orientation w x y z) and twist (base frame), the gait state's ``name``, ``position``
     (swing phase) and ``velocity`` (stance phase), and the command. What the policy node calls with
@@ -96,8 +113,13 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     ``tick_floats``: also hand the state's hip positions and velocities, base velocity and heading to
     the policy as Python floats (:meth:`FootholdState.set_tick_floats`, the controller's fast view:
     the same numbers as the arrays); the caller clears them (``clear_tick_floats``) once it has asked
-    the policy, before anything else may change the state."""
+    the policy, before anything else may change the state.
+
+    ``frame``: the robot that sent the messages (:func:`robot_frame`; default StarlETH)."""
+    rf = frame if frame is not None else robot_frame()
     st = state if state is not None else FootholdState()
+    st.right_legs, st.fore_legs = rf.right_legs, rf.fore_legs
+    legs = rf.legs
     px, py, pz = position
     qw, qx, qy, qz = orientation_wxyz
     vbx, vby, vbz = linear_body
@@ -114,18 +136,18 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     cvx, cvy, cwz = float(command[0]), float(command[1]), float(command[2])
     if not math.isfinite(cvx + cvy + cwz):  # as above
         _check_finite("command", (cvx, cvy, cwz))
-    names = leg_names if leg_names is _LEG_LIST else list(leg_names)
+    names = leg_names if leg_names is legs else list(leg_names)
     pos, vel = swing_phase, stance_phase
     if len(names) != 4 or len(pos) != 4 or len(vel) != 4:
         raise StateError(f"gait_state must carry 4 legs (name, position, velocity), got "
                          f"{len(names)}/{len(pos)}/{len(vel)}")
-    if names == _LEG_LIST:
+    if names == legs:
         swing, stance = [float(v) for v in pos], [float(v) for v in vel]
     else:
         try:
-            order = [names.index(leg) for leg in LEGS]
+            order = [names.index(leg) for leg in legs]
         except ValueError:
-            raise StateError(f"gait_state leg names must be {list(LEGS)}, got {names}") from None
+            raise StateError(f"gait_state leg names must be {legs}, got {names}") from None
         swing, stance = [float(pos[i]) for i in order], [float(vel[i]) for i in order]
     if not math.isfinite(sum(swing) + sum(stance)):  # as above
         _check_finite("gait_state swing phase", swing)
@@ -145,7 +167,7 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     wx, wy, wz = (r00 * wbx + r01 * wby + r02 * wbz, r10 * wbx + r11 * wby + r12 * wbz,
                   r20 * wbx + r21 * wby + r22 * wbz)
     hips, hip_vel = [], []
-    for hx, hy, hz in _hip_offsets_list():
+    for hx, hy, hz in rf.hip_offsets_list:
         rx, ry, rz = r00 * hx + r01 * hy + r02 * hz, r10 * hx + r11 * hy + r12 * hz, r20 * hx + r21 * hy + r22 * hz
         hips += (px + rx, py + ry, pz + rz)
         hip_vel += (vx + wy * rz - wz * ry, vy + wz * rx - wx * rz, vz + wx * ry - wy * rx)
@@ -169,8 +191,8 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     st.command_vx_mps, st.command_vy_mps, st.command_wz_radps = cvx, cvy, cwz
     st.in_swing[:] = [s > 0.0 for s in swing]
     speed = math.hypot(cvx, cvy)
-    cycle = _GAIT.cycle_duration_s(speed)
-    duty = _GAIT.duty_factor(speed)
+    cycle = rf.gait.cycle_duration_s(speed)
+    duty = rf.gait.duty_factor(speed)
     st.stance_duration_s = duty * cycle
     st.swing_duration_s = (1.0 - duty) * cycle
     st.terrain_height_m = terrain_height_m
@@ -181,38 +203,41 @@ def state_from_fields(time_s: float, position: Sequence[float], orientation_wxyz
     return st
 
 
-_LEG_LIST = list(LEGS)
-_HIP_LIST: list[tuple[float, float, float]] | None = None
-
-
-def _hip_offsets_list() -> list[tuple[float, float, float]]:
-    global _HIP_LIST
-    if _HIP_LIST is None:
-        _HIP_LIST = [tuple(float(v) for v in row) for row in hip_offsets_base()]
-    return _HIP_LIST
-
-
 # --------------------------------------------------------------- symmetry
 # Left-right mirror (reflection y → −y of the sagittal plane): lateral velocity, roll rate, yaw rate,
 # roll and the turning command change sign; so does the lateral foothold. Fore and hind legs share the
 # model as they are: in its hip's heading frame the foothold rule of a fore and a hind leg is the same
 # function of the state (the IP rule is, exactly), so the right legs are mirrored onto the left ones
 # and all four feet train and query one model.
-_MIRROR_SIGN = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, 1, -1, 1], dtype=float)
-#: The same for the four legs at once (rows in leg order): multiply the (4, 12) features by
-#: MIRROR_FEATURES_4 and the lateral footholds (4,) by MIRROR_ACTION_Y_4.
-MIRROR_FEATURES_4 = np.array([_MIRROR_SIGN if leg in RIGHT_LEGS else np.ones_like(_MIRROR_SIGN) for leg in range(4)])
-MIRROR_ACTION_Y_4 = np.array([-1.0 if leg in RIGHT_LEGS else 1.0 for leg in range(4)])
+MIRROR_SIGN = np.array([1, -1, 1, -1, 1, -1, 1, -1, 1, 1, -1, 1], dtype=float)
+_ROWS: dict[tuple[int, ...], tuple[np.ndarray, np.ndarray]] = {}
 
 
-def mirror_features(x: np.ndarray, leg: int) -> np.ndarray:
-    """Features of ``leg`` in the left legs' frame (identity for LF, LH; mirrored for RF, RH)."""
-    return x * _MIRROR_SIGN if leg in RIGHT_LEGS else x
+def mirror_rows(right_legs: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """The mirror for the four legs at once (rows in leg order): multiply the (4, 12) features by the
+    first and the lateral footholds (4,) by the second (read-only arrays, one pair per layout)."""
+    rows = _ROWS.get(right_legs)
+    if rows is None:
+        f4 = np.array([MIRROR_SIGN if leg in right_legs else np.ones_like(MIRROR_SIGN) for leg in range(4)])
+        y4 = np.array([-1.0 if leg in right_legs else 1.0 for leg in range(4)])
+        f4.flags.writeable = y4.flags.writeable = False
+        rows = _ROWS[right_legs] = (f4, y4)
+    return rows
 
 
-def mirror_action(a: np.ndarray, leg: int) -> np.ndarray:
+def _right(right_legs: tuple[int, ...] | None) -> tuple[int, ...]:
+    return right_legs if right_legs is not None else robot_frame().right_legs
+
+
+def mirror_features(x: np.ndarray, leg: int, right_legs: tuple[int, ...] | None = None) -> np.ndarray:
+    """Features of ``leg`` in the left legs' frame (identity for a left leg; mirrored for a right one:
+    ``right_legs``, a :class:`FootholdState`'s, default StarlETH's RF, RH)."""
+    return x * MIRROR_SIGN if leg in _right(right_legs) else x
+
+
+def mirror_action(a: np.ndarray, leg: int, right_legs: tuple[int, ...] | None = None) -> np.ndarray:
     """A foothold from the left legs' frame back to ``leg``'s (its own inverse)."""
-    if leg in RIGHT_LEGS:
+    if leg in _right(right_legs):
         a = np.array(a, dtype=float)
         a[..., 1] = -a[..., 1]
     return a

@@ -80,7 +80,7 @@ def state_of_features(x: Sequence[float]):
     """A :class:`~sim_bridge.footholds.FootholdState` whose left-fore-leg features are ``x`` (FEATURE_NAMES
     order; yaw 0, at the origin, the left fore and right hind legs at swing phase ``x[11]``), built by the
     policy node's feature map from messages."""
-    from elm_footstep.features import LEGS, state_from_messages
+    from elm_footstep.features import robot_frame, state_from_messages
 
     vx, vy, vz, wx, wy, wz, h, roll, pitch, cvx, cwz, swing = (float(v) for v in x)
     cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
@@ -89,7 +89,7 @@ def state_of_features(x: Sequence[float]):
     odom = vec(header=vec(stamp=vec(sec=0, nanosec=0)),
                pose=vec(pose=vec(position=vec(x=0.0, y=0.0, z=h), orientation=quat)),
                twist=vec(twist=vec(linear=vec(x=vx, y=vy, z=vz), angular=vec(x=wx, y=wy, z=wz))))
-    gait = vec(name=list(LEGS), position=[swing, 0.0, 0.0, swing], velocity=[0.0, swing, swing, 0.0])
+    gait = vec(name=robot_frame().legs, position=[swing, 0.0, 0.0, swing], velocity=[0.0, swing, swing, 0.0])
     return state_from_messages(odom, gait, (cvx, 0.0, cwz))
 
 
@@ -203,8 +203,9 @@ def _touchdowns(log: dict, leg: int) -> np.ndarray:
 
 def fig2_top(logs: dict[str, dict], results: dict[str, Any], t_push: float, out_path: Path, title: str) -> Path:
     """Fig. 2, top view: torso paths and touchdowns of both rollouts from the push on; v_y over time."""
-    from sim_bridge.robot import LEGS
+    from sim_bridge.robots import load_robot_spec
 
+    legs = load_robot_spec().legs
     plt = _pyplot()
     fig, (ax, axv) = plt.subplots(1, 2, figsize=(12, 5.2), dpi=110, gridspec_kw={"width_ratios": [1.4, 1]})
     styles = {"base policy": ("tab:blue", "o"), "optimised": ("tab:red", "s")}
@@ -223,7 +224,7 @@ def fig2_top(logs: dict[str, dict], results: dict[str, Any], t_push: float, out_
                     mfc="none" if name == "base policy" else col, color=col, alpha=0.85,
                     label=f"{name}: touchdowns" if leg == 0 else None)
             for k in td[:3]:
-                ax.annotate(LEGS[leg], log["foot_positions"][k, leg, :2], fontsize=6, color=col,
+                ax.annotate(legs[leg], log["foot_positions"][k, leg, :2], fontsize=6, color=col,
                             xytext=(3, 3), textcoords="offset points")
         axv.plot(t - t_push, log["base_linear_velocity_body"][:, 1], color=col, lw=1.2, label=name)
     first = next(iter(logs.values()))

@@ -21,7 +21,6 @@ from typing import Any, Sequence
 import numpy as np
 
 from sim_bridge.description import FrameTree, urdf_from_model
-from sim_bridge.robot import JOINT_NAMES
 
 ROBOT_DESCRIPTION_TOPIC = "/robot_description"
 ROBOT_DESCRIPTION_TYPE = "std_msgs/msg/String"
@@ -32,10 +31,11 @@ TF_TYPE = "tf2_msgs/msg/TFMessage"
 DEFAULT_TF_RATE_HZ = 50.0
 
 
-@functools.lru_cache(maxsize=1)
-def robot_urdf() -> str:
-    """The URDF of the packaged robot (generated once per process from ``starleth.xml``)."""
-    return urdf_from_model()
+@functools.lru_cache(maxsize=None)
+def robot_urdf(robot: str | None = None) -> str:
+    """The URDF of a robot (a shipped robot's name or a folder; default StarlETH), generated once per
+    process from its MJCF."""
+    return urdf_from_model(robot=robot)
 
 
 def tf_message_class() -> type | None:
@@ -117,8 +117,8 @@ class TfPayload:
 class RobotFrames:
     """``/tf`` payloads of the robot for a state: a :class:`FrameTree` and its :class:`TfPayload`."""
 
-    def __init__(self, odom_frame: str = "odom", base_frame: str = "base") -> None:
-        self.tree = FrameTree(odom_frame=odom_frame, base_frame=base_frame)
+    def __init__(self, odom_frame: str = "odom", base_frame: str = "base", robot: str | None = None) -> None:
+        self.tree = FrameTree(odom_frame=odom_frame, base_frame=base_frame, robot=robot)
         self.encoder = TfPayload(self.tree.parents, self.tree.children)
 
     def payload(self, t_s: float, base_position: np.ndarray, base_quaternion_wxyz: np.ndarray,
@@ -133,12 +133,13 @@ class StateFrames:
     of a state whose joint_states came already (the sim bridge publishes them first) yields the
     TFMessage payload, at most ``rate_hz`` (simulated time; 0 = every state)."""
 
-    def __init__(self, rate_hz: float = DEFAULT_TF_RATE_HZ, odom_frame: str = "odom", base_frame: str = "base") -> None:
+    def __init__(self, rate_hz: float = DEFAULT_TF_RATE_HZ, odom_frame: str = "odom", base_frame: str = "base",
+                 robot: str | None = None) -> None:
         from elm_footstep.messages import raw_decoder
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState
 
-        self.frames = RobotFrames(odom_frame, base_frame)
+        self.frames = RobotFrames(odom_frame, base_frame, robot)
         self.period_ns = int(round(1e9 / rate_hz)) if rate_hz > 0 else 0
         self._decode_odom = raw_decoder(Odometry)
         self._decode_joints = raw_decoder(JointState)
@@ -168,17 +169,18 @@ class StateFrames:
     def _joint_positions(self, msg: Any) -> np.ndarray | None:
         names = tuple(msg.name)
         if self._order is None or self._order[0] != names:
-            if set(JOINT_NAMES) - set(names) or len(msg.position) != len(names):
+            joints = self.frames.tree.joint_names
+            if set(joints) - set(names) or len(msg.position) != len(names):
                 return None
-            self._order = (names, np.array([names.index(n) for n in JOINT_NAMES], dtype=np.intp))
+            self._order = (names, np.array([names.index(n) for n in joints], dtype=np.intp))
         return np.asarray(msg.position, dtype=float)[self._order[1]]
 
 
-def robot_description_message() -> Any:
-    """The ``/robot_description`` message (std_msgs/String with the URDF)."""
+def robot_description_message(robot: str | None = None) -> Any:
+    """The ``/robot_description`` message (std_msgs/String with ``robot``'s URDF; default StarlETH)."""
     from std_msgs.msg import String
 
-    return String(data=robot_urdf())
+    return String(data=robot_urdf(robot))
 
 
 __all__ = ["DEFAULT_TF_RATE_HZ", "ROBOT_DESCRIPTION_TOPIC", "ROBOT_DESCRIPTION_TYPE", "RobotFrames", "StateFrames",

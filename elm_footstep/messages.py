@@ -29,7 +29,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from sim_bridge.robot import LEGS
+from sim_bridge.robots import load_robot_spec
 
 HEADING_FRAME = "heading"
 
@@ -160,7 +160,7 @@ def gait_state(snap: Any, msg: Any = None) -> Any:
 
         msg = JointState()
     msg.header.stamp = time_msg(snap.time_s)
-    msg.name = list(LEGS)
+    msg.name = list(snap.leg_names)
     msg.position = [float(v) for v in snap.swing_phase]
     msg.velocity = [float(v) for v in snap.stance_phase]
     msg.effort = [float(v) for v in snap.foot_normal_force_n]
@@ -286,9 +286,10 @@ class StateFieldReader:
     _TWIST = struct.Struct("<6d")
     _FOUR = struct.Struct("<4d")
     _ODOM_TAIL = (7 + 36 + 6 + 36) * 8  # pose, its covariance, twist, its covariance
-    _LEGS = list(LEGS)
-
-    def __init__(self) -> None:
+    def __init__(self, legs: list[str] | None = None) -> None:
+        """``legs``: the robot's leg names in its order (default: the default robot's; pass the list
+        the state reader compares with, :attr:`elm_footstep.features.RobotFrame.legs`)."""
+        self._LEGS = legs if legs is not None else list(load_robot_spec().legs)
         from nav_msgs.msg import Odometry
         from sensor_msgs.msg import JointState
 
@@ -388,7 +389,7 @@ class StateFieldReader:
 def footholds_from_msg(msg: Any) -> tuple[np.ndarray, float]:
     """(4, 2) footholds and the stamp (s) of a ``footholds`` PoseArray; ValueError when malformed."""
     if len(msg.poses) != 4:
-        raise ValueError(f"footholds must carry 4 poses (LF, RF, LH, RH), got {len(msg.poses)}")
+        raise ValueError(f"footholds must carry 4 poses (one per leg, in the robot's leg order), got {len(msg.poses)}")
     if msg.header.frame_id not in (HEADING_FRAME, ""):
         raise ValueError(f"footholds frame must be '{HEADING_FRAME}', got {msg.header.frame_id!r}")
     xy = np.array([[p.position.x, p.position.y] for p in msg.poses], dtype=float)
@@ -398,12 +399,12 @@ def footholds_from_msg(msg: Any) -> tuple[np.ndarray, float]:
 
 
 def foothold_markers(points_world: np.ndarray, t_s: float, ns: str, rgba: Sequence[float],
-                     frame_id: str = "odom", scale_m: float = 0.04) -> Any:
-    """One sphere per leg at ``points_world`` (4, 3)."""
+                     frame_id: str = "odom", scale_m: float = 0.04, legs: Sequence[str] | None = None) -> Any:
+    """One sphere per leg at ``points_world`` (4, 3), labelled with ``legs`` (default robot's legs by default)."""
     from visualization_msgs.msg import Marker, MarkerArray
 
     arr = MarkerArray()
-    for i, (leg, p) in enumerate(zip(LEGS, np.asarray(points_world, dtype=float))):
+    for i, (leg, p) in enumerate(zip(legs or load_robot_spec().legs, np.asarray(points_world, dtype=float))):
         m = Marker()
         m.header.stamp = time_msg(t_s)
         m.header.frame_id = frame_id
@@ -421,7 +422,8 @@ def foothold_markers(points_world: np.ndarray, t_s: float, ns: str, rgba: Sequen
 
 
 def swing_markers(paths: Sequence[np.ndarray | None], t_s: float, frame_id: str = "odom",
-                  rgba: Sequence[float] = (0.2, 0.6, 1.0, 0.9), width_m: float = 0.01) -> Any:
+                  rgba: Sequence[float] = (0.2, 0.6, 1.0, 0.9), width_m: float = 0.01,
+                  legs: Sequence[str] | None = None) -> Any:
     """One LINE_STRIP per leg (id = leg index, namespace ``swing_paths``): the rest of each swinging
     leg's planned trajectory (``TrotController.planned_swing_paths``, (k, 3) m in ``frame_id``);
     a leg not in swing gets a DELETE of its line."""
@@ -429,7 +431,7 @@ def swing_markers(paths: Sequence[np.ndarray | None], t_s: float, frame_id: str 
     from visualization_msgs.msg import Marker, MarkerArray
 
     arr = MarkerArray()
-    for i, (leg, path) in enumerate(zip(LEGS, paths)):
+    for i, (leg, path) in enumerate(zip(legs or load_robot_spec().legs, paths)):
         m = Marker()
         m.header.stamp = time_msg(t_s)
         m.header.frame_id = frame_id

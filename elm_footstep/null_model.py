@@ -40,7 +40,6 @@ import numpy as np
 from sim_bridge import FootholdPolicy, FootholdState, SimConfig, Simulation
 from sim_bridge.footholds import foothold_xy_caller
 from sim_bridge.gait import GaitPattern
-from sim_bridge.robot import RIGHT_LEGS
 
 from .policy import SLFNFootholdPolicy
 from .protocol import ProtocolParameters, sample_cases
@@ -85,7 +84,7 @@ class _TouchdownCorrections(FootholdPolicy):
         a = self.learned.foothold(state, leg)
         bx, by = self.base.foothold_xy(state, leg)
         cy = float(a[1]) - by
-        self.by_event[int(state.swing_event[leg])] = (float(a[0]) - bx, -cy if leg in RIGHT_LEGS else cy)
+        self.by_event[int(state.swing_event[leg])] = (float(a[0]) - bx, -cy if leg in state.right_legs else cy)
         return a
 
 
@@ -123,10 +122,11 @@ def _cache_key(model_path: Path, cases: int, seed: int, protocol: ProtocolParame
     """The model file's bytes, the pool settings and the simulation's sources (the states the model visits
     are the simulation's): a pool cached before any of them changed is not read."""
     import sim_bridge
+    from sim_bridge.robots import robots_dir
 
     h = hashlib.sha256(model_path.read_bytes())
-    root = Path(sim_bridge.__file__).parent
-    for source in sorted([*root.glob("*.py"), *root.glob("assets/*.xml")]):
+    root, robots = Path(sim_bridge.__file__).parent, robots_dir()
+    for source in sorted([*root.glob("*.py"), *robots.glob("*/*.xml"), *robots.glob("*/*.yaml")]):
         h.update(source.read_bytes())
     h.update(repr((_POOL_FORMAT, cases, seed, sorted(protocol.figures().items()))).encode())
     return h.hexdigest()[:24]
@@ -201,14 +201,15 @@ class NullModelPolicy(FootholdPolicy):
         self._run_seed = tuple(int(v) for v in run_seed)
         self._drawn.clear()
 
-    def correction(self, event: int, leg: int) -> tuple[float, float]:
-        """The correction of swing ``event`` (of ``leg``) in this run, heading frame, m."""
+    def correction(self, event: int, leg: int, right_legs: tuple[int, ...]) -> tuple[float, float]:
+        """The correction of swing ``event`` (of ``leg``; ``right_legs``: the robot's, a
+        :class:`FootholdState`'s) in this run, heading frame, m."""
         c = self._drawn.get(event)
         if c is None:
             pool = self.pool()
             k = int(np.random.default_rng((*self._run_seed, _DRAW_STREAM, event)).integers(len(pool)))
             cx, cy = pool[k].tolist()
-            c = self._drawn[event] = (cx, -cy if leg in RIGHT_LEGS else cy)
+            c = self._drawn[event] = (cx, -cy if leg in right_legs else cy)
         return c
 
     def engine_stages(self) -> list[tuple]:
@@ -228,6 +229,6 @@ class NullModelPolicy(FootholdPolicy):
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
         ax, ay = self._base_xy(state, leg)
-        cx, cy = self.correction(int(state.swing_event[leg]), leg)
+        cx, cy = self.correction(int(state.swing_event[leg]), leg, state.right_legs)
         c = self.clamp_m
         return min(max(ax + cx, -c), c), min(max(ay + cy, -c), c)

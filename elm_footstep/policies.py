@@ -108,7 +108,7 @@ def _null(args: list[str]) -> FootholdPolicy:
     if model.suffix.lower() not in MODEL_SUFFIXES:
         raise ValueError(f"the last part must be a model file ({' / '.join(MODEL_SUFFIXES)}), got {args[-1]!r}")
     if not model.exists() and not model.is_absolute():
-        from .share import share_file  # config/models/... of the package, from any directory
+        from sim_bridge.share import share_file  # config/models/... of the package, from any directory
 
         model = share_file(str(model)) or model
     from .null_model import NullModelPolicy

@@ -11,7 +11,7 @@ import numpy as np
 
 from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
 
-from .features import MIRROR_ACTION_Y_4, MIRROR_FEATURES_4, RIGHT_LEGS, mirror_action, mirror_features
+from .features import MIRROR_SIGN, mirror_action, mirror_features, mirror_rows
 from .opelm import SLFN
 
 
@@ -54,14 +54,16 @@ class SLFNFootholdPolicy(FootholdPolicy):
                              "the card)"))
         self.model = model
         self.target = target
+        #: the robot the model was trained on (its card's ``robot``; cards before robot folders: StarlETH)
+        self.robot = str(model.card.get("robot", "starleth"))
         self._base = base
         self.clamp_m = float(clamp_m)  # a learned foothold stays within what the training data can hold
         self._x = np.empty(N_FEATURES)
         self._X4 = np.empty((4, N_FEATURES))
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
-        x = mirror_features(state.features(leg, out=self._x), leg)
-        a = mirror_action(self.model.predict_one(x), leg)
+        x = mirror_features(state.features(leg, out=self._x), leg, state.right_legs)
+        a = mirror_action(self.model.predict_one(x), leg, state.right_legs)
         if self._base is not None:
             a = a + self._base.foothold(state, leg)
         return np.clip(a, -self.clamp_m, self.clamp_m)
@@ -75,7 +77,7 @@ class SLFNFootholdPolicy(FootholdPolicy):
         from sim_bridge.footholds import InvertedPendulumPolicy
 
         base = stages_of(self._base) if self._base is not None else stages_of(InvertedPendulumPolicy())
-        signs = MIRROR_FEATURES_4[RIGHT_LEGS[0]]
+        signs = MIRROR_SIGN
         return base + [("learned", self.model.predict_each, self._base is None, self.clamp_m, signs)]
 
     def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
@@ -85,9 +87,10 @@ class SLFNFootholdPolicy(FootholdPolicy):
         state.features(0, out=X[0])  # the legs' features differ only in the swing phase
         X[1:] = X[0]
         X[:, N_FEATURES - 1] = state.swing_phase
-        X *= MIRROR_FEATURES_4
+        mirror_x, mirror_y = mirror_rows(state.right_legs)
+        X *= mirror_x
         a = self.model.predict_rows(X)
-        a[:, 1] *= MIRROR_ACTION_Y_4
+        a[:, 1] *= mirror_y
         if self._base is not None:
             for leg in range(4):
                 ax, ay = self._base.foothold_xy(state, leg)

@@ -30,7 +30,7 @@ calibrated protocol scales the impulses by 3: ``docs/calibration.md``.
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, fields
+from dataclasses import asdict, dataclass, fields, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -128,6 +128,17 @@ class ProtocolParameters:
             else:
                 flat[k] = v
         return flat
+
+
+def protocol_for(robot: Any = None, **overrides: Any) -> ProtocolParameters:
+    """The push protocol of a robot (a shipped robot's name, a folder or a RobotSpec; default StarlETH:
+    the paper's): the defaults with its ``robot.yaml``'s ``protocol`` (the impulse ranges scaled to its
+    mass, its calibrated ``impulse_scale``), then ``overrides`` (field names of ProtocolParameters)."""
+    from sim_bridge.robots import load_robot_spec
+
+    spec = load_robot_spec(robot)
+    base = ProtocolParameters.from_mapping(dict(spec.protocol), where=f"{spec.folder / 'robot.yaml'}: protocol")
+    return replace(base, **overrides) if overrides else base
 
 
 def _between(u: float, low_high: tuple[float, float]) -> float:

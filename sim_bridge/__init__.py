@@ -1,6 +1,7 @@
-"""sim_bridge: StarlETH in MuJoCo with its onboard walking-trot controller (plain Python, no ROS).
+"""sim_bridge: a quadruped in MuJoCo (StarlETH, the default; Go1; any robot folder) with StarlETH's
+onboard walking-trot controller (plain Python, no ROS).
 
-Modules: ``robot`` (MJCF loading, named state, leg kinematics), ``gait`` (pattern + speed adaptation),
+Modules: ``robots`` (robot folders: MJCF + robot.yaml), ``robot`` (MJCF loading, named state, leg kinematics), ``gait`` (pattern + speed adaptation),
 ``command`` (velocity command limits/smoothing), ``footholds`` (the foothold-policy interface, its
 state, the IP rule, IP + correction, external footholds, the sample recorder), ``force_distribution``
 (the contact-force QP), ``controller`` (the 400 Hz tick: leg state machine, swing, VMC),
@@ -19,12 +20,13 @@ from .disturbances import IMPULSE_METHOD, BallThrow, Impulse
 from .footholds import (FEATURE_NAMES, CorrectedPolicy, DisturbanceGatedPolicy, ExternalPolicy, FootholdPolicy, FootholdRecorder,
                         FootholdState, InvertedPendulumPolicy, EstimatedStateIPPolicy,
                         RandomCorrectionIPPolicy, StanceOffsetPolicy, stance_rule)
-from .robot import JOINT_NAMES, LEGS, StarlETH, load_model, model_path
+from .robot import Robot, load_model, model_path
+from .robots import RobotSpec, RobotSpecError, load_robot_spec, shipped_robots
 from .simulation import Case, PhysicsVariant, RolloutResult, SimConfig, Simulation, rollout
 
 __all__ = [
     "BallThrow", "Case", "ControllerParameters", "CorrectedPolicy", "DisturbanceGatedPolicy", "CostWeights", "ExternalPolicy",
     "FEATURE_NAMES", "FailureCriteria", "FootholdPolicy", "FootholdRecorder", "FootholdState", "IMPULSE_METHOD",
-    "EstimatedStateIPPolicy", "Impulse", "RandomCorrectionIPPolicy", "InvertedPendulumPolicy", "JOINT_NAMES", "LEGS", "PhysicsVariant", "RolloutResult", "SimConfig",
-    "Simulation", "StanceOffsetPolicy", "StarlETH", "stance_rule", "TrotController", "load_model", "model_path", "rollout",
+    "EstimatedStateIPPolicy", "Impulse", "RandomCorrectionIPPolicy", "InvertedPendulumPolicy", "PhysicsVariant", "RolloutResult", "SimConfig",
+    "Robot", "RobotSpec", "RobotSpecError", "Simulation", "StanceOffsetPolicy", "load_robot_spec", "shipped_robots", "stance_rule", "TrotController", "load_model", "model_path", "rollout",
 ]

@@ -13,8 +13,10 @@ from typing import Any
 
 import yaml
 
+from .actuators import ActuatorParameters
 from .controller import ControllerParameters
 from .cost import CostWeights, FailureCriteria
+from .robots import RobotSpec, load_robot_spec, robots_dir
 from .simulation import PhysicsVariant, SimConfig
 
 
@@ -26,7 +28,8 @@ def _to_plain(obj: Any) -> Any:
     return obj
 
 
-def _from_plain(cls: type, data: dict[str, Any], where: str) -> Any:
+def _from_plain(cls: type, data: dict[str, Any], where: str, base: Any = None) -> Any:
+    """An instance of dataclass ``cls``: ``base`` (default: its defaults) with ``data``'s values."""
     if not isinstance(data, dict):
         raise ValueError(f"{where}: expected a mapping, got {type(data).__name__}")
     fields = {f.name: f for f in dataclasses.fields(cls)}
@@ -34,11 +37,11 @@ def _from_plain(cls: type, data: dict[str, Any], where: str) -> Any:
     if unknown:
         raise ValueError(f"{where}: unknown parameter(s) {sorted(unknown)}; known: {sorted(fields)}")
     kwargs = {}
-    defaults = cls()
+    defaults = cls() if base is None else base
     for name, value in data.items():
         current = getattr(defaults, name)
         if dataclasses.is_dataclass(current):
-            kwargs[name] = _from_plain(type(current), value, f"{where}.{name}")
+            kwargs[name] = _from_plain(type(current), value, f"{where}.{name}", current)
         elif isinstance(current, tuple):
             if not isinstance(value, (list, tuple)) or len(value) != len(current):
                 raise ValueError(f"{where}.{name}: expected a list of {len(current)} values")
@@ -49,7 +52,7 @@ def _from_plain(cls: type, data: dict[str, Any], where: str) -> Any:
             kwargs[name] = type(current)(value)
         else:
             kwargs[name] = value
-    return cls(**kwargs)
+    return dataclasses.replace(defaults, **kwargs)
 
 
 def _params(doc: dict[str, Any], path: Path) -> dict[str, Any]:
@@ -61,21 +64,44 @@ def _params(doc: dict[str, Any], path: Path) -> dict[str, Any]:
     return node["ros__parameters"] or {}
 
 
-def load_sim_config(sim_yaml: str | Path | None = None, cost_yaml: str | Path | None = None) -> SimConfig:
-    """SimConfig from parameter files (either may be None: defaults)."""
-    config = SimConfig()
+def sim_config_for(robot: str | Path | RobotSpec | None = None) -> SimConfig:
+    """The SimConfig of a robot (default StarlETH): the defaults with its ``robot.yaml``'s ``sim``,
+    ``cost`` and ``actuators`` overrides (:mod:`sim_bridge.robots`); ``config.robot`` names it."""
+    spec = load_robot_spec(robot)
+    config = SimConfig(robot=spec.name if spec.folder.parent == robots_dir() else str(spec.folder))
+    where = f"{spec.folder / 'robot.yaml'}"
+    _apply_sim(config, dict(spec.sim), f"{where}: sim")
+    if spec.cost:
+        config.cost = _from_plain(CostWeights, dict(spec.cost), f"{where}: cost", config.cost)
+    if spec.actuators:
+        config.actuators = _from_plain(ActuatorParameters, dict(spec.actuators), f"{where}: actuators", config.actuators)
+    return config
+
+
+def _apply_sim(config: SimConfig, p: dict[str, Any], where: str, strict: bool = True) -> None:
+    unknown = sorted(set(p) - {"controller", "failure", "physics"})
+    if unknown and strict:  # (a node's parameter file may hold its other parameters beside these)
+        raise ValueError(f"{where}: unknown parameter(s) {unknown}; known: controller, failure, physics")
+    if "controller" in p:
+        config.controller = _from_plain(ControllerParameters, p["controller"], "controller", config.controller)
+    if "failure" in p:
+        config.failure = _from_plain(FailureCriteria, p["failure"], "failure", config.failure)
+    if "physics" in p:
+        config.physics = PhysicsVariant.named(str(p["physics"]))
+
+
+def load_sim_config(sim_yaml: str | Path | None = None, cost_yaml: str | Path | None = None,
+                    robot: str | Path | RobotSpec | None = None) -> SimConfig:
+    """SimConfig from parameter files (either may be None: the robot's values, :func:`sim_config_for`),
+    on top of ``robot``'s (default StarlETH): what a file names replaces the robot's value."""
+    config = sim_config_for(robot)
     if sim_yaml is not None:
-        p = _params(yaml.safe_load(Path(sim_yaml).read_text()), Path(sim_yaml))
-        if "controller" in p:
-            config.controller = _from_plain(ControllerParameters, p["controller"], "controller")
-        if "failure" in p:
-            config.failure = _from_plain(FailureCriteria, p["failure"], "failure")
-        if "physics" in p:
-            config.physics = PhysicsVariant.named(str(p["physics"]))
+        _apply_sim(config, _params(yaml.safe_load(Path(sim_yaml).read_text()), Path(sim_yaml)), str(sim_yaml),
+                   strict=False)
     if cost_yaml is not None:
         p = _params(yaml.safe_load(Path(cost_yaml).read_text()), Path(cost_yaml))
         if "cost" in p:
-            config.cost = _from_plain(CostWeights, p["cost"], "cost")
+            config.cost = _from_plain(CostWeights, p["cost"], "cost", config.cost)
     return config
 
 

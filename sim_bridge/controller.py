@@ -24,7 +24,7 @@ from .footholds import (FootholdPolicy, FootholdRecorder, FootholdState, Inverte
                         foothold_xy_caller)
 from .force_distribution import ContactForceDistribution, ForceDistributionParameters
 from .gait import GaitParameters, GaitPattern
-from .robot import KNEE_SIGN, StarlETH, as_rows, leg_ik
+from .robot import Robot, as_rows, leg_ik
 
 
 @dataclass
@@ -70,6 +70,11 @@ class ControllerParameters:
     #: (duty < 0.5 above 0 m/s), so that the support phases carry the weight over the stride and the
     #: torso does not sag by (1 - 2 duty) m g / kp_z (6 cm at 0.4 m/s).
     stride_gravity_compensation: bool = True
+    #: Ours: balance the robot's centre of mass (where it is in the standing pose, read from the model:
+    #: ``Robot.stand_com_offset_base``) over the support instead of the torso's origin, loco's rule (on
+    #: StarlETH the two coincide by design: False keeps loco's). A torso whose CoM lies beside its
+    #: origin (Go1's, 2 mm to the left) otherwise drifts sideways when told to stand.
+    balance_com: bool = False
     gait: GaitParameters = field(default_factory=GaitParameters)
     vmc: VirtualModelGains = field(default_factory=VirtualModelGains)
     swing: SwingParameters = field(default_factory=SwingParameters)
@@ -120,7 +125,7 @@ class TrotController:
     it; the IP rule reads the tick's floats instead, see ``FootholdState.set_tick_floats``).
     """
 
-    def __init__(self, robot: StarlETH, params: ControllerParameters | None = None,
+    def __init__(self, robot: Robot, params: ControllerParameters | None = None,
                  policy: FootholdPolicy | None = None) -> None:
         self.robot = robot
         self.params = params or ControllerParameters()
@@ -132,12 +137,17 @@ class TrotController:
         self.command = VelocityCommand(p.command)
         self.distribution = ContactForceDistribution(p.force)
         self.state = FootholdState()
+        self.state.right_legs, self.state.fore_legs = robot.right_legs, robot.fore_legs
         self.state.gravity_mps2 = float(-robot.model.opt.gravity[2])
         self._g = self.state.gravity_mps2
         self.assumed_mass_kg = robot.mass_kg  # the VMC's gravity feed-forward uses this mass
         self._foot_r = robot.geometry.foot_radius_m
         geo = robot.geometry
         self._l = (geo.hip_length_m, geo.thigh_length_m, geo.shank_length_m)
+        self._knee = tuple(float(k) for k in robot.knee_sign)
+        #: the CoM target's offset from the torso origin (heading frame, m): see balance_com
+        self._com_offset = tuple(robot.stand_com_offset_base[:2]) if p.balance_com else (0.0, 0.0)
+        self._lateral = robot.hip_lateral_m  # per leg, the hip flexion joint's signed sideways offset
         v = p.vmc
         self._kp = tuple(v.kp_n_per_m)
         self._kd = tuple(v.kd_ns_per_m)
@@ -363,6 +373,7 @@ class TrotController:
         prev_stance, grounded_prev = self._prev_planned_stance, self._grounded_prev
         early, late = self._early, self._late
         swing_foothold = self._swing_foothold
+        cox, coy = self._com_offset
         st.set_tick_floats((hip, hip_vel, vx, vy, cy, sy))  # the policy's fast view, this tick only
         try:
             for leg in range(4):
@@ -409,9 +420,10 @@ class TrotController:
                     continue
                 mode[leg] = SWING
                 ax, ay = foothold_xy(st, leg)
-                swing_foothold[leg] = (ax, ay)
                 if record_leg:
                     recorder.record(st, leg, (ax, ay))
+                ax, ay = ax + cox, ay + coy  # balance_com: the footholds are the policy's beside the CoM
+                swing_foothold[leg] = (ax, ay)
                 ox, oy, h = swing_offset(sw, phi, self._liftoff_offset[leg], ax, ay)
                 if g and phi <= p.late_liftoff_phase:
                     # still on the ground early in swing: the horizontal target stays frozen
@@ -439,6 +451,7 @@ class TrotController:
         qd_max = self.params.swing.max_joint_velocity_radps
         q_des, q_prev = self._q_des, self._q_des_prev
         have_prev = self._have_q_des_prev
+        knee, lateral = self._knee, self._lateral
         inv_dt = 1.0 / self.dt
         for leg in range(4):
             j = 3 * leg
@@ -449,7 +462,7 @@ class TrotController:
             ex, ey, ez = tl[0] - hl[0], tl[1] - hl[1], tl[2] - hl[2]
             # R^T (target - hip): the target in the base frame
             q1, q2, q3 = leg_ik(r00 * ex + r10 * ey + r20 * ez, r01 * ex + r11 * ey + r21 * ez,
-                                r02 * ex + r12 * ey + r22 * ez, l0, l1, l2, KNEE_SIGN[leg])
+                                r02 * ex + r12 * ey + r22 * ez, l0, l1, l2, knee[leg], lateral[leg])
             q_des[j], q_des[j + 1], q_des[j + 2] = q1, q2, q3
             # desired joint velocity: finite difference while the leg stays in swing, else zero
             swinging = mode[leg] == SWING
@@ -476,6 +489,7 @@ class TrotController:
         r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
         px, py, pz = base[0], base[1], base[2]
         l0, l1, l2 = self._l
+        lateral = self._lateral
         rel = [(foot[leg][0] - px, foot[leg][1] - py, foot[leg][2] - pz) for leg in stance_idx]
         forces = self.distribution.solve_list(rel, wrench)
         for k, leg in enumerate(stance_idx):
@@ -493,6 +507,9 @@ class TrotController:
             dxs2, dzs2 = -l1 * c2 - l2 * c23, l1 * s2 + l2 * s23
             dxs3, dzs3 = -l2 * c23, l2 * s23
             tau[j] = bias[j] - (-c1 * zs * bfy - s1 * zs * bfz)
+            d = lateral[leg]
+            if d != 0.0:  # the hip flexion joint d beside the abduction axis: d (-s1, c1) . (bfy, bfz) more
+                tau[j] -= d * (-s1 * bfy + c1 * bfz)
             tau[j + 1] = bias[j + 1] - (dxs2 * bfx - s1 * dzs2 * bfy + c1 * dzs2 * bfz)
             tau[j + 2] = bias[j + 2] - (dxs3 * bfx - s1 * dzs3 * bfy + c1 * dzs3 * bfz)
         return ffd
@@ -551,7 +568,8 @@ class TrotController:
         ex, ey = tx / wsum - px, ty / wsum - py
         ez = terrain + p.nominal_height_m - pz
         # heading-frame position error and velocity (scalars: this runs every tick)
-        ehx, ehy = cy * ex + sy * ey, -sy * ex + cy * ey
+        ox, oy = self._com_offset
+        ehx, ehy = cy * ex + sy * ey - ox, -sy * ex + cy * ey - oy
         vhx, vhy = cy * vx + sy * vy, -sy * vx + cy * vy
         kpx, kpy, kpz = self._kp
         kdx, kdy, kdz = self._kd

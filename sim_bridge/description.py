@@ -1,10 +1,10 @@
-"""StarlETH as ROS tools see it: a URDF generated from the compiled MJCF, and the frame tree's poses.
+"""A robot as ROS tools see it: a URDF generated from the compiled MJCF, and the frame tree's poses.
 
-One source of truth: :func:`urdf_from_model` writes the URDF from the ``MjModel`` compiled from
-``assets/starleth.xml`` (link offsets, joint axes and limits, masses, CoMs and inertias, the
+One source of truth: :func:`urdf_from_model` writes the URDF from the ``MjModel`` compiled from the
+robot folder's scene (``config/robots/starleth/`` by default; its robot's bodies only: link offsets, joint axes and limits, masses, CoMs and inertias, the
 collision and visual primitives), so the two cannot drift apart. MuJoCo bodies become links of the
-same name (``base``, ``LF_HIP``, ``LF_THIGH``, ``LF_SHANK``, ...), hinges become revolute joints
-(``LF_HAA`` ...), and each foot site becomes a fixed link ``<leg>_FOOT`` (the foot sphere's centre,
+same name (StarlETH: ``base``, ``LF_HIP``, ``LF_THIGH``, ``LF_SHANK``, ...), hinges become revolute
+joints (``LF_HAA`` ...), and each foot site becomes a fixed link ``<leg>_FOOT`` (the foot sphere's centre,
 the point the controller works with). The free joint is not in the URDF: ``odom -> base`` comes from
 the odometry, as REP 105 has it.
 
@@ -23,24 +23,28 @@ from xml.sax.saxutils import quoteattr
 import mujoco
 import numpy as np
 
-from .robot import ASSETS_DIR, JOINT_NAMES, LEGS
+from .robots import RobotSpec, load_robot_spec
 
-ROBOT_MJCF = ASSETS_DIR / "starleth.xml"
-#: The URDF's name for the fixed link at each foot site (LEGS order).
-FOOT_LINKS: tuple[str, ...] = tuple(f"{leg}_FOOT" for leg in LEGS)
+
+def foot_links(robot: RobotSpec | str | None = None) -> tuple[str, ...]:
+    """The URDF's name for the fixed link at each foot site (``<leg>_FOOT``, the robot's leg order)."""
+    return tuple(f"{leg}_FOOT" for leg in load_robot_spec(robot).legs)
+
+
 #: URDF joints need a velocity limit; the MJCF has none. This is the swing controller's joint
 #: velocity clamp (``SwingParameters.max_joint_velocity_radps``), the fastest the controller asks for.
 JOINT_VELOCITY_LIMIT_RADPS = 10.0
 
 
-def load_robot_model(path: str | Path = ROBOT_MJCF) -> mujoco.MjModel:
-    """The robot alone (no floor, no ball): the model the URDF and the frame tree are made from."""
-    return mujoco.MjModel.from_xml_path(str(path))
+def load_robot_model(path: str | Path | None = None, robot: RobotSpec | str | None = None) -> mujoco.MjModel:
+    """The robot's scene without the ball (``path``: another MJCF): the model the URDF and the frame tree
+    are made from (of it, the robot's bodies only)."""
+    return mujoco.MjModel.from_xml_path(str(path if path is not None else load_robot_spec(robot).scene_path()))
 
 
-def _robot_bodies(model: mujoco.MjModel) -> list[int]:
-    """Bodies of the robot's tree: the body ``base`` and its descendants, in model order."""
-    base = model.body("base").id
+def _robot_bodies(model: mujoco.MjModel, base_body: str = "base") -> list[int]:
+    """Bodies of the robot's tree: the body ``base_body`` and its descendants, in model order."""
+    base = model.body(base_body).id
     inside = {base}
     for b in range(base + 1, model.nbody):
         if int(model.body_parentid[b]) in inside:
@@ -89,12 +93,13 @@ class Primitive:
         return f'<cylinder radius="{_num(self.size[0] / 2)}" length="{_num(self.size[2])}"/>'
 
 
-def link_primitives(model: mujoco.MjModel | None = None) -> list[Primitive]:
+def link_primitives(model: mujoco.MjModel | None = None, robot: RobotSpec | str | None = None) -> list[Primitive]:
     """The robot's geoms as primitives of their links (URDF visuals and collisions, scene
     primitives for viewers); a capsule (no URDF primitive) becomes its cylinder and two end spheres."""
-    m = model if model is not None else load_robot_model()
+    spec = load_robot_spec(robot)
+    m = model if model is not None else load_robot_model(robot=spec)
     out: list[Primitive] = []
-    for b in _robot_bodies(m):
+    for b in _robot_bodies(m, spec.names["base_body"]):
         for g in range(m.ngeom):
             if int(m.geom_bodyid[g]) == b:
                 out += _geom_primitives(m, g, m.body(b).name)
@@ -126,15 +131,19 @@ def _geom_primitives(model: mujoco.MjModel, g: int, link: str) -> list[Primitive
     raise ValueError(f"geom {model.geom(g).name or g} of type {kind} has no URDF primitive")
 
 
-def urdf_from_model(model: mujoco.MjModel | None = None, name: str = "starleth") -> str:
-    """The URDF text of the robot in ``model`` (default: :func:`load_robot_model`)."""
-    m = model if model is not None else load_robot_model()
-    bodies = _robot_bodies(m)
+def urdf_from_model(model: mujoco.MjModel | None = None, name: str | None = None,
+                    robot: RobotSpec | str | None = None) -> str:
+    """The URDF text of ``robot`` (default StarlETH) in ``model`` (default: :func:`load_robot_model`),
+    named ``name`` (default: the robot's)."""
+    spec = load_robot_spec(robot)
+    m = model if model is not None else load_robot_model(robot=spec)
+    name = spec.name if name is None else name
+    bodies = _robot_bodies(m, spec.names["base_body"])
     lines = ['<?xml version="1.0"?>',
-             f"<!-- Generated by sim_bridge.description from {ROBOT_MJCF.name} (the MJCF is the source of",
+             f"<!-- Generated by sim_bridge.description from {spec.scene} of robot {spec.name} (the MJCF is the source of",
              "     truth; do not edit). Capsules are written as a cylinder and two spheres. -->",
              f"<robot name={quoteattr(name)}>"]
-    primitives = link_primitives(m)
+    primitives = link_primitives(m, spec)
     materials: dict[tuple[float, ...], str] = {}
     for prim in primitives:
         materials.setdefault(prim.rgba, f"color_{len(materials)}")
@@ -180,8 +189,8 @@ def urdf_from_model(model: mujoco.MjModel | None = None, name: str = "starleth")
             f'    <dynamics damping="{_num(m.dof_damping[dof])}" friction="{_num(m.dof_frictionloss[dof])}"/>',
             "  </joint>",
         ]
-    for leg, link in zip(LEGS, FOOT_LINKS):
-        site = m.site(f"{leg}_foot")
+    for leg, link in enumerate(foot_links(spec)):
+        site = m.site(spec.leg_name("foot", leg))
         lines += [f"  <link name={quoteattr(link)}/>",
                   f"  <joint name={quoteattr(link + '_fixed')} type=\"fixed\">",
                   f"    <parent link={quoteattr(m.body(int(site.bodyid[0])).name)}/>",
@@ -206,7 +215,7 @@ class FrameTree:
     """MuJoCo's poses of every URDF link for a state, as parent -> child transforms.
 
     :meth:`compute` sets the robot-only model's qpos from a published state (base position and
-    orientation in ``odom``, the joint angles in ``JOINT_NAMES`` order), runs ``mj_kinematics`` and
+    orientation in ``odom``, the joint angles in the robot's joint order), runs ``mj_kinematics`` and
     returns one translation (m) and one rotation (w, x, y, z) per edge of :attr:`parents` ->
     :attr:`children`: ``odom -> base``, ``odom -> heading`` (origin under the torso on the ground,
     z = 0, x along the torso's heading, z up: the footholds' frame), each joint's
@@ -214,15 +223,17 @@ class FrameTree:
     """
 
     def __init__(self, model: mujoco.MjModel | None = None, odom_frame: str = "odom", base_frame: str = "base",
-                 heading_frame: str = "heading") -> None:
-        m = self.model = model if model is not None else load_robot_model()
+                 heading_frame: str = "heading", robot: RobotSpec | str | None = None) -> None:
+        spec = self.spec = load_robot_spec(robot)
+        m = self.model = model if model is not None else load_robot_model(robot=spec)
         self.data = mujoco.MjData(m)
-        root = m.joint("root")
+        self.joint_names = spec.joint_names
+        root = m.joint(spec.names["root_joint"])
         self._root_qpos = int(root.qposadr[0])
-        self._joint_qpos = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES], dtype=np.intp)
-        base = self._base = m.body("base").id
-        bodies = [b for b in _robot_bodies(m) if b != base]
-        feet = [m.site(f"{leg}_foot") for leg in LEGS]
+        self._joint_qpos = np.array([m.joint(n).qposadr[0] for n in self.joint_names], dtype=np.intp)
+        base = self._base = m.body(spec.names["base_body"]).id
+        bodies = [b for b in _robot_bodies(m, spec.names["base_body"]) if b != base]
+        feet = [m.site(spec.leg_name("foot", leg)) for leg in range(4)]
         self._parent_body = np.array([int(m.body_parentid[b]) for b in bodies]
                                      + [int(s.bodyid[0]) for s in feet], dtype=np.intp)
         self._child_body = np.array(bodies, dtype=np.intp)
@@ -234,7 +245,8 @@ class FrameTree:
         #: parent frame of each edge (``odom`` for the first two)
         self.parents: tuple[str, ...] = (odom_frame, odom_frame, *(frame(b) for b in self._parent_body))
         #: child frame of each edge
-        self.children: tuple[str, ...] = (base_frame, heading_frame, *(m.body(b).name for b in bodies), *FOOT_LINKS)
+        self.children: tuple[str, ...] = (base_frame, heading_frame, *(m.body(b).name for b in bodies),
+                                             *foot_links(spec))
         n = len(self.children)
         self.translations = np.zeros((n, 3))
         self.rotations_wxyz = np.zeros((n, 4))
@@ -272,7 +284,7 @@ class FrameTree:
         poses = {self.children[0]: (d.xpos[self._base].copy(), d.xquat[self._base].copy())}
         for b in self._child_body:
             poses[self.model.body(int(b)).name] = (d.xpos[b].copy(), d.xquat[b].copy())
-        for link, site, body, q in zip(FOOT_LINKS, self._foot_site, self._parent_body[len(self._child_body):],
+        for link, site, body, q in zip(self.children[-4:], self._foot_site, self._parent_body[len(self._child_body):],
                                        self._site_quat):
             poses[link] = (d.site_xpos[site].copy(), _quat_mul(d.xquat[body][None], q[None])[0])
         return poses
@@ -297,5 +309,5 @@ def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return (a[:, :, None] * b[:, None, :]).reshape(len(a), 16) @ _HAMILTON
 
 
-__all__ = ["FOOT_LINKS", "FrameTree", "JOINT_VELOCITY_LIMIT_RADPS", "Primitive", "ROBOT_MJCF", "link_primitives",
+__all__ = ["FrameTree", "JOINT_VELOCITY_LIMIT_RADPS", "Primitive", "foot_links", "link_primitives",
            "load_robot_model", "quat_to_rpy", "urdf_from_model"]

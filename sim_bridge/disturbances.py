@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robot import StarlETH
+from .robot import Robot
 
 IMPULSE_METHOD = "force_window"  # recorded in results: how impulses are applied
 
@@ -48,7 +48,7 @@ class Impulse:
 class ImpulseApplier:
     """Applies an :class:`Impulse` through ``data.xfrc_applied`` of the torso, tick by tick."""
 
-    def __init__(self, robot: StarlETH, impulse: Impulse | None) -> None:
+    def __init__(self, robot: Robot, impulse: Impulse | None) -> None:
         self.robot = robot
         self.impulse = impulse
         self._force_world: np.ndarray | None = None
@@ -116,7 +116,7 @@ class Ball:
 
     PARK_POSITION = np.array([0.0, 0.0, 30.0])
 
-    def __init__(self, robot: StarlETH) -> None:
+    def __init__(self, robot: Robot) -> None:
         self.robot = robot
         m = robot.model
         self.mass_kg = float(m.body_mass[robot.ball_body])

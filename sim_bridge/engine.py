@@ -1,4 +1,4 @@
-"""The batched rollout engine: many StarlETH rollouts stepped in lockstep, near MuJoCo's own speed.
+"""The batched rollout engine: many rollouts of a robot (StarlETH by default) stepped in lockstep, near MuJoCo's own speed.
 
 :class:`RolloutEngine` runs a list of (case, foothold policy) jobs on ``batch_size`` simulations of one
 model, held by MuJoCo's own batch (``mujoco.batch.Batch``, persistent: one ``MjData`` per member,
@@ -42,7 +42,7 @@ from .disturbances import IMPULSE_METHOD
 from .footholds import (CorrectedPolicy, FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
                         StanceOffsetPolicy)
 from .force_distribution import _VSMALL, ContactForceDistribution
-from .robot import STAND_KEYFRAME, StarlETH, load_model
+from .robot import Robot, load_model
 from .simulation import _BAD_WARNINGS, Case, RolloutResult, SimConfig
 
 FAILURE_REASONS = (None, "diverged", "torso_contact", "low_height", "tilt")
@@ -152,7 +152,7 @@ def supports(policy: FootholdPolicy) -> bool:
 
 
 # ------------------------------------------------------------------ parameters as vectors
-def _controller_vector(config: SimConfig, robot: StarlETH, nominal_mass_kg: float) -> np.ndarray:
+def _controller_vector(config: SimConfig, robot: Robot, nominal_mass_kg: float) -> np.ndarray:
     from .gait import exp_law
 
     p = config.controller
@@ -194,6 +194,10 @@ def _controller_vector(config: SimConfig, robot: StarlETH, nominal_mass_kg: floa
     c[K.C_L0], c[K.C_L1], c[K.C_L2], c[K.C_FOOT_R] = (geo.hip_length_m, geo.thigh_length_m, geo.shank_length_m,
                                                       geo.foot_radius_m)
     c[K.C_KNEE:K.C_KNEE + 4] = robot.knee_sign
+    c[K.C_LATERAL:K.C_LATERAL + 4] = robot.hip_lateral_m
+    c[K.C_COM_OFF:K.C_COM_OFF + 2] = robot.stand_com_offset_base[:2] if p.balance_com else (0.0, 0.0)
+    c[K.C_RIGHT:K.C_RIGHT + 4] = [float(leg in robot.right_legs) for leg in range(4)]
+    c[K.C_FORE:K.C_FORE + 4] = [float(leg in robot.fore_legs) for leg in range(4)]
     c[K.C_MASS] = nominal_mass_kg  # the controller's model of the robot stays nominal
     c[K.C_G] = float(-robot.model.opt.gravity[2])
     c[K.C_TERRAIN] = 0.0
@@ -224,7 +228,7 @@ def _cost_vector(config: SimConfig, joint_range: np.ndarray) -> np.ndarray:
 
 # ------------------------------------------------------------------ the engine
 class RolloutEngine:
-    """``batch_size`` StarlETH simulations of one configuration, stepped together; see the module docstring.
+    """``batch_size`` simulations of one configuration, stepped together; see the module docstring.
 
     ``run(jobs)`` takes (case, policy) pairs and returns their results in order. One engine is meant to
     be kept (a worker process builds it once): its model, batch and compiled kernels are reused.
@@ -234,8 +238,8 @@ class RolloutEngine:
         if not (isinstance(batch_size, int) and batch_size >= 1):
             raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
         self.config = config if config is not None else SimConfig()
-        model = load_model(with_ball=False)
-        robot = StarlETH(model)
+        model = load_model(with_ball=False, robot=self.config.robot)
+        robot = Robot(model, spec=self.config.robot)
         nominal_mass = robot.mass_kg
         self.config.physics.apply(model, robot)
         if not np.array_equal(robot.actuator, np.arange(12)):
@@ -245,7 +249,7 @@ class RolloutEngine:
         if abs(self.substeps * model.opt.timestep - dt) > 1e-9:
             raise ValueError("the control period must be a multiple of the physics step")
         self.model, self.robot, self.batch_size, self.dt = model, robot, batch_size, dt
-        self._key = model.key(STAND_KEYFRAME).id
+        self._key = robot._stand_key
         self.batch = mjbatch.Batch(model, nsim=batch_size, nthread=1, persistent=True)
         b = self.batch
         self._f = {name: b.bind(name) for name in ("qpos", "qvel", "ctrl", "xfrc_applied", "time", "xmat", "xpos",

@@ -39,7 +39,10 @@ C_MASS, C_G, C_TERRAIN = 74, 75, 76
 C_ACT_TMAX, C_ACT_INV_V0, C_ACT_ALPHA, C_ACT_ON = 77, 78, 79, 80
 C_VSMALL = 81
 C_CYC_REST, C_DUTY_REST = 82, 83  # the rest values themselves (a + b exp(0) may round differently)
-C_SIZE = 84
+C_LATERAL = 84  # 4: the hip flexion joint's signed sideways offset per leg (Robot.hip_lateral_m)
+C_RIGHT, C_FORE = 88, 92  # 4 each: 1.0 for the right legs / the fore legs (Robot.right_legs, fore_legs)
+C_COM_OFF = 96  # 2: the CoM target's offset from the torso origin, heading frame (ControllerParameters.balance_com)
+C_SIZE = 98
 
 # ---- cost and failure parameters (one float64 vector, engine._cost_vector)
 K_W = 0  # 8 weights: energy, command, height, orientation, joint_position, joint_velocity, power, failure
@@ -249,14 +252,15 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
             ax = _clamp(ax, p[P_CLAMP_IP])
             ay = _clamp(ay, p[P_CLAMP_IP])
             if p[P_S1] != 0.0:
-                ax, ay = _offset(ax, ay, leg, p[P_S1_OUT], p[P_S1_FF], p[P_S1_FH], p[P_S1_CLAMP])
+                ax, ay = _offset(ax, ay, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_S1_OUT], p[P_S1_FF],
+                                 p[P_S1_FH], p[P_S1_CLAMP])
             foothold[i, leg, 0] = ax
             foothold[i, leg, 1] = ay
             if p[P_LEARNED] != 0.0:  # the paper's 12 features (FootholdState.features)
                 x = q_x[nq]
                 x[0] = vbx; x[1] = vby; x[2] = vbz; x[3] = wbx; x[4] = wby; x[5] = wbz
                 x[6] = base_height; x[7] = roll; x[8] = pitch; x[9] = cvx; x[10] = cwz; x[11] = phi
-                if p[P_LEARNED_MIRROR] != 0.0 and (leg == 1 or leg == 3):
+                if p[P_LEARNED_MIRROR] != 0.0 and c[C_RIGHT + leg] != 0.0:
                     for kk in range(12):
                         x[kk] = x[kk] * mirror_signs[i, kk]
                 q_pos[i, leg] = nq
@@ -265,13 +269,13 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
 
 
 @njit(cache=True)
-def _offset(ax, ay, leg, outward, forward_front, forward_hind, clamp):
-    """StanceOffsetPolicy.foothold_xy: legs 1 and 3 (RF, RH) are the right legs, 0 and 1 the fore legs."""
-    if leg == 1 or leg == 3:
+def _offset(ax, ay, right, fore, outward, forward_front, forward_hind, clamp):
+    """StanceOffsetPolicy.foothold_xy of a right (``right``) or left leg, a fore (``fore``) or hind one."""
+    if right:
         ay += -outward
     else:
         ay += outward
-    if leg == 0 or leg == 1:
+    if fore:
         ax += forward_front
     else:
         ax += forward_hind
@@ -302,7 +306,7 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
             if p[P_LEARNED] != 0.0:  # SLFNFootholdPolicy: clip(model + base)
                 lx = q_y[q_pos[i, leg], 0]
                 ly = q_y[q_pos[i, leg], 1]
-                if p[P_LEARNED_MIRROR] != 0.0 and (leg == 1 or leg == 3):
+                if p[P_LEARNED_MIRROR] != 0.0 and c[C_RIGHT + leg] != 0.0:
                     ly = -ly
                 if p[P_LEARNED_DIRECT] != 0.0:
                     ax = lx
@@ -313,7 +317,8 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                 ax = _clamp(ax, p[P_LEARNED_CLAMP])
                 ay = _clamp(ay, p[P_LEARNED_CLAMP])
             if p[P_S2] != 0.0:
-                ax, ay = _offset(ax, ay, leg, p[P_S2_OUT], p[P_S2_FF], p[P_S2_FH], p[P_S2_CLAMP])
+                ax, ay = _offset(ax, ay, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_S2_OUT], p[P_S2_FF],
+                                 p[P_S2_FH], p[P_S2_CLAMP])
             if p[P_CORR] != 0.0:  # CorrectedPolicy: + the correction of this swing
                 kk = swing_event[i, leg] - corr_first[i]
                 if 0 <= kk < corr_n[i]:
@@ -326,7 +331,7 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                 else:
                     rx = rnd[i, ev, 0]
                     ry = rnd[i, ev, 1]
-                    if p[P_RANDOM_MIRROR] != 0.0 and (leg == 1 or leg == 3):
+                    if p[P_RANDOM_MIRROR] != 0.0 and c[C_RIGHT + leg] != 0.0:
                         ry = -ry  # drawn in the left legs' frame
                     ax = _clamp(ax + rx, p[P_RANDOM_CLAMP])
                     ay = _clamp(ay + ry, p[P_RANDOM_CLAMP])
@@ -342,8 +347,9 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
             else:
                 wx = min(phi / c[C_HEAD_END], 1.0)
                 wy = min(max((phi - c[C_LAT_START]) / c[C_LAT_SPAN], 0.0), 1.0)
-                ox = (1.0 - wx) * liftoff_off[i, leg, 0] + wx * ax
-                oy = (1.0 - wy) * liftoff_off[i, leg, 1] + wy * ay
+                # (balance_com: the footholds beside the CoM, TrotController._leg_state_machine)
+                ox = (1.0 - wx) * liftoff_off[i, leg, 0] + wx * (ax + c[C_COM_OFF])
+                oy = (1.0 - wy) * liftoff_off[i, leg, 1] + wy * (ay + c[C_COM_OFF + 1])
                 target[i, leg, 0] = meas_hip[i, leg, 0] + cy * ox - sy * oy
                 target[i, leg, 1] = meas_hip[i, leg, 1] + sy * ox + cy * oy
             if phi < c[C_APEX_PH]:
@@ -373,7 +379,7 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
             ey = target[i, leg, 1] - meas_hip[i, leg, 1]
             ez = target[i, leg, 2] - meas_hip[i, leg, 2]
             q1, q2, q3 = leg_ik(r00 * ex + r10 * ey + r20 * ez, r01 * ex + r11 * ey + r21 * ez,
-                                r02 * ex + r12 * ey + r22 * ez, l0, l1, l2, c[C_KNEE + leg])
+                                r02 * ex + r12 * ey + r22 * ez, l0, l1, l2, c[C_KNEE + leg], c[C_LATERAL + leg])
             swinging = mode[i, leg] == SWING
             ff = swinging and have_prev[i, leg]
             have_prev[i, leg] = swinging
@@ -523,8 +529,8 @@ def _virtual_model(i, c, gduty, in_stance, stance_ph, swing_ph, meas_r, meas_bas
     ex = tx / wsum - px
     ey = ty / wsum - py
     ez = c[C_TERRAIN] + c[C_NOMINAL_H] - pz
-    ehx = cy * ex + sy * ey
-    ehy = -sy * ex + cy * ey
+    ehx = cy * ex + sy * ey - c[C_COM_OFF]
+    ehy = -sy * ex + cy * ey - c[C_COM_OFF + 1]
     vhx = cy * vx + sy * vy
     vhy = -sy * vx + cy * vy
     fhx = c[C_KP] * ehx + c[C_KD] * (cvx - vhx) + c[C_KFF] * cvx
@@ -584,6 +590,9 @@ def finish(ids, c, meas_r, meas_foot, meas_q, meas_qd, meas_bias, support, qp_n,
             dxs3 = -l2 * c23
             dzs3 = l2 * s23
             tau[i, j] = meas_bias[i, j] - (-c1 * zs * bfy - s1 * zs * bfz)
+            d = c[C_LATERAL + leg]
+            if d != 0.0:  # TrotController._torso: the hip flexion joint beside the abduction axis
+                tau[i, j] -= d * (-s1 * bfy + c1 * bfz)
             tau[i, j + 1] = meas_bias[i, j + 1] - (dxs2 * bfx - s1 * dzs2 * bfy + c1 * dzs2 * bfz)
             tau[i, j + 2] = meas_bias[i, j + 2] - (dxs3 * bfx - s1 * dzs3 * bfy + c1 * dzs3 * bfz)
         # slipping: a support foot sliding faster than slip_speed_mps

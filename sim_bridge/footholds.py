@@ -21,7 +21,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .robot import FRONT_LEGS, RIGHT_LEGS
+from .robot import leg_layout
 
 #: The paper's state X in R^12 (Hwangbo et al., Sec. IV-C), in this order, for one leg.
 FEATURE_NAMES: tuple[str, ...] = (
@@ -86,6 +86,9 @@ class FootholdState:
         self.swing_duration_s = 0.4
         self.terrain_height_m = 0.0
         self.gravity_mps2 = 9.81
+        #: the robot's right legs and fore legs (indices in leg order; the controller sets its robot's,
+        #: the default is StarlETH's: RF, RH and LF, RF)
+        self.right_legs, self.fore_legs = leg_layout()
         self._tick_floats: tuple | None = None  # see set_tick_floats
 
     def fill_arrays(self, values: list[float]) -> None:
@@ -358,8 +361,8 @@ def _base_caller(wrapper: Any):
 
 class StanceOffsetPolicy(FootholdPolicy):
     """A base policy (default: the IP rule) with every foothold moved ``outward_m`` away from the body's
-    midline (+y for the left legs LF, LH; -y for the right legs RF, RH) and, along the heading,
-    ``forward_front_m`` for the fore legs (LF, RF) and ``forward_hind_m`` for the hind legs (LH, RH),
+    midline (+y for the left legs, -y for the right ones: ``state.right_legs``) and, along the heading,
+    ``forward_front_m`` for the fore legs (``state.fore_legs``) and ``forward_hind_m`` for the hind legs,
     clamped to ``clamp_m``: a wider (and longer, or shifted) stance. A study of the baseline: the IP rule
     steps under the hips."""
 
@@ -389,8 +392,8 @@ class StanceOffsetPolicy(FootholdPolicy):
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
         base = _base_caller(self)
         ax, ay = base(state, leg)
-        ay += -self.outward_m if leg in RIGHT_LEGS else self.outward_m
-        ax += self.forward_front_m if leg in FRONT_LEGS else self.forward_hind_m
+        ay += -self.outward_m if leg in state.right_legs else self.outward_m
+        ax += self.forward_front_m if leg in state.fore_legs else self.forward_hind_m
         c, nc = self.clamp_m, -self.clamp_m  # min(max(v, -c), c) of each, NaN kept as they keep it (c >= 0)
         return nc if nc > ax else (c if c < ax else ax), nc if nc > ay else (c if c < ay else ay)
 

@@ -19,7 +19,6 @@ import numpy as np
 
 from .disturbances import BallThrow, Impulse, ImpulseApplier
 from .footholds import ExternalPolicy, FootholdPolicy, InvertedPendulumPolicy
-from .robot import JOINT_NAMES, LEGS
 from .simulation import SimConfig, Simulation
 
 logger = logging.getLogger(__name__)
@@ -36,6 +35,7 @@ class TickState:
     base_angular_velocity_body: np.ndarray  # (3,) rad/s, base frame
     base_linear_acceleration_body: np.ndarray  # (3,) m/s^2, proper acceleration (gravity included), base frame
     joint_names: tuple[str, ...]
+    leg_names: tuple[str, ...]  # (4,) the robot's legs, in the order of the per-leg arrays
     joint_positions: np.ndarray  # (12,) rad
     joint_velocities: np.ndarray  # (12,) rad/s
     joint_torques: np.ndarray  # (12,) N m
@@ -301,7 +301,7 @@ class LiveSimulation:
         if failure is not None:
             self.counters.falls += 1
             self.counters.fall_reasons.append(failure)
-            logger.warning("StarlETH fell at t = %.2f s (%s)%s", now, failure,
+            logger.warning("%s fell at t = %.2f s (%s)%s", self.sim.robot.spec.title, now, failure,
                            ": resetting to the standing keyframe" if self.reset_on_fall else "")
             if self.reset_on_fall:
                 t = d.time
@@ -336,7 +336,8 @@ def tick_state(sim: Simulation, foothold_source: tuple[str, ...] = ("controller"
         base_linear_velocity_body=st.base_linear_velocity_body.copy(),
         base_angular_velocity_body=st.base_angular_velocity_body.copy(),
         base_linear_acceleration_body=rot.T @ acc_world,
-        joint_names=JOINT_NAMES,
+        joint_names=r.joint_names,
+        leg_names=r.legs,
         joint_positions=np.array(c.joint_positions, dtype=float),
         joint_velocities=np.array(c.joint_velocities, dtype=float),
         joint_torques=np.array(r.joint_torques),
@@ -370,4 +371,4 @@ def _quaternion_from_rotation(R: np.ndarray) -> np.ndarray:
     return q if q[0] >= 0 else -q
 
 
-__all__ = ["ANSWERABLE_S", "LEGS", "LiveCounters", "LiveSimulation", "MomentumBudget", "TickState", "tick_state"]
+__all__ = ["ANSWERABLE_S", "LiveCounters", "LiveSimulation", "MomentumBudget", "TickState", "tick_state"]

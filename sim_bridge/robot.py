@@ -1,8 +1,10 @@
-"""StarlETH in MuJoCo: model loading, named indices, analytic leg kinematics and named state access.
+"""A quadruped in MuJoCo: model loading, named indices, analytic leg kinematics and named state access.
 
 Everything that depends on the MJCF's layout (which qpos/qvel slot is which joint, which site is which
-foot) is resolved here once, by name, so that the controller can work with precomputed index arrays.
-Leg order everywhere: LF, RF, LH, RH (index 0..3); joint order per leg: HAA, HFE, KFE.
+foot) is resolved here once, by name, from the robot's folder (:mod:`sim_bridge.robots`), so that the
+controller can work with precomputed index arrays. Leg order everywhere: the robot's own (``legs`` of its
+``robot.yaml``: LF, RF, LH, RH on StarlETH); joint order per leg: abduction (about x), hip flexion and knee
+(about y). Which legs are right / fore legs is read from the hips' positions in the model.
 """
 from __future__ import annotations
 
@@ -14,94 +16,136 @@ import mujoco
 import numpy as np
 from numba import njit
 
-LEGS: tuple[str, ...] = ("LF", "RF", "LH", "RH")
-#: Indices (in LEGS order) of the right legs, RF and RH: the mirror images of the left ones in y.
-RIGHT_LEGS: tuple[int, ...] = tuple(i for i, name in enumerate(LEGS) if name[0] == "R")
-#: Indices of the fore legs, LF and RF (the hind legs are LH and RH).
-FRONT_LEGS: tuple[int, ...] = tuple(i for i, name in enumerate(LEGS) if name[1] == "F")
-JOINTS_PER_LEG: tuple[str, ...] = ("HAA", "HFE", "KFE")
-JOINT_NAMES: tuple[str, ...] = tuple(f"{leg}_{j}" for leg in LEGS for j in JOINTS_PER_LEG)
-#: +1 for front legs (knee points backward: KFE <= 0), -1 for hind legs (knee forward: KFE >= 0).
-KNEE_SIGN: tuple[float, ...] = (1.0, 1.0, -1.0, -1.0)
-STAND_KEYFRAME = "stand"
+from .robots import RobotSpec, RobotSpecError, load_robot_spec
 
 
-ASSETS_DIR = Path(__file__).resolve().parent / "assets"
+def model_path(with_ball: bool = False, robot: str | Path | RobotSpec | None = None) -> Path:
+    """Path of a robot's MJCF scene (default robot: StarlETH): ``scene.xml`` (the robot on the floor) or,
+    ``with_ball``, ``scene_ball.xml`` (the same plus the thrown ball); see :mod:`sim_bridge.robots`."""
+    return load_robot_spec(robot).scene_path(with_ball)
 
 
-def model_path(with_ball: bool = False) -> Path:
-    """Path of a packaged MJCF scene: ``assets/scene.xml`` (StarlETH on the floor) or, ``with_ball``,
-    ``assets/scene_ball.xml`` (the same plus the thrown ball). Both include the robot,
-    ``assets/starleth.xml``."""
-    return ASSETS_DIR / ("scene_ball.xml" if with_ball else "scene.xml")
-
-
-def load_model(path: str | Path | None = None, with_ball: bool = True) -> mujoco.MjModel:
-    """Load a StarlETH scene: the packaged one (:func:`model_path`) unless ``path`` is given, which is
-    loaded as it is (``with_ball`` then does not apply).
+def load_model(path: str | Path | None = None, with_ball: bool = True,
+               robot: str | Path | RobotSpec | None = None) -> mujoco.MjModel:
+    """Load a robot's scene: ``robot``'s (:func:`model_path`) unless ``path`` is given, which is loaded as
+    it is (``with_ball`` then does not apply).
 
     ``with_ball=False`` loads the scene without the ball body: ~20 % faster steps for the runs that
     throw no ball.
     """
-    return mujoco.MjModel.from_xml_path(str(path if path is not None else model_path(with_ball)))
+    return mujoco.MjModel.from_xml_path(str(path if path is not None else model_path(with_ball, robot)))
 
 
 @dataclass(frozen=True)
 class LegGeometry:
     """Segment lengths read from the model (metres), identical for all four legs."""
 
-    hip_length_m: float  # HAA -> HFE, straight down in the zero pose
-    thigh_length_m: float  # HFE -> KFE
-    shank_length_m: float  # KFE -> foot sphere centre
+    hip_length_m: float  # abduction -> hip flexion joint, straight down in the zero pose
+    thigh_length_m: float  # hip flexion -> knee
+    shank_length_m: float  # knee -> foot sphere centre
     foot_radius_m: float
+    #: abduction -> hip flexion joint sideways (outwards: +y on the left legs, -y on the right ones)
+    hip_lateral_m: float = 0.0
 
 
-class StarlETH:
-    """Named, index-resolved access to a StarlETH ``MjModel``/``MjData`` pair.
+class Robot:
+    """Named, index-resolved access to a quadruped's ``MjModel``/``MjData`` pair; ``spec`` (a
+    :class:`sim_bridge.robots.RobotSpec`, a shipped robot's name or a folder; default StarlETH) names
+    the model's parts.
 
     All index arrays are computed once. Accessors return *views* into ``MjData`` where MuJoCo's layout
     allows (no copies); callers that keep a value across steps must copy it.
     """
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None) -> None:
+    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData | None = None,
+                 spec: RobotSpec | str | Path | None = None) -> None:
+        self.spec = spec = load_robot_spec(spec)
         self.model = model
         self.data = data if data is not None else mujoco.MjData(model)
         m = model
-        self.base_body = m.body("base").id
-        self.root_qpos = int(m.joint("root").qposadr[0])
-        self.root_dof = int(m.joint("root").dofadr[0])
-        self.joint_qpos = np.array([m.joint(n).qposadr[0] for n in JOINT_NAMES], dtype=np.intp)
-        self.joint_dof = np.array([m.joint(n).dofadr[0] for n in JOINT_NAMES], dtype=np.intp)
-        self.actuator = np.array([m.actuator(n).id for n in JOINT_NAMES], dtype=np.intp)
+        self.legs: tuple[str, ...] = spec.legs
+        self.joint_names: tuple[str, ...] = spec.joint_names
+        name = spec.names
+
+        def lookup(kind: str, what: str, key: str):
+            try:
+                return getattr(m, kind)(what)
+            except KeyError:
+                raise RobotSpecError(f"robot {spec.name!r} ({spec.folder}): the model has no {kind} {what!r} "
+                                     f"(names.{key} of robot.yaml)") from None
+
+        def legwise(kind: str, key: str) -> list:
+            return [lookup(kind, spec.leg_name(key, leg), key) for leg in range(4)]
+
+        self.base_body = lookup("body", name["base_body"], "base_body").id
+        root = lookup("joint", name["root_joint"], "root_joint")
+        self.root_qpos = int(root.qposadr[0])
+        self.root_dof = int(root.dofadr[0])
+        joints = [lookup("joint", n, "joints") for n in self.joint_names]
+        self.joint_qpos = np.array([j.qposadr[0] for j in joints], dtype=np.intp)
+        self.joint_dof = np.array([j.dofadr[0] for j in joints], dtype=np.intp)
+        self.actuator = np.array([lookup("actuator", n, "joints").id for n in self.joint_names], dtype=np.intp)
         self._actuator_rows = as_rows(self.actuator)
-        self.hip_body = np.array([m.body(f"{leg}_HIP").id for leg in LEGS], dtype=np.intp)
-        self.foot_site = np.array([m.site(f"{leg}_foot").id for leg in LEGS], dtype=np.intp)
-        self.foot_geom = np.array([m.geom(f"{leg}_foot").id for leg in LEGS], dtype=np.intp)
-        self.torso_geom = m.geom("torso").id
-        self.floor_geom = m.geom("floor").id
-        touch = [m.sensor(f"{leg}_touch") for leg in LEGS]
-        self.foot_touch_adr = np.array([s.adr[0] for s in touch], dtype=np.intp)
-        self.torso_touch_adr = int(m.sensor("torso_touch").adr[0])
+        self.hip_body = np.array([b.id for b in legwise("body", "hip_body")], dtype=np.intp)
+        self.foot_site = np.array([s.id for s in legwise("site", "foot")], dtype=np.intp)
+        self.foot_geom = np.array([g.id for g in legwise("geom", "foot")], dtype=np.intp)
+        self.torso_geom = lookup("geom", name["torso_geom"], "torso_geom").id
+        self.floor_geom = lookup("geom", "floor", "scene: the floor geom").id
+        self.foot_touch_adr = np.array([s.adr[0] for s in legwise("sensor", "foot_touch")], dtype=np.intp)
+        self.torso_touch_adr = int(lookup("sensor", name["torso_touch"], "torso_touch").adr[0])
+        self._stand_key = lookup("key", name["stand_keyframe"], "stand_keyframe").id
         has_ball = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "ball") >= 0
         self.ball_body = m.body("ball").id if has_ball else -1
         self.ball_qpos = int(m.joint("ball").qposadr[0]) if has_ball else -1
         self.ball_dof = int(m.joint("ball").dofadr[0]) if has_ball else -1
-        # HAA positions in the base frame (m), from the model
+        # abduction joints' positions in the base frame (m), from the model; the sides and ends from them
         self.hip_offset_base = np.array([m.body_pos[b] for b in self.hip_body])
-        thigh = m.body("LF_THIGH").id
-        shank = m.body("LF_SHANK").id
-        self.geometry = LegGeometry(
-            hip_length_m=float(-m.body_pos[thigh][2]),
-            thigh_length_m=float(-m.body_pos[shank][2]),
-            shank_length_m=float(-m.site_pos[self.foot_site[0]][2]),
-            foot_radius_m=float(m.geom_size[self.foot_geom[0]][0]),
-        )
+        #: indices (in leg order) of the right legs (hip at y < 0) and of the fore legs (hip at x > 0)
+        self.right_legs: tuple[int, ...] = tuple(i for i in range(4) if self.hip_offset_base[i, 1] < 0.0)
+        self.fore_legs: tuple[int, ...] = tuple(i for i in range(4) if self.hip_offset_base[i, 0] > 0.0)
+        if len(self.right_legs) != 2 or len(self.fore_legs) != 2:
+            raise RobotSpecError(f"robot {spec.name!r}: expected two hips on each side and at each end of the "
+                                 f"base, got hip positions {self.hip_offset_base.round(4).tolist()}")
+        self.geometry = self._leg_geometry(legwise("body", "thigh_body"), legwise("body", "shank_body"))
+        #: per leg, the signed sideways offset of the hip flexion joint (+ left, - right), m
+        self.hip_lateral_m = tuple(-self.geometry.hip_lateral_m if i in self.right_legs else
+                                   self.geometry.hip_lateral_m for i in range(4))
         robot_bodies = [b for b in range(m.nbody) if b != 0 and b != self.ball_body]
         self.has_ball = has_ball
         self.mass_kg = float(sum(m.body_mass[b] for b in robot_bodies))
         self.torque_limit_nm = np.array([m.actuator_ctrlrange[a][1] for a in self.actuator])
-        self.joint_range = np.array([m.jnt_range[m.joint(n).id] for n in JOINT_NAMES])
-        self.knee_sign = np.array(KNEE_SIGN)
+        self.joint_range = np.array([m.jnt_range[j.id] for j in joints])
+        self.knee_sign = np.array(spec.knee_signs)
+        scratch = mujoco.MjData(m)
+        mujoco.mj_resetDataKeyframe(m, scratch, self._stand_key)
+        mujoco.mj_forward(m, scratch)
+        rot = scratch.xmat[self.base_body].reshape(3, 3)
+        #: the robot's CoM relative to the torso origin in the standing keyframe, base frame (m)
+        self.stand_com_offset_base = tuple(float(v) for v in rot.T @ (scratch.subtree_com[self.base_body]
+                                                                      - scratch.xpos[self.base_body]))
+
+    def _leg_geometry(self, thighs: list, shanks: list) -> LegGeometry:
+        """The segment lengths, checked to be the same on every leg and laid out as the analytic
+        kinematics assume (module docstring of :mod:`sim_bridge.robots`)."""
+        m, tol = self.model, 1e-6
+        rows = []
+        for leg in range(4):
+            t, s = m.body_pos[thighs[leg].id], m.body_pos[shanks[leg].id]
+            f = m.site_pos[self.foot_site[leg]]
+            r = m.geom_size[self.foot_geom[leg]][0]
+            if abs(t[0]) > tol or abs(s[0]) > tol or abs(s[1]) > tol or abs(f[0]) > tol or abs(f[1]) > tol:
+                raise RobotSpecError(f"robot {self.spec.name!r}, leg {self.legs[leg]}: the hip flexion joint must "
+                                     "sit beside and/or below the abduction joint, the knee straight below it and "
+                                     "the foot straight below the knee in the zero pose (got thigh at "
+                                     f"{t.tolist()}, shank at {s.tolist()}, foot at {f.tolist()})")
+            lateral = float(t[1]) if leg not in self.right_legs else -float(t[1])
+            rows.append((float(-t[2]), float(-s[2]), float(-f[2]), float(r), lateral))
+        if any(max(abs(a - b) for a, b in zip(row, rows[0])) > tol for row in rows):
+            raise RobotSpecError(f"robot {self.spec.name!r}: the legs' segment lengths differ ({rows}); the "
+                                 "controller assumes four equal legs")
+        l0, l1, l2, r, d = rows[0]
+        return LegGeometry(hip_length_m=l0, thigh_length_m=l1, shank_length_m=l2, foot_radius_m=r,
+                           hip_lateral_m=d)
 
     # ----------------------------------------------------------------- state access (views)
     @property
@@ -244,8 +288,8 @@ class StarlETH:
         return out
 
     def reset_standing(self, height_m: float | None = None) -> None:
-        """Reset to the standing keyframe (torso 0.41 m), optionally at another torso height."""
-        mujoco.mj_resetDataKeyframe(self.model, self.data, self.model.key(STAND_KEYFRAME).id)
+        """Reset to the standing keyframe (StarlETH: torso 0.41 m), optionally at another torso height."""
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self._stand_key)
         if height_m is not None:
             self.data.qpos[self.root_qpos + 2] = height_m
         mujoco.mj_forward(self.model, self.data)
@@ -260,12 +304,28 @@ class StarlETH:
         """
         g = self.geometry
         return leg_ik(float(foot_rel_hip_base[0]), float(foot_rel_hip_base[1]), float(foot_rel_hip_base[2]),
-                      g.hip_length_m, g.thigh_length_m, g.shank_length_m, KNEE_SIGN[leg])
+                      g.hip_length_m, g.thigh_length_m, g.shank_length_m, float(self.knee_sign[leg]),
+                      self.hip_lateral_m[leg])
 
-    def leg_forward_kinematics(self, q_haa: float, q_hfe: float, q_kfe: float) -> np.ndarray:
-        """Foot centre relative to its HAA joint, base frame (m), for the given joint angles."""
+    def leg_forward_kinematics(self, q_haa: float, q_hfe: float, q_kfe: float, leg: int = 0) -> np.ndarray:
+        """Foot centre relative to ``leg``'s abduction joint, base frame (m), for the given joint angles."""
         g = self.geometry
-        return np.array(leg_fk(q_haa, q_hfe, q_kfe, g.hip_length_m, g.thigh_length_m, g.shank_length_m))
+        return np.array(leg_fk(q_haa, q_hfe, q_kfe, g.hip_length_m, g.thigh_length_m, g.shank_length_m,
+                               self.hip_lateral_m[leg]))
+
+
+_LAYOUTS: dict[str, tuple[tuple[int, ...], tuple[int, ...]]] = {}
+
+
+def leg_layout(spec: RobotSpec | str | Path | None = None) -> tuple[tuple[int, ...], tuple[int, ...]]:
+    """``(right_legs, fore_legs)`` of a robot (default StarlETH: legs 1, 3 and 0, 1), read from its model
+    once per process (:attr:`Robot.right_legs`, :attr:`Robot.fore_legs`)."""
+    spec = load_robot_spec(spec)
+    key = str(spec.folder)
+    if key not in _LAYOUTS:
+        robot = Robot(load_model(with_ball=False, robot=spec), spec=spec)
+        _LAYOUTS[key] = (robot.right_legs, robot.fore_legs)
+    return _LAYOUTS[key]
 
 
 def as_rows(index: np.ndarray) -> slice | np.ndarray:
@@ -278,28 +338,39 @@ def as_rows(index: np.ndarray) -> slice | np.ndarray:
     return idx
 
 
-def leg_fk(q1: float, q2: float, q3: float, l0: float, l1: float, l2: float) -> tuple[float, float, float]:
-    """Forward kinematics of one leg: HAA about x, then l0 down to HFE, HFE/KFE about y (m)."""
-    # sagittal plane of the leg (before HAA rotation): x forward, z up
+def leg_fk(q1: float, q2: float, q3: float, l0: float, l1: float, l2: float, d: float = 0.0
+           ) -> tuple[float, float, float]:
+    """Forward kinematics of one leg: abduction about x, then ``d`` sideways and ``l0`` down to the hip
+    flexion joint, hip flexion and knee about y (m)."""
+    # sagittal plane of the leg (before the abduction): x forward, z up
     xs = -l1 * math.sin(q2) - l2 * math.sin(q2 + q3)
     zs = -l0 - l1 * math.cos(q2) - l2 * math.cos(q2 + q3)
     c, s = math.cos(q1), math.sin(q1)
-    return xs, -s * zs, c * zs
+    return xs, c * d - s * zs, s * d + c * zs
 
 
 @njit(cache=True)
-def leg_ik(x: float, y: float, z: float, l0: float, l1: float, l2: float, knee_sign: float
+def leg_ik(x: float, y: float, z: float, l0: float, l1: float, l2: float, knee_sign: float, d: float
            ) -> tuple[float, float, float]:
-    """Analytic inverse of :func:`leg_fk`; ``knee_sign`` +1 gives KFE <= 0 (knee backward).
+    """Analytic inverse of :func:`leg_fk`; ``knee_sign`` +1 gives a knee angle <= 0 (knee backward);
+    ``d`` the hip flexion joint's signed sideways offset (0 on StarlETH: the code of ``d = 0`` is the
+    original one, operation for operation).
 
     Targets out of reach are projected onto the reachable shell (the leg stretches towards them).
     Compiled (numba, no fast-math: the operations as written), it runs for every position-mode leg at
     400 Hz, called from the serial controller and from the rollout engine's kernels alike.
     """
     r_yz = math.sqrt(y * y + z * z)
-    if r_yz < l0 + 1e-3:
-        r_yz = l0 + 1e-3
-    q1 = math.atan2(y, -z)
+    if d == 0.0:
+        if r_yz < l0 + 1e-3:
+            r_yz = l0 + 1e-3
+        q1 = math.atan2(y, -z)
+    else:  # the leg's plane is d beside the abduction axis: the foot lies r_yz = sqrt(r^2 - d^2) down in it
+        r2 = y * y + z * z - d * d
+        r_yz = math.sqrt(r2) if r2 > 0.0 else 0.0
+        if r_yz < l0 + 1e-3:
+            r_yz = l0 + 1e-3
+        q1 = math.atan2(z, y) - math.atan2(-r_yz, d)
     dx, dz = x, l0 - r_yz  # HFE -> foot in the leg plane (the foot lies at height -r_yz)
     d2 = dx * dx + dz * dz
     d_max = (l1 + l2) * 0.999

@@ -25,7 +25,7 @@ from .controller import ControllerParameters, TrotController
 from .cost import CostAccumulator, CostWeights, FailureCriteria
 from .disturbances import IMPULSE_METHOD, Ball, BallImpactMeter, BallThrow, Impulse, ImpulseApplier
 from .footholds import FootholdPolicy, FootholdRecorder
-from .robot import StarlETH, as_rows, load_model
+from .robot import Robot, as_rows, load_model
 
 logger = logging.getLogger(__name__)
 
@@ -69,8 +69,12 @@ class PhysicsVariant:
 
 @dataclass
 class SimConfig:
-    """Controller, cost and failure parameters plus the physics variant of a simulation."""
+    """Controller, cost and failure parameters plus the physics variant of a simulation, and the robot:
+    a shipped robot's name or a robot folder's path (:mod:`sim_bridge.robots`). The defaults are
+    StarlETH's; :func:`sim_bridge.config.sim_config_for` gives another robot's (its ``robot.yaml``'s
+    overrides applied)."""
 
+    robot: str = "starleth"
     controller: ControllerParameters = field(default_factory=ControllerParameters)
     cost: CostWeights = field(default_factory=CostWeights)
     failure: FailureCriteria = field(default_factory=FailureCriteria)
@@ -141,14 +145,15 @@ class RolloutResult:
 
 
 class Simulation:
-    """StarlETH + trot controller + disturbances + cost on one MjModel/MjData (reusable across cases)."""
+    """A robot (``config.robot``; StarlETH by default) + trot controller + disturbances + cost on one
+    MjModel/MjData (reusable across cases)."""
 
     def __init__(self, config: SimConfig | None = None, policy: FootholdPolicy | None = None,
                  model: mujoco.MjModel | None = None, with_ball: bool = False) -> None:
         """``with_ball``: keep the MJCF's ball body (needed for cases that throw it; ~20 % slower)."""
         self.config = config or SimConfig()
-        self.model = model if model is not None else load_model(with_ball=with_ball)
-        self.robot = StarlETH(self.model)
+        self.model = model if model is not None else load_model(with_ball=with_ball, robot=self.config.robot)
+        self.robot = Robot(self.model, spec=self.config.robot)
         nominal_mass = self.robot.mass_kg
         self.config.physics.apply(self.model, self.robot)
         self.controller = TrotController(self.robot, self.config.controller, policy)

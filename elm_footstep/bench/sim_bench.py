@@ -1,4 +1,4 @@
-"""Speed of the simulated StarlETH: real-time factor of MuJoCo + the 400 Hz trot controller on one
+"""Speed of the simulated robot (``--robot``, default StarlETH): real-time factor of MuJoCo + the 400 Hz trot controller on one
 core, with the parts that make up a tick (bare MuJoCo step, controller, force-distribution QP) and
 the QP solver comparison (quadprog vs OSQP vs Clarabel on the same problems).
 
@@ -14,6 +14,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", help="write the figures to this JSON file")
     parser.add_argument("--seconds", type=float, default=20.0, help="simulated seconds to time (default 20)")
     parser.add_argument("--repeats", type=int, default=3, help="timed repeats; the best is reported (default 3)")
+    from elm_footstep.robot_option import add_robot_argument
+
+    add_robot_argument(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -25,8 +28,14 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.report import format_table, write_json
     from sim_bridge import Case, Simulation
     from elm_footstep.bench.qp_solvers import compare_solvers
+    from elm_footstep.robot_option import RobotSpecError, robot_sim_config
 
-    sim = Simulation()
+    try:
+        config = robot_sim_config(args.robot)
+    except RobotSpecError as exc:
+        print(f"bench sim: --robot: {exc}")
+        return 2
+    sim = Simulation(config)
     case = Case(command=(0.4, 0.0, 0.0), warmup_s=1.0, duration_s=args.seconds)
     sim.run(Case(command=(0.4, 0.0, 0.0), warmup_s=0.5, duration_s=0.5))  # warm caches / imports
     rtfs = []
@@ -63,6 +72,7 @@ def run(args: argparse.Namespace) -> int:
     solvers = compare_solvers(repeats=1000)
 
     figures = {
+        "robot": config.robot,
         "real_time_factor": rtf,
         "tick_us": tick_us,
         "bare_mujoco_step_us": bare_us,

@@ -1,12 +1,14 @@
-"""Undisturbed trotting of the simulated StarlETH under a foothold policy, with the IP rule beside it.
+"""Undisturbed trotting of the simulated robot (``--robot``, default StarlETH) under a foothold policy,
+with the IP rule beside it.
 
 Every case is run for ``--policy`` and, in the same run, for the IP rule (``ip``): ``--duration``
-(default 60 s) of simulated time at each of v_x in {0, 0.2, 0.4, 0.6, 0.8} m/s, at omega_z = -+0.5
-rad/s with v_x = 0.3 m/s (tracking) and at omega_z = -+0.3 rad/s with v_x = 0.3 m/s (speed ratios).
+(default 60 s) of simulated time at each of v_x in {0, 0.2, 0.4, 0.6, 0.8} m/s (``--max-speed 1.0``
+adds 1.0 m/s), at omega_z = -+0.5 rad/s with v_x = 0.3 m/s (tracking) and at omega_z = -+0.3 rad/s
+with v_x = 0.3 m/s (speed ratios).
 The first ``--settle`` seconds (default 2) are the warm-up: nothing is measured there.
 
-Tracking error: e = (v_x - v_x*, v_y - v_y*, r_hip (omega_z - omega_z*)) in the body frame, r_hip =
-0.31 m. ``max_tracking_rms`` is the RMS of e averaged over each gait cycle (what "following the
+Tracking error: e = (v_x - v_x*, v_y - v_y*, r_hip (omega_z - omega_z*)) in the body frame, r_hip the
+cost's ``hip_radius_m`` (StarlETH: 0.31 m). ``max_tracking_rms`` is the RMS of e averaged over each gait cycle (what "following the
 command" means for a trot: the intra-stride sway of a trot is not a tracking error);
 ``max_tracking_rms_instantaneous`` is the RMS of the raw per-tick e, reported alongside.
 
@@ -51,48 +53,60 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     parser.add_argument("--policy", default="ip", help=help_text() + " (default 'ip', the IP rule; the IP rule "
                         "is always run beside it)")
+    parser.add_argument("--max-speed", type=float, default=0.8, choices=(0.8, 1.0),
+                        help="the fastest straight case, m/s (default 0.8; 1.0 adds a case at 1.0 m/s)")
+    from elm_footstep.robot_option import add_robot_argument
+
+    add_robot_argument(parser)
 
 
 def _tag(vx: float, wz: float) -> str:
     return f"vx{vx:.1f}_wz{wz:+.1f}"
 
 
-def _run_policy(args: tuple[float, float, str]) -> list[dict]:
-    """Every case of :data:`CASES` under one policy, on one rollout engine (a member per case)."""
+def cases_up_to(max_speed: float) -> tuple[tuple[float, float], ...]:
+    """:data:`CASES`, plus the straight case at 1.0 m/s when ``max_speed`` is 1.0."""
+    return CASES + (((1.0, 0.0),) if max_speed >= 1.0 else ())
+
+
+def _run_policy(args: tuple[float, float, str, str, float]) -> list[dict]:
+    """Every case of :func:`cases_up_to` under one policy, on one rollout engine (a member per case)."""
     from elm_footstep.policies import make_policy
+    from elm_footstep.robot_option import robot_sim_config
     from sim_bridge import Case, Simulation
     from sim_bridge.engine import RolloutEngine, supports
 
-    duration, settle, policy = args
+    duration, settle, policy, robot, max_speed = args
+    config = robot_sim_config(robot)
     pol = make_policy(policy)
-    cases = [Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle) for vx, wz in CASES]
+    speeds = cases_up_to(max_speed)
+    cases = [Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle) for vx, wz in speeds]
     if supports(pol):
-        results = RolloutEngine(batch_size=len(cases)).run([(c, pol) for c in cases], log=True)
+        results = RolloutEngine(config, batch_size=len(cases)).run([(c, pol) for c in cases], log=True)
     else:  # a policy the engine cannot run: the serial path, which logs the same keys
-        sim = Simulation(policy=pol)
+        sim = Simulation(config, policy=pol)
         results = [sim.run(c, log_every_ticks=1) for c in cases]
         for r in results:  # the running slip count the engine logs
             r.log["slips"] = np.full(len(r.log["time_s"]), -1)
-    return [_figures(vx, wz, duration, settle, policy, res) for (vx, wz), res in zip(CASES, results)]
+    return [_figures(vx, wz, duration, settle, policy, res, config) for (vx, wz), res in zip(speeds, results)]
 
 
-def _figures(vx: float, wz: float, duration: float, settle: float, policy: str, res: Any) -> dict:
-    """One case's figures from its rollout's log."""
-    from sim_bridge import ControllerParameters, CostWeights
+def _figures(vx: float, wz: float, duration: float, settle: float, policy: str, res: Any, config: Any) -> dict:
+    """One case's figures from its rollout's log (``config``: the robot's SimConfig)."""
     from sim_bridge.gait import GaitPattern
 
-    dt = ControllerParameters().control_period_s
+    dt = config.controller.control_period_s
     settle_tick = int(round(settle / dt))
     log = res.log
     t = log["time_s"]
     sel = t >= settle
     vb = log["base_linear_velocity_body"][sel]
     wb = log["base_angular_velocity_body"][sel]
-    r_hip = CostWeights().hip_radius_m
+    r_hip = config.cost.hip_radius_m
     err = np.column_stack([vb[:, 0] - vx, vb[:, 1], r_hip * (wb[:, 2] - wz)])
     rms_inst = float(np.sqrt(np.mean(np.sum(err ** 2, axis=1)))) if len(err) else float("nan")
     # cycle averages (cycle duration of the commanded speed); whole cycles only
-    cycle = GaitPattern().cycle_duration_s(vx)
+    cycle = GaitPattern(config.controller.gait).cycle_duration_s(vx)
     n = max(1, int(round(cycle / dt)))
     k = len(err) // n
     cyc = err[:k * n].reshape(k, n, 3).mean(axis=1) if k else err
@@ -158,7 +172,13 @@ def run(args: argparse.Namespace) -> int:
 
     from elm_footstep.policies import make_policy
     from elm_footstep.report import format_table, write_json
+    from elm_footstep.robot_option import RobotSpecError, robot_sim_config
 
+    try:
+        robot = robot_sim_config(args.robot).robot
+    except RobotSpecError as exc:
+        print(f"bench trot: --robot: {exc}")
+        return 2
     try:
         make_policy(args.policy)  # a bad spec or model file is named before any worker starts
     except (ValueError, OSError) as exc:
@@ -170,7 +190,8 @@ def run(args: argparse.Namespace) -> int:
     policies = [args.policy] if args.policy == REFERENCE else [args.policy, REFERENCE]
     workers = min(args.workers or os.cpu_count() or 1, len(policies))
     with ProcessPoolExecutor(max_workers=workers) as pool:  # one process (one rollout engine) per policy
-        rows = [r for part in pool.map(_run_policy, [(args.duration, args.settle, p) for p in policies]) for r in part]
+        rows = [r for part in pool.map(_run_policy, [(args.duration, args.settle, p, robot, args.max_speed)
+                                                                       for p in policies]) for r in part]
     per_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
     for p, prow in per_policy.items():
         table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",
@@ -185,6 +206,7 @@ def run(args: argparse.Namespace) -> int:
     ref = policy_figures(per_policy[REFERENCE], args.duration, args.settle)
     figures: dict[str, Any] = dict(mine)
     figures["policy"] = args.policy
+    figures["robot"] = robot
     figures.update({f"ip_{k}": v for k, v in ref.items()})
     for what in ("standing", "walking"):
         base = ref[f"cost_per_5s_{what}"]

@@ -22,7 +22,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from elm_footstep.policies import help_text
     from elm_footstep.protocol import DIRECTIONS, DISTURBANCES, ProtocolParameters
 
-    d = ProtocolParameters()  # the protocol's defaults are the command's
+    from elm_footstep.robot_option import add_robot_argument
+
+    d = ProtocolParameters()  # the protocol's defaults (StarlETH's; another robot's: its robot.yaml's)
     parser.add_argument("--policy", default="ip", help=help_text())
     parser.add_argument("--baseline", default=None,
                         help="also run this policy (e.g. 'ip') on the same cases and compare: failure-rate and "
@@ -42,11 +44,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                                    ("--ix-range", "ix_range_nsec", "kg m/s", "impulse I_x"),
                                    ("--iy-range", "iy_range_nsec", "kg m/s", "impulse I_y")):
         low, high = getattr(d, name)
-        parser.add_argument(flag, type=float, nargs=2, default=(low, high), metavar=("LOW", "HIGH"),
-                            help=f"{what} range, {unit} (default {low:g} {high:g})")
-    parser.add_argument("--impulse-scale", type=float, default=d.impulse_scale,
-                        help=f"multiply both impulse ranges (default {d.impulse_scale:g}: the paper's protocol; 3 is "
-                             "the calibration for this model, docs/calibration.md)")
+        parser.add_argument(flag, type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                            help=f"{what} range, {unit} (default: the robot's protocol; StarlETH's {low:g} {high:g})")
+    parser.add_argument("--impulse-scale", type=float, default=None,
+                        help=f"multiply both impulse ranges (default: the robot's; StarlETH's {d.impulse_scale:g}, the "
+                             "paper's protocol; 3 is the calibration for StarlETH's model, docs/calibration.md)")
     parser.add_argument("--impulse-duration", type=float, default=d.impulse_duration_s,
                         help=f"force window of an impulse, s (default {d.impulse_duration_s:g})")
     parser.add_argument("--duration", type=float, default=d.duration_s,
@@ -62,6 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     low, high = d.ball_speed_range_mps
     parser.add_argument("--ball-speed", type=float, nargs=2, default=(low, high), metavar=("LOW", "HIGH"),
                         help=f"ball speed range, m/s (default {low:g} {high:g})")
+    add_robot_argument(parser)
     parser.add_argument("--physics", choices=("nominal", "perturbed"), default="nominal",
                         help="physics set-up: nominal, or perturbed (step 1.25 ms, friction 0.65, softer "
                              "contacts, +10 %% torso mass unknown to the controller)")
@@ -110,18 +113,22 @@ def run(args: argparse.Namespace) -> int:
 
     from elm_footstep.evaluation import (baseline_key, compare, compare_baselines, evaluate, plot_fig5,
                                          plot_fig5_pair, summarise, write_cases_csv)
-    from elm_footstep.protocol import ProtocolParameters
+    from elm_footstep.protocol import protocol_for
     from elm_footstep.report import format_table, write_json
-    from sim_bridge import IMPULSE_METHOD
+    from elm_footstep.robot_option import robot_sim_config
+    from sim_bridge import IMPULSE_METHOD, PhysicsVariant
 
     directions = args.directions or ("all" if args.disturbance == "ball" else "half")
     try:
-        protocol = ProtocolParameters(vx_range_mps=tuple(args.vx_range), wz_range_radps=tuple(args.wz_range),
-                                      ix_range_nsec=tuple(args.ix_range), iy_range_nsec=tuple(args.iy_range),
-                                      impulse_duration_s=args.impulse_duration, impulse_scale=args.impulse_scale,
-                                      duration_s=args.duration, directions=directions,
-                                      disturbance=args.disturbance, ball_speed_range_mps=tuple(args.ball_speed))
-    except ValueError as exc:
+        config = robot_sim_config(args.robot)
+        config.physics = PhysicsVariant.named(args.physics)
+        given = {name: tuple(value) if isinstance(value, list) else value for name, value in (
+            ("vx_range_mps", args.vx_range), ("wz_range_radps", args.wz_range), ("ix_range_nsec", args.ix_range),
+            ("iy_range_nsec", args.iy_range), ("impulse_scale", args.impulse_scale)) if value is not None}
+        protocol = protocol_for(args.robot, impulse_duration_s=args.impulse_duration, duration_s=args.duration,
+                                directions=directions, disturbance=args.disturbance,
+                                ball_speed_range_mps=tuple(args.ball_speed), **given)
+    except ValueError as exc:  # RobotSpecError included
         raise SystemExit(f"evaluate: {exc}") from None
 
     listed = [b.strip() for b in args.baselines.split(",")] if args.baselines else []
@@ -133,7 +140,7 @@ def run(args: argparse.Namespace) -> int:
     checked = [_check("--baselines", b, args.impulses) for b in listed]
     null_figures = _null_pool_figures(policy)
     t0 = time.perf_counter()
-    result = evaluate(args.policy, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
+    result = evaluate(args.policy, args.impulses, args.seed, protocol, config=config, workers=args.workers)
     out = Path(args.out)
     write_cases_csv(result.rows, out / "cases.csv")
     f = result.figures
@@ -142,14 +149,15 @@ def run(args: argparse.Namespace) -> int:
     label = f"{_short_name(args.policy)} ({setup})"
     plot_fig5(result.rows, out / "fig5.png",
               title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} {what}")
-    figures = {"policy": args.policy, "seed": args.seed, "physics": args.physics, **f, **null_figures,
+    figures = {"policy": args.policy, "robot": config.robot, "seed": args.seed, "physics": args.physics, **f,
+               **null_figures,
                "impulse_method": IMPULSE_METHOD, **protocol.figures()}
     written = [out / "fig5.png", out / "cases.csv"]
 
     def baseline_rows(spec: str, rows: list[dict[str, Any]] | None) -> tuple[list[dict[str, Any]], dict[str, Any]]:
         if rows is not None:
             return rows, summarise(rows)
-        base = evaluate(spec, args.impulses, args.seed, protocol, physics=args.physics, workers=args.workers)
+        base = evaluate(spec, args.impulses, args.seed, protocol, config=config, workers=args.workers)
         return base.rows, base.figures
 
     def pair_figure(base_rows: list[dict[str, Any]], b: dict[str, Any], spec: str, path: Path) -> None:

@@ -40,7 +40,9 @@ def _plots(log: dict, out, push_time: float, ball_time: float, failure_time: flo
     import numpy as np
 
     from sim_bridge.controller import SUPPORT, SWING
-    from sim_bridge.robot import LEGS
+    from sim_bridge.robots import load_robot_spec
+
+    legs = load_robot_spec().legs
 
     t = log["time_s"]
     vb, wb, cmd = log["base_linear_velocity_body"], log["base_angular_velocity_body"], log["command"]
@@ -72,7 +74,7 @@ def _plots(log: dict, out, push_time: float, ball_time: float, failure_time: flo
     colors = ("tab:blue", "tab:orange", "tab:green", "tab:red")
     for leg in range(4):
         td = np.nonzero((mode[1:, leg] == SUPPORT) & (mode[:-1, leg] != SUPPORT))[0] + 1
-        ax.plot(feet[td, leg, 0], feet[td, leg, 1], "o", ms=4, color=colors[leg], label=f"{LEGS[leg]} touchdowns")
+        ax.plot(feet[td, leg, 0], feet[td, leg, 1], "o", ms=4, color=colors[leg], label=f"{legs[leg]} touchdowns")
         sw = mode[:, leg] == SWING
         ax.plot(np.where(sw, feet[:, leg, 0], np.nan), np.where(sw, feet[:, leg, 1], np.nan), "-", lw=0.5,
                 color=colors[leg], alpha=0.5)

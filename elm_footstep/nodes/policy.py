@@ -33,6 +33,8 @@ PARAMS = (
     Param("model", "", "foothold policy: an SLFN model file (.xml or .slfn) or a policy name of 'elm-footstep "
                        "evaluate --policy' ('ip' = the inverted-pendulum rule, ip-base:PRESET, ip-stance:..., "
                        "ip-random:SIGMA_M, ...); empty = the shipped model if any, else the IP rule"),
+    Param("robot", "", "the robot whose states arrive: a shipped one (starleth, go1) or a robot folder's path ('' = "
+                       "the model card's robot; StarlETH for a rule)"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
     Param("cmd_vel_timeout_s", 0.5, "a cmd_vel silent this long (wall s) counts as a zero command (as the sim bridge does)", range=AT_LEAST_0),
     Param("state_timeout_s", 0.5, "no state for this long (wall s): report it stale", range=AT_LEAST_0),
@@ -115,14 +117,17 @@ class StateAnswerer:
     (:class:`~elm_footstep.messages.FootholdsPayload`). One FootholdState, one (4, 2) array
     (:attr:`xy`, the last footholds) and one payload, refilled for each state."""
 
-    def __init__(self, policy: Any) -> None:
+    def __init__(self, policy: Any, frame: Any = None) -> None:
+        """``frame``: the robot the states come from (:func:`elm_footstep.features.robot_frame`; default
+        StarlETH)."""
         import numpy as np
 
         from elm_footstep import messages as M
-        from elm_footstep.features import StateError, state_from_fields
+        from elm_footstep.features import StateError, robot_frame, state_from_fields
         from sim_bridge.footholds import FootholdState
 
         self.policy = policy
+        self.frame = frame if frame is not None else robot_frame()
         self.state = FootholdState()
         self.xy = np.zeros((4, 2))
         self._payload = M.FootholdsPayload()
@@ -134,7 +139,8 @@ class StateAnswerer:
         wrong sizes, a non-finite answer); ValueError for a stamp no message carries."""
         sec, nsec, pose, twist = odom
         st = self._state_from_fields(time_s, pose[:3], (pose[6], pose[3], pose[4], pose[5]), twist[:3], twist[3:],
-                                     gait[2], gait[3], gait[4], command, self.state, tick_floats=True)
+                                     gait[2], gait[3], gait[4], command, self.state, tick_floats=True,
+                                     frame=self.frame)
         try:
             xy = self.policy.footholds(st, out=self.xy)
         finally:
@@ -146,9 +152,27 @@ class StateAnswerer:
 
 def shipped_model() -> Path | None:
     """The model shipped with the package (installed share/ or the source tree), if any."""
-    from elm_footstep.share import share_file
+    from sim_bridge.share import share_file
 
     return share_file(SHIPPED_MODEL)
+
+
+def resolve_robot(param: str, policy: Any) -> Any:
+    """The :class:`~elm_footstep.features.RobotFrame` of the ``robot`` parameter (empty: the model's robot,
+    else StarlETH); StartupError for a robot folder that cannot be read or one that is not the model's."""
+    from elm_footstep.features import robot_frame
+    from sim_bridge.robots import RobotSpecError, load_robot_spec
+
+    trained_on = getattr(policy, "robot", None)
+    try:
+        spec = load_robot_spec(param.strip() or trained_on or None)
+        frame = robot_frame(spec)
+        model_spec = load_robot_spec(trained_on) if trained_on else None
+    except (RobotSpecError, OSError) as exc:
+        raise StartupError(f"parameter 'robot': {exc}") from None
+    if model_spec is not None and model_spec.folder != spec.folder:
+        raise StartupError(f"parameter 'robot': {param!r}, but the model was trained on {trained_on!r} (its card)")
+    return frame
 
 
 def resolve_policy(spec: str) -> tuple[Any, str]:

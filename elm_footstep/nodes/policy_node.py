@@ -21,7 +21,7 @@ from visualization_msgs.msg import MarkerArray
 from elm_footstep import messages as M
 from elm_footstep.features import StateError
 from elm_footstep.nodes.common import StartupError, Window, declare_parameters, wall_timer
-from elm_footstep.nodes.policy import PARAMS, StateAnswerer, StateHalves, resolve_policy
+from elm_footstep.nodes.policy import PARAMS, StateAnswerer, StateHalves, resolve_policy, resolve_robot
 from elm_footstep.opelm.slfn import single_thread_blas
 from sim_bridge.command import VelocityCommand
 
@@ -33,6 +33,7 @@ class PolicyNode(Node):
         super().__init__("policy")
         p = self.p = declare_parameters(self, PARAMS)
         self.policy, what = resolve_policy(p.model)
+        frame = resolve_robot(p.robot, self.policy)
         single_thread_blas()  # small products: one thread is fastest (see SLFN docs)
         if p.state_queue_depth < 1:
             raise StartupError("parameter 'state_queue_depth' must be >= 1")
@@ -44,7 +45,7 @@ class PolicyNode(Node):
         # raw payloads: their fields read straight from the bytes (M.StateFieldReader: no message object
         # per half; the package's CDR codec for anything unusual), one bound method per topic
         self._halves = StateHalves()
-        self._reader = M.StateFieldReader()
+        self._reader = M.StateFieldReader(frame.legs)
         self.create_subscription(Odometry, "odom", self._on_odom, qos, raw=True)
         self.create_subscription(JointState, "gait_state", self._on_gait, qos, raw=True)
         cmd_type = TwistStamped if p.cmd_vel_stamped else Twist
@@ -55,7 +56,7 @@ class PolicyNode(Node):
         self.commands_rejected = 0
         self.stale_events = 0
         # the state -> footholds work (ROS-free: elm_footstep.nodes.policy), published serialised
-        self._answerer = StateAnswerer(self.policy)
+        self._answerer = StateAnswerer(self.policy, frame)
         self._xy = self._answerer.xy
         self._latency_us = Window(10_000)
         self.published = 0
@@ -66,7 +67,7 @@ class PolicyNode(Node):
         # wall-clock timers: with use_sim_time a dead sim bridge stops /clock, and ROS-time timers with it
         wall_timer(self, p.diagnostics_period_s, self._report)
         wall_timer(self, 0.1, self._watch)
-        self.get_logger().info(f"foothold policy: {what}")
+        self.get_logger().info(f"foothold policy: {what}, for {frame.spec.title}")
 
     def _on_cmd(self, msg: Any) -> None:
         tw = msg.twist if hasattr(msg, "twist") else msg
@@ -150,7 +151,8 @@ class PolicyNode(Node):
         world[:, 1] += s * self._xy[:, 0] + c * self._xy[:, 1]
         world[:, 2] = st.terrain_height_m
         try:
-            msg = M.foothold_markers(world, st.time_s, "policy_footholds", (0.9, 0.3, 0.1, 0.9))
+            msg = M.foothold_markers(world, st.time_s, "policy_footholds", (0.9, 0.3, 0.1, 0.9),
+                                      legs=self._answerer.frame.legs)
         except ValueError as exc:  # a stamp no Time carries (the footholds themselves went out)
             self.get_logger().warning(f"no markers: {exc}", throttle_duration_sec=2.0)
             return

@@ -47,6 +47,8 @@ PARAMS = (
           "elm_footstep.frames) derived from the recorded /odom and /joint_states: for graphs where no node "
           "publishes /tf (pip-only installs have no tf2_msgs)"),
     Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of the derived /tf, Hz of the states' stamps (0 = every state)", range=AT_LEAST_0),
+    Param("robot", "starleth", "the robot whose /tf is derived from the states: a shipped one (starleth, go1) or a "
+                               "robot folder's path"),
 )
 
 

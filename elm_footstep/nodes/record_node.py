@@ -66,7 +66,7 @@ class Recorder(Node):
             if self.explicit and not {ODOM_TOPIC, JOINTS_TOPIC} <= set(self.explicit):
                 raise StartupError(f"parameter 'tf_from_state' needs {ODOM_TOPIC} and {JOINTS_TOPIC} among the topics")
             from elm_footstep.frames import StateFrames
-            self._frames = StateFrames(self.p.tf_rate_hz)
+            self._frames = StateFrames(self.p.tf_rate_hz, robot=self.p.robot)
         for topic, type_name in self.explicit.items():
             if type_name is not None:
                 self._subscribe(topic, type_name)

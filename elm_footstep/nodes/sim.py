@@ -48,9 +48,12 @@ PARAMS = (
     Param("momentum_refill_nsec_per_s", 50.0, "impulse and throw_ball: the momentum budget refills at this rate, "
                                               "N s per simulated s; a push or throw beyond what it holds is refused "
                                               "(a flood of 100 pushes of 199 N s in 2 s applies 1)", range=AT_LEAST_0),
+    Param("robot", "starleth", "the robot: a shipped one (starleth, go1) or a robot folder's path (an MJCF scene and "
+                               "robot.yaml, sim_bridge/robots.py)"),
     Param("physics", "nominal", "physics set-up: nominal | perturbed (overrides the one in sim_config)"),
-    Param("sim_config", "", "controller/failure parameter file in sim_bridge's format (config/sim.yaml); '' = defaults"),
-    Param("cost_config", "", "cost weights file (config/cost.yaml); '' = defaults"),
+    Param("sim_config", "", "controller/failure parameter file in sim_bridge's format (config/sim.yaml), on top of "
+                            "the robot's; '' = the robot's"),
+    Param("cost_config", "", "cost weights file (config/cost.yaml), on top of the robot's; '' = the robot's"),
     Param("reset_on_fall", True, "after a fall, restart from the standing pose (falls are counted either way)"),
     Param("duration_s", 0.0, "stop after this much simulated time, s (0 = run until stopped)", range=AT_LEAST_0),
     Param("odom_frame", "odom", "frame of the odometry pose (REP 105)"),

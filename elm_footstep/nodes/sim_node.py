@@ -54,8 +54,8 @@ class SimBridge(Node):
         if p.stats_file:
             output_file("stats_file", p.stats_file)
         try:
-            config = load_sim_config(sim_yaml, cost_yaml)
-        except (OSError, ValueError, TypeError, KeyError) as exc:
+            config = load_sim_config(sim_yaml, cost_yaml, robot=p.robot)
+        except (OSError, ValueError, TypeError, KeyError) as exc:  # RobotSpecError included
             raise StartupError(f"cannot load the simulation parameters: {exc}") from None
         config.physics = PhysicsVariant.named(p.physics)
         try:
@@ -78,7 +78,7 @@ class SimBridge(Node):
         latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self.pub_description = self.create_publisher(String, F.ROBOT_DESCRIPTION_TOPIC, latched)
-        self.pub_description.publish(F.robot_description_message())
+        self.pub_description.publish(F.robot_description_message(config.robot))
         # /tf where tf2_msgs is installed (a full ROS install); rclpy publishes the package's own
         # serialisation (frames.TfPayload) as it is. Pip-only installs have no tf2_msgs: there the
         # recorder and the viewer derive the same transforms from odom + joint_states.
@@ -86,7 +86,7 @@ class SimBridge(Node):
         self.pub_tf = None
         if tf_class is not None and p.tf_rate_hz > 0:
             self.pub_tf = self.create_publisher(tf_class, F.TF_TOPIC, 100)
-            self._frames = F.RobotFrames(p.odom_frame, p.base_frame)
+            self._frames = F.RobotFrames(p.odom_frame, p.base_frame, config.robot)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_ball = self.create_publisher(PoseStamped, "ball/pose", 10)
         self.pub_command = self.create_publisher(TwistStamped, "cmd_vel/applied", 10)
@@ -113,7 +113,7 @@ class SimBridge(Node):
         self._thread = threading.Thread(target=self._run, name="sim_bridge", daemon=True)
         self._thread.start()
         self.get_logger().info(
-            f"StarlETH simulation running (physics {p.physics}, rate factor "
+            f"{self.live.sim.robot.spec.title} simulation running (physics {p.physics}, rate factor "
             f"{p.rate_factor if p.rate_factor > 0 else 'as fast as possible'}, state at "
             f"{400.0 / p.publish_every_ticks:.0f} Hz)")
 
@@ -226,8 +226,9 @@ class SimBridge(Node):
                                                              snap.base_quaternion_wxyz, snap.joint_positions))
                 if markers_due:
                     self.pub_markers.publish(M.foothold_markers(
-                        snap.foot_target_world, live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9)))
-                    self.pub_swing.publish(M.swing_markers(swing, live.time_s, self.p.odom_frame))
+                        snap.foot_target_world, live.time_s, "foothold_targets", (0.1, 0.8, 0.2, 0.9),
+                        legs=snap.leg_names))
+                    self.pub_swing.publish(M.swing_markers(swing, live.time_s, self.p.odom_frame, legs=snap.leg_names))
                 if fallbacks != self._fallbacks_warned:
                     self._fallbacks_warned = fallbacks
                     self.get_logger().warning(
@@ -301,7 +302,7 @@ class SimBridge(Node):
         c = self.live.counters
         arr = DiagnosticArray()
         arr.header.stamp = M.time_msg(self.live.time_s)
-        status = DiagnosticStatus(name="sim_bridge", hardware_id="starleth_mujoco")
+        status = DiagnosticStatus(name="sim_bridge", hardware_id=f"{self.live.sim.robot.spec.name}_mujoco")
         status.level = DiagnosticStatus.OK if c.falls == 0 else DiagnosticStatus.WARN
         status.message = f"{c.falls} falls" if c.falls else "trotting"
         values = {"sim_time_s": self.live.time_s, "falls": c.falls, "impulses": c.impulses, "balls": c.balls,

@@ -38,6 +38,8 @@ PARAMS = (
                                "(derived from /odom + /joint_states), 'auto' (graph where tf2_msgs is installed, "
                                "else state), 'off'"),
     Param("tf_rate_hz", DEFAULT_TF_RATE_HZ, "rate of /tf derived from the state, Hz of simulated time (0 = every state)", range=AT_LEAST_0),
+    Param("robot", "starleth", "the robot whose /tf is derived from the states: a shipped one (starleth, go1) or a "
+                               "robot folder's path"),
     Param("time_rate_hz", 50.0, "how often the server broadcasts the simulation time (the /odom stamps) to its "
                                 "clients, Hz of sim time", range=AT_LEAST_0),
 )

@@ -80,12 +80,12 @@ class Viewer(Node):
         if tf_source == "graph":
             self._forward(F.TF_TOPIC, F.TF_TYPE, QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
         elif tf_source == "state":
-            self._state_frames = F.StateFrames(p.tf_rate_hz)
+            self._state_frames = F.StateFrames(p.tf_rate_hz, robot=p.robot)
             self.channels[F.TF_TOPIC] = self._channel(F.TF_TOPIC, F.TF_TYPE)
         from foxglove.channels import SceneUpdateChannel
 
         self.scene = SceneUpdateChannel(SCENE_TOPIC)
-        self._robot_scene = _robot_scene(foxglove.messages)
+        self._robot_scene = _robot_scene(foxglove.messages, p.robot)
         self.url = f"ws://{p.host}:{self.server.port}"
         self.get_logger().info(f"Foxglove WebSocket server at {self.url} (tf from {tf_source}); "
                                f"Foxglove: Open connection -> Foxglove WebSocket -> {self.url}")
@@ -180,13 +180,13 @@ def _listener(viewer: Viewer, foxglove: Any) -> Any:
     return Listener()
 
 
-def _robot_scene(m: Any) -> Any:
+def _robot_scene(m: Any, robot: str | None = None) -> Any:
     """foxglove.SceneUpdate of the robot's primitives (``sim_bridge.description.link_primitives``),
     one frame-locked entity per link: the 3D panel draws the robot from ``/tf`` alone."""
     from sim_bridge.description import link_primitives
 
     by_link: dict[str, dict[str, list]] = {}
-    for prim in link_primitives():
+    for prim in link_primitives(robot=robot):
         w, x, y, z = prim.quaternion_wxyz
         pose = m.Pose(position=m.Vector3(x=prim.position[0], y=prim.position[1], z=prim.position[2]),
                       orientation=m.Quaternion(x=x, y=y, z=z, w=w))

@@ -117,11 +117,11 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
         for leg in range(4):
             if st.swing_phase[leg] <= 0.0:
                 continue
-            rows_x.append(mirror_features(st.features(leg, out=x), leg).copy())
-            rows_a.append(mirror_action(f[leg], leg))
-            rows_ip.append(mirror_action(ip.foothold(st, leg), leg))
+            rows_x.append(mirror_features(st.features(leg, out=x), leg, st.right_legs).copy())
+            rows_a.append(mirror_action(f[leg], leg, st.right_legs))
+            rows_ip.append(mirror_action(ip.foothold(st, leg), leg, st.right_legs))
             if base_rule is not None:
-                rows_base.append(mirror_action(base_rule.foothold(st, leg), leg))
+                rows_base.append(mirror_action(base_rule.foothold(st, leg), leg, st.right_legs))
             legs.append(leg)
             stamps.append(stamp)
 

@@ -223,7 +223,7 @@ class TrainerPreset:
 
 def default_config_path() -> Path:
     """``config/trainer.yaml`` of the installed share directory or the source tree."""
-    from ..share import require_share_file
+    from sim_bridge.share import require_share_file
 
     return require_share_file("config/trainer.yaml")
 

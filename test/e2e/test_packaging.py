@@ -136,7 +136,7 @@ def test_pip_install_puts_executables_on_path_and_in_the_ament_index(tmp_path):
         found_env = {k: v for k, v in env.items() if k != "AMENT_PREFIX_PATH"}
         if ament:
             found_env["AMENT_PREFIX_PATH"] = ament
-        found = subprocess.run([sys.executable, "-c", "from elm_footstep.share import share_file;"
+        found = subprocess.run([sys.executable, "-c", "from sim_bridge.share import share_file;"
                                 "print(share_file('config/trainer.yaml'))"],
                                cwd=tmp_path, env=found_env, capture_output=True, text=True, timeout=60)
         assert found.stdout.strip() == str(prefix / "share" / PKG / "config" / "trainer.yaml"), found.stdout + found.stderr

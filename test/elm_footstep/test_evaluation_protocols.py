@@ -74,13 +74,13 @@ def test_null_draws_are_per_case_and_swing_whatever_the_order(tiny_pool):
     pol = make_policy(spec)
     pool = pol.pool()
     pol.start_run((0, 1))
-    a = [pol.correction(e, 0) for e in range(20)]
+    a = [pol.correction(e, 0, (1, 3)) for e in range(20)]
     assert all(any(np.allclose(c, row) for row in pool) for c in a)  # rows of the pool (left leg: as they are)
     pol.start_run((0, 2))
-    assert [pol.correction(e, 0) for e in range(20)] != a  # another case, other draws
+    assert [pol.correction(e, 0, (1, 3)) for e in range(20)] != a  # another case, other draws
     pol.start_run((0, 1))
-    assert [pol.correction(e, 0) for e in reversed(range(20))][::-1] == a
-    right = pol.correction(20, 1)
+    assert [pol.correction(e, 0, (1, 3)) for e in reversed(range(20))][::-1] == a
+    right = pol.correction(20, 1, (1, 3))
     assert any(np.allclose((right[0], -right[1]), row) for row in pool)  # a right leg: mirrored
     cases = sample_cases(3, 5, SHORT)
     forward = run_cases(cases, spec, workers=1)

@@ -9,8 +9,10 @@ import mujoco
 import numpy as np
 import pytest
 
-from sim_bridge.description import FOOT_LINKS, FrameTree, load_robot_model, urdf_from_model
-from sim_bridge.robot import JOINT_NAMES, LEGS
+from sim_bridge.description import FrameTree, foot_links, load_robot_model, urdf_from_model
+from sim_bridge.robots import load_robot_spec
+
+JOINT_NAMES, LEGS, FOOT_LINKS = load_robot_spec().joint_names, load_robot_spec().legs, foot_links()
 
 FK_TOLERANCE_M = 1e-3  # the issue's bound; the generated URDF agrees to ~1e-15 m
 
@@ -221,3 +223,16 @@ def test_planned_swing_paths_end_on_the_ground_at_the_footholds():
         ground = c.state.terrain_height_m + live.sim.robot.geometry.foot_radius_m
         assert path[-1][2] == pytest.approx(ground)
         assert np.all(path[:, 2] >= ground - 1e-12) and np.all(path[:, 2] <= ground + c.params.swing.apex_height_m + 1e-12)
+
+
+def test_go1_urdf_has_its_own_names_and_limits():
+    """Another robot folder gives its URDF: Go1's links, joints and torque limits, its leg names' feet."""
+    root = ElementTree.fromstring(urdf_from_model(robot="go1"))
+    assert root.get("name") == "go1"
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    assert float(joints["FR_calf_joint"].find("limit").get("effort")) == pytest.approx(35.55)
+    assert float(joints["RL_hip_joint"].find("limit").get("effort")) == pytest.approx(23.7)
+    np.testing.assert_allclose(_floats(joints["FL_thigh_joint"].find("origin").get("xyz")), [0.0, 0.08, 0.0])
+    assert {f"{leg}_FOOT_fixed" for leg in ("FR", "FL", "RR", "RL")} <= set(joints)
+    tree = FrameTree(robot="go1")
+    assert tree.children[-4:] == ("FR_FOOT", "FL_FOOT", "RR_FOOT", "RL_FOOT")

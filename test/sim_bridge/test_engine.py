@@ -160,3 +160,22 @@ def test_the_engine_logs_what_the_serial_path_logs(serial):
     for key in LOG_KEYS[:-1]:
         np.testing.assert_array_equal(got.log[key], want.log[key], err_msg=key)
     assert got.log["slips"][-1] == want.events["slipping"] and len(got.log["slips"]) == len(want.log["time_s"])
+
+
+@pytest.mark.parametrize("name", ["ip", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED)])
+def test_another_robot_runs_the_same_in_the_engine(name):
+    """Go1 (its own leg order FR, FL, RR, RL: right legs 0 and 2; the hip flexion joint beside the
+    abduction axis; its CoM balanced, ``balance_com``) in the engine is Go1 on the serial path, bit for
+    bit: the kernels take the legs' sides, ends, offsets and the CoM offset from the robot."""
+    from sim_bridge.config import sim_config_for
+
+    config = sim_config_for("go1")
+    assert config.controller.balance_com
+    cases = sample_cases(3, 1, ProtocolParameters(impulse_scale=1.0, warmup_s=1.0, duration_s=1.5,
+                                                  ix_range_nsec=(-9.8, 9.8), iy_range_nsec=(0.0, 7.3)))
+    results = RolloutEngine(config, batch_size=3).run([(c, make_policy(name)) for c in cases])
+    serial = Simulation(config, policy=make_policy(name))
+    for case, got in zip(cases, results):
+        _same(got, serial.run(case))
+    assert serial.robot.legs == ("FR", "FL", "RR", "RL")
+    assert name != "ip" or not any(r.failed for r in results)  # (3 cm random steps may topple the small robot)

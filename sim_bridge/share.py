@@ -54,6 +54,11 @@ def share_file(relative: str) -> Path | None:
     return next((p for p in share_candidates(relative) if p.is_file()), None)
 
 
+def share_folder(relative: str) -> Path | None:
+    """The first candidate of :func:`share_candidates` that is a directory (``config/robots``), or None."""
+    return next((p for p in share_candidates(relative) if p.is_dir()), None)
+
+
 def require_share_file(relative: str) -> Path:
     """:func:`share_file`, or ShareFileNotFound naming where it was looked for."""
     path = share_file(relative)

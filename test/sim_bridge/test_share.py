@@ -3,7 +3,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from elm_footstep import cli, share
+from elm_footstep import cli
+from sim_bridge import share
 
 
 def test_install_prefix_share_is_beside_the_lib_holding_the_code(tmp_path):
@@ -20,7 +21,9 @@ def test_install_prefix_share_is_beside_the_lib_holding_the_code(tmp_path):
 def test_a_missing_share_file_ends_the_command_in_one_line(monkeypatch, tmp_path, capsys):
     """`evaluate --policy ip-base:medium_tuned` needs config/trainer.yaml: not found -> one line, exit 2
     (it was a FileNotFoundError traceback; evaluate catches only ValueError)."""
-    monkeypatch.setattr(share, "share_candidates", lambda relative: [tmp_path / relative])
+    found = share.share_candidates  # (the robot folders stay where they are)
+    monkeypatch.setattr(share, "share_candidates",
+                        lambda relative: found(relative) if relative == "config/robots" else [tmp_path / relative])
     code = cli.main(["evaluate", "--policy", "ip-base:medium_tuned", "--impulses", "2", "--workers", "1",
                      "--out", str(tmp_path / "out")])
     err = capsys.readouterr().err.strip()

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_robust | small_refine | paper
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | go1 | medium_robust | small_refine | paper
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -165,6 +165,38 @@
           duration_s: 5.0
         sigma_cold_m: 0.04
         sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # Unitree Go1 (config/robots/go1): medium_tuned's campaign around Go1's own tuned base rule, on Go1's
+      # push protocol (its robot.yaml: the paper's impulses x the mass ratio 0.49, x 2.5 calibrated on seed 41,
+      # docs/robots.md). The base: `elm-footstep tune-base --robot go1 --cases 128 --seed 42 --generations 9
+      # --start 0.06 0 0 1.1 1.1 --validate-cases 200 --validate-seed 43` (695 s on 2 cores): CMA-ES's best
+      # sample ip-stance:0.1013:0.01158:-0.03494:0.7978:0.7888 fails 3.5 % of seed 43's 200 cases (its mean
+      # 4.0 %, the start 0.06:0:0:1.1:1.1 17.0 %); rounded here.
+      go1:
+        robot: go1
+        base_outward_m: 0.10
+        base_forward_m: [0.012, -0.035]
+        base_gain: [0.8, 0.79]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          duration_s: 5.0
+        sigma_cold_m: 0.03
+        sigma_warm_m: 0.015
         correction_penalty: 20000.0
         prune_tolerance: 0.01
         n_events: 4

@@ -24,7 +24,8 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
     from sim_bridge.robots import load_robot_spec
 
     from .bags import BagReader, UnknownMessageTypeError, message_class
-    from .features import StateError, state_from_messages
+    from .bags.metadata import bag_robot
+    from .features import StateError, robot_frame, state_from_messages
 
     def installed(type_name: str) -> bool:
         try:
@@ -36,6 +37,9 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
     odom, gait, foot, joints, ball, cmd_recv, odom_recv = {}, {}, [], [], [], [], []
     latency = float("nan")
     reader = BagReader(bag_dir)
+    robot = bag_robot(reader)  # the record node's robot parameter
+    joint_names = load_robot_spec(robot).joint_names
+    frame = robot_frame(robot)
     count = sum(info.message_count for info in reader.topics.values())
     for topic, _type, recv_ns, msg in reader.messages([t for t, i in reader.topics.items() if installed(i.type)]):
         if topic == "/odom":
@@ -47,7 +51,7 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
         elif topic == "/footholds":
             foot.append(msg)
         elif topic == "/joint_states":
-            joints.append((_t(msg.header.stamp), [msg.position[msg.name.index(n)] for n in load_robot_spec().joint_names]))
+            joints.append((_t(msg.header.stamp), [msg.position[msg.name.index(n)] for n in joint_names]))
         elif topic == "/ball/pose":
             p = msg.pose.position
             ball.append((_t(msg.header.stamp), (p.x, p.y, p.z)))
@@ -89,7 +93,7 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
             continue
         ts = _t(m.header.stamp)
         try:
-            st = state_from_messages(odom[key], gait[key], command_at(ts))
+            st = state_from_messages(odom[key], gait[key], command_at(ts), frame=frame)
         except StateError:
             continue
         ft.append(ts)
@@ -114,6 +118,7 @@ def analyse_bag(bag_dir: Path, sent: dict) -> dict[str, Any]:
         "duration_s": float(t[-1] - t[0]),
         "policy_latency_us_p50": latency,
         "messages": count,
+        "robot": robot,
     }
 
 
@@ -130,7 +135,7 @@ def write_plots(data: dict, out: Path, script: dict) -> list[Path]:
 
     from sim_bridge.robots import load_robot_spec
 
-    legs = load_robot_spec().legs
+    legs = load_robot_spec(data.get("robot")).legs
     paths = []
     t = data["t"]
     fig, axes = plt.subplots(3, 1, figsize=(9, 7), dpi=110, sharex=True)
@@ -208,8 +213,8 @@ def qpos_frames(data: dict, fps: int):
     """(model, list of qpos) at ``fps`` from the recorded odom, joint states and ball pose."""
     from sim_bridge.robot import Robot, load_model
 
-    model = load_model(with_ball=True)
-    robot = Robot(model)
+    model = load_model(with_ball=True, robot=data.get("robot"))
+    robot = Robot(model, spec=data.get("robot"))
     t = data["t"]
     frames_t = np.arange(max(t[0], 0.0), t[-1], 1.0 / fps)
     qpos = []

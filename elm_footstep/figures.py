@@ -76,10 +76,9 @@ def load_campaign(campaign_dir: str | os.PathLike[str]) -> tuple[Any, int]:
 
 
 # ------------------------------------------------------------------ Fig. 3
-def state_of_features(x: Sequence[float]):
-    """A :class:`~sim_bridge.footholds.FootholdState` whose left-fore-leg features are ``x`` (FEATURE_NAMES
-    order; yaw 0, at the origin, the left fore and right hind legs at swing phase ``x[11]``), built by the
-    policy node's feature map from messages."""
+def state_of_features(x: Sequence[float], robot: str | None = None):
+    """A :class:`~sim_bridge.footholds.FootholdState` of ``robot`` (default StarlETH) whose first leg's
+    features are ``x`` (FEATURE_NAMES order; yaw 0, at the origin, every leg at swing phase ``x[11]``), built by the policy node's feature map from messages."""
     from elm_footstep.features import robot_frame, state_from_messages
 
     vx, vy, vz, wx, wy, wz, h, roll, pitch, cvx, cwz, swing = (float(v) for v in x)
@@ -89,8 +88,9 @@ def state_of_features(x: Sequence[float]):
     odom = vec(header=vec(stamp=vec(sec=0, nanosec=0)),
                pose=vec(pose=vec(position=vec(x=0.0, y=0.0, z=h), orientation=quat)),
                twist=vec(twist=vec(linear=vec(x=vx, y=vy, z=vz), angular=vec(x=wx, y=wy, z=wz))))
-    gait = vec(name=robot_frame().legs, position=[swing, 0.0, 0.0, swing], velocity=[0.0, swing, swing, 0.0])
-    return state_from_messages(odom, gait, (cvx, 0.0, cwz))
+    frame = robot_frame(robot)
+    gait = vec(name=frame.legs, position=[swing] * 4, velocity=[0.0] * 4)  # (a leg's features: its own phase)
+    return state_from_messages(odom, gait, (cvx, 0.0, cwz), frame=frame)
 
 
 def campaign_tuples(campaign_dir: Path, threshold: float, max_bags: int = 60) -> tuple[np.ndarray, np.ndarray]:
@@ -117,9 +117,10 @@ def campaign_tuples(campaign_dir: Path, threshold: float, max_bags: int = 60) ->
     return X[keep], a[keep]
 
 
-def map_curves(policy: Any, X: np.ndarray, vy_mps: np.ndarray, yaw_rate_radps: float) -> np.ndarray:
-    """The foothold y of ``policy`` (left fore leg) along ``vy_mps`` with the other features at their medians
-    over ``X`` and the torso's and commanded yaw rates at ``yaw_rate_radps``."""
+def map_curves(policy: Any, X: np.ndarray, vy_mps: np.ndarray, yaw_rate_radps: float,
+               robot: str | None = None) -> np.ndarray:
+    """The foothold y of ``policy`` (the left fore leg) along ``vy_mps`` with the other features at their
+    medians over ``X`` and the torso's and commanded yaw rates at ``yaw_rate_radps``."""
     from sim_bridge.footholds import FEATURE_NAMES
 
     x = np.median(X, axis=0)
@@ -127,13 +128,16 @@ def map_curves(policy: Any, X: np.ndarray, vy_mps: np.ndarray, yaw_rate_radps: f
     x[FEATURE_NAMES.index("command_wz_radps")] = yaw_rate_radps
     i_vy = FEATURE_NAMES.index("base_vy_body_mps")
     out = np.empty(len(vy_mps))
+    state = state_of_features(x, robot)
+    leg = next(i for i in state.fore_legs if i not in state.right_legs)  # the left fore leg
     for k, vy in enumerate(vy_mps):
         x[i_vy] = vy
-        out[k] = policy.foothold(state_of_features(x), 0)[1]
+        out[k] = policy.foothold(state_of_features(x, robot), leg)[1]
     return out
 
 
-def fig3(X: np.ndarray, a: np.ndarray, model_path: Path | None, out_path: Path, title: str) -> Path:
+def fig3(X: np.ndarray, a: np.ndarray, model_path: Path | None, out_path: Path, title: str,
+         robot: str | None = None) -> Path:
     """Fig. 3: the tuples on (v_y, foothold y), the IP rule's line and the learned map's curves."""
     from sim_bridge import InvertedPendulumPolicy
     from sim_bridge.footholds import FEATURE_NAMES
@@ -150,14 +154,14 @@ def fig3(X: np.ndarray, a: np.ndarray, model_path: Path | None, out_path: Path, 
     show = rng.permutation(len(vy))[:20000]
     sc = ax.scatter(vy[show], fy[show], c=wz[show], cmap=cmap, norm=norm, s=6, alpha=0.7, lw=0,
                     label=f"training tuples ({len(vy)})")
-    ax.plot(sweep, map_curves(InvertedPendulumPolicy(), X, sweep, 0.0), "k--", lw=2.0,
+    ax.plot(sweep, map_curves(InvertedPendulumPolicy(), X, sweep, 0.0, robot), "k--", lw=2.0,
             label=r"IP rule ($\omega_z$ = 0)")
     if model_path is not None:
         from elm_footstep.policies import load_policy
 
         learned = load_policy(model_path)
         for w in CURVE_YAW_RATES_RADPS:
-            ax.plot(sweep, map_curves(learned, X, sweep, w), "-", lw=2.2, color=cmap(norm(w)),
+            ax.plot(sweep, map_curves(learned, X, sweep, w, robot), "-", lw=2.2, color=cmap(norm(w)),
                     path_effects=_outline(), label=rf"learned map, $\omega_z$ = {w:+.1f} rad/s")
     fig.colorbar(sc, ax=ax, label=r"torso yaw rate $\omega_z$ [rad/s]")
     ax.set_xlabel(r"torso lateral velocity $v_y$ (body frame) [m/s]")
@@ -314,7 +318,7 @@ def write_campaign_figures(campaign_dir: str | os.PathLike[str], out_dir: str | 
         model = None
     X, a = campaign_tuples(root, preset.sparsify_threshold, max_bags)
     written.paths.append(fig3(X, a, model, out / FIG3, f"{root.name}: preset {preset.name}, seed {seed} -- "
-                              f"{len(X)} tuples (sparsified), other features at their medians"))
+                              f"{len(X)} tuples (sparsified), other features at their medians", preset.robot))
 
     done = finished_cases(root)
     index = pick_case(root) if case_index is None else int(case_index)
@@ -325,7 +329,9 @@ def write_campaign_figures(campaign_dir: str | os.PathLike[str], out_dir: str | 
     base = base_policy(preset)
     policies = {"base policy": base,
                 "optimised": CorrectedPolicy(base, np.asarray(result.corrections, dtype=float), result.first_event)}
-    sim = current_worker().simulation()
+    from sim_bridge.config import sim_config_for
+
+    sim = current_worker(sim_config_for(preset.robot)).simulation()
     every = 10  # 40 Hz at the 400 Hz control rate
     logs, results = {}, {}
     for name, policy in policies.items():

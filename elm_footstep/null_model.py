@@ -46,7 +46,8 @@ from .protocol import ProtocolParameters, sample_cases
 
 logger = logging.getLogger(__name__)
 
-#: The pool's cases: seed (used for nothing else), count and protocol (the calibrated one, impulses x3).
+#: The pool's cases: seed (used for nothing else), count and protocol (StarlETH's calibrated one, impulses
+#: x3; another robot's model: that robot's calibrated protocol, its robot.yaml's).
 POOL_SEED = 1616
 POOL_CASES = 16
 POOL_PROTOCOL = ProtocolParameters(impulse_scale=3.0)
@@ -88,11 +89,15 @@ class _TouchdownCorrections(FootholdPolicy):
         return a
 
 
-def _settings(cases: int | None, seed: int | None,
-              protocol: ProtocolParameters | None) -> tuple[int, int, ProtocolParameters]:
-    """The pool's settings, the module's (read when called) where not given."""
-    return (POOL_CASES if cases is None else int(cases), POOL_SEED if seed is None else int(seed),
-            POOL_PROTOCOL if protocol is None else protocol)
+def _settings(cases: int | None, seed: int | None, protocol: ProtocolParameters | None,
+              robot: str = "starleth") -> tuple[int, int, ProtocolParameters]:
+    """The pool's settings, the module's (read when called) where not given; the protocol of a model of
+    another robot than StarlETH is that robot's."""
+    from .protocol import protocol_for
+
+    if protocol is None:
+        protocol = POOL_PROTOCOL if robot == "starleth" else protocol_for(robot)
+    return POOL_CASES if cases is None else int(cases), POOL_SEED if seed is None else int(seed), protocol
 
 
 def build_pool(model_path: str | os.PathLike[str], open_model: ModelOpener, cases: int | None = None,
@@ -100,14 +105,18 @@ def build_pool(model_path: str | os.PathLike[str], open_model: ModelOpener, case
                config: SimConfig | None = None) -> np.ndarray:
     """The touch-down corrections (n, 2) of MODEL on ``cases`` protocol cases of ``seed`` (module docstring;
     defaults :data:`POOL_CASES`, :data:`POOL_SEED`, :data:`POOL_PROTOCOL`); ``ValueError`` for a model whose
-    outputs are footholds rather than corrections."""
-    cases, seed, protocol = _settings(cases, seed, protocol)
+    outputs are footholds rather than corrections. The simulation is the model's robot's (its card)."""
     learned, base = open_model(Path(model_path))
+    robot = str(getattr(learned, "robot", "starleth"))
+    cases, seed, protocol = _settings(cases, seed, protocol, robot)
     if base is None:
         raise ValueError(f"{model_path}: a null model needs a correction model (card target ip_correction or "
                          f"base_correction), this one outputs footholds")
     recorder = _TouchdownCorrections(learned, base)
-    config = config or SimConfig()
+    if config is None:
+        from sim_bridge.config import sim_config_for
+
+        config = sim_config_for(robot)
     sim = Simulation(config, policy=recorder)
     rows: list[tuple[float, float]] = []
     for case in sample_cases(cases, seed, protocol, GaitPattern(config.controller.gait)):
@@ -136,8 +145,8 @@ def correction_pool(model_path: str | os.PathLike[str], open_model: ModelOpener,
                     seed: int | None = None, protocol: ProtocolParameters | None = None) -> np.ndarray:
     """MODEL's correction pool (n, 2), left-leg frame, m: from the disk cache, or built (:func:`build_pool`)
     and cached."""
-    cases, seed, protocol = _settings(cases, seed, protocol)
     path = Path(model_path)
+    cases, seed, protocol = _settings(cases, seed, protocol, str(getattr(open_model(path)[0], "robot", "starleth")))
     file = cache_dir() / f"null_pool_{_cache_key(path, cases, seed, protocol)}.npy"
     try:
         pool = np.load(file)

@@ -1,9 +1,10 @@
-"""Launch the simulated StarlETH with the foothold policy (for full ROS 2 installs with launch_ros).
+"""Launch the simulated robot (StarlETH by default) with the foothold policy (for full ROS 2 installs with
+launch_ros).
 
-    ros2 launch elm_footstep starleth.launch.py [use_sim_time:=true] [cmd_vel_stamped:=false] [model:=NAME]
+    ros2 launch elm_footstep starleth.launch.py [robot:=starleth] [use_sim_time:=true] [cmd_vel_stamped:=false] [model:=NAME]
         [teleop:=false] [record:=false] [bag:=DIR] [viewer:=false] [sim_params:=FILE] [policy_params:=FILE]
 
-``use_sim_time`` (default true: the sim bridge's /clock is the time of every node, so a recording's
+``robot`` (a shipped robot, starleth or go1, or a robot folder) is every node's; ``use_sim_time`` (default true: the sim bridge's /clock is the time of every node, so a recording's
 log times are the header stamps); ``cmd_vel_stamped`` sets both the sim bridge and the policy node
 (and the teleop) to geometry_msgs/TwistStamped on cmd_vel: two nodes that disagree would silently
 drop the command; ``model`` is the policy node's foothold policy (a model file or a policy name,
@@ -30,7 +31,10 @@ def generate_launch_description() -> LaunchDescription:
     arg = LaunchConfiguration
     use_sim_time = {"use_sim_time": ParameterValue(arg("use_sim_time"), value_type=bool)}
     stamped = ParameterValue(arg("cmd_vel_stamped"), value_type=bool)
+    robot = {"robot": ParameterValue(arg("robot"), value_type=str)}
     return LaunchDescription([
+        DeclareLaunchArgument("robot", default_value="starleth",
+                              description="the robot: starleth, go1 or a robot folder (MJCF scene + robot.yaml)"),
         DeclareLaunchArgument("use_sim_time", default_value="true", choices=["true", "false"],
                               description="every node takes its time from the sim bridge's /clock"),
         DeclareLaunchArgument("cmd_vel_stamped", default_value="false", choices=["true", "false"],
@@ -51,15 +55,15 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument("policy_params", default_value=os.path.join(config, "policy.yaml"),
                               description="parameter file of the policy node"),
         Node(package="elm_footstep", executable="sim_bridge", name="sim_bridge", output="screen",
-             parameters=[arg("sim_params"), use_sim_time, {"cmd_vel_stamped": stamped}]),
+             parameters=[arg("sim_params"), use_sim_time, robot, {"cmd_vel_stamped": stamped}]),
         Node(package="elm_footstep", executable="policy", name="policy", output="screen",
-             parameters=[arg("policy_params"), use_sim_time, {"cmd_vel_stamped": stamped,
+             parameters=[arg("policy_params"), use_sim_time, robot, {"cmd_vel_stamped": stamped,
                                                               "model": ParameterValue(arg("model"), value_type=str)}]),
         Node(package="elm_footstep", executable="teleop", name="teleop", output="screen", prefix="xterm -e",
              parameters=[use_sim_time, {"stamped": stamped}], condition=IfCondition(arg("teleop"))),
         Node(package="elm_footstep", executable="record", name="record", output="screen",
-             parameters=[use_sim_time, {"output": ParameterValue(arg("bag"), value_type=str)}],
+             parameters=[use_sim_time, robot, {"output": ParameterValue(arg("bag"), value_type=str)}],
              condition=IfCondition(arg("record"))),
         Node(package="elm_footstep", executable="viewer", name="viewer", output="screen",
-             parameters=[use_sim_time], condition=IfCondition(arg("viewer"))),
+             parameters=[use_sim_time, robot], condition=IfCondition(arg("viewer"))),
     ])

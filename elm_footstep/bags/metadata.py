@@ -30,6 +30,18 @@ MAX_METADATA_BYTES = 16 * 1024 * 1024
 MAX_YAML_DEPTH = 64
 
 
+#: The ``custom_data`` key naming the robot a bag was recorded on (sim_bridge's SimConfig.robot: a shipped
+#: robot's name or a robot folder); a bag without it is StarlETH's
+ROBOT_KEY = "elm_footstep.robot"
+
+
+def bag_robot(reader: Any) -> str:
+    """The robot a bag (a ``BagReader``) was recorded on: its metadata's ``custom_data`` (:data:`ROBOT_KEY`,
+    written by the trainer and the record node), StarlETH for a bag without (older bags, no metadata.yaml)."""
+    custom = getattr(reader.info, "custom_data", None) or {}
+    return str(custom.get(ROBOT_KEY, "starleth"))
+
+
 class _NoAliasLoader(yaml.SafeLoader):
     """SafeLoader without YAML aliases: rosbag2 never writes them, and an alias of an alias of...
     expands without bound (the "billion laughs"); a document holding one is refused, and so is one

@@ -1,4 +1,6 @@
-"""The demo: StarlETH trots under the foothold policy node, is pushed and hit by a ball, all recorded.
+"""The demo: a robot (``--robot``, default StarlETH) trots under the foothold policy node, is pushed and
+hit by a ball, all recorded. The scripts' pushes are StarlETH's; another robot gets them scaled by its
+mass (Go1: x 0.49), and the ball of its scene (Go1's: 2 kg).
 
 Starts the sim bridge, the policy node and the bag recorder as separate processes on a private ROS
 domain, drives them through a scripted command sequence (including v_x = 0.4 m/s with
@@ -66,7 +68,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo; replaced)")
     parser.add_argument("--script", choices=sorted(SCRIPTS), default="full", help="command/disturbance script")
     parser.add_argument("--model", default="", help="the policy node's model parameter: any policy name 'evaluate --policy' takes, e.g. "
-                             "ip-base:medium_tuned, or a model file (default: the shipped model)")
+                             "ip-base:medium_tuned, or a model file (default: the robot's shipped model)")
+    from elm_footstep.robot_option import add_robot_argument
+
+    add_robot_argument(parser)
     parser.add_argument("--rate", type=float, default=1.0, help="simulation rate factor (1 = real time)")
     parser.add_argument("--fps", type=int, default=25, help="video frame rate")
     parser.add_argument("--no-video", action="store_true", help="skip the MP4 (plots and bag only)")
@@ -83,8 +88,9 @@ def segment_at(script: dict, t: float) -> tuple[float, float, str]:
     return seg[1], seg[2], seg[3]
 
 
-def _drive(script: dict, domain_id: int, progress) -> dict:
-    """Publish the script against the running sim bridge; returns what was sent (sim times)."""
+def _drive(script: dict, domain_id: int, progress, push_scale: float = 1.0, ball_kg: float = 4.0) -> dict:
+    """Publish the script against the running sim bridge, its pushes x ``push_scale`` (the robot's mass
+    over StarlETH's); returns what was sent (sim times)."""
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -138,13 +144,14 @@ def _drive(script: dict, domain_id: int, progress) -> dict:
                 v = Vector3Stamped()
                 v.header.frame_id = "base"
                 if kind == "push":
+                    value = (push_scale * value[0], push_scale * value[1])
                     v.vector.x, v.vector.y = float(value[0]), float(value[1])
                     imp.publish(v)
-                    progress(f"t = {t:5.1f} s  push ({value[0]:+.0f}, {value[1]:+.0f}) N s")
+                    progress(f"t = {t:5.1f} s  push ({value[0]:+.1f}, {value[1]:+.1f}) N s")
                 else:
                     v.vector.x, v.vector.y = -6.0 * math.cos(value), -6.0 * math.sin(value)
                     ball.publish(v)
-                    progress(f"t = {t:5.1f} s  4 kg ball thrown at 6 m/s")
+                    progress(f"t = {t:5.1f} s  {ball_kg:g} kg ball thrown at 6 m/s")
                 sent["events"].append((t0 + t, kind, value))
             if t >= next_report:
                 next_report = t + 5.0
@@ -158,13 +165,13 @@ def _drive(script: dict, domain_id: int, progress) -> dict:
     return sent
 
 
-def _start_viewer(port: int, env: dict[str, str], logs: Path, progress) -> "NodeProcess":
+def _start_viewer(port: int, env: dict[str, str], logs: Path, progress, extra: list[str]) -> "NodeProcess":
     """Start the viewer node and wait until it serves; prints the URL to open in Foxglove."""
     from ..nodes.launcher import NodeProcess
 
     import re
 
-    viewer = NodeProcess("viewer", ["-p", f"port:={port}"], env, logs)
+    viewer = NodeProcess("viewer", ["-p", f"port:={port}", *extra], env, logs)
     deadline = time.monotonic() + 60
     while (found := re.search(r"Foxglove WebSocket server at (ws://\S+)", viewer.output())) is None:
         if not viewer.alive() or time.monotonic() > deadline:
@@ -191,19 +198,32 @@ def run(args: argparse.Namespace) -> int:
     def progress(text: str) -> None:
         print(f"[demo] {text}", flush=True)
 
-    progress(f"ROS domain {domain}: starting sim_bridge, policy and record (logs in {logs})")
+    from sim_bridge.robot import Robot, load_model
+    from sim_bridge.robots import RobotSpecError, load_robot_spec
+
+    try:
+        spec = load_robot_spec(args.robot)
+        robot = Robot(load_model(with_ball=True, robot=spec), spec=spec)
+    except RobotSpecError as exc:
+        print(f"[demo] --robot: {exc}", file=sys.stderr)
+        return 2
+    push_scale = robot.mass_kg / Robot(load_model(with_ball=False)).mass_kg
+    ball_kg = float(robot.model.body_mass[robot.ball_body])
+    robot_arg = ["-p", f"robot:={args.robot}"]
+    progress(f"ROS domain {domain}: starting sim_bridge, policy and record for {spec.title} (logs in {logs})")
     bag_dir = out / "bag"
     stats = out / "logs" / "sim_bridge_stats.json"
     procs = []
     try:
-        procs.append(NodeProcess("policy", ["-p", f"model:={args.model}"] if args.model else [], env, logs))
-        procs.append(NodeProcess("record", record_arguments(bag_dir), env, logs))
+        procs.append(NodeProcess("policy", (["-p", f"model:={args.model}"] if args.model else []) + robot_arg,
+                                 env, logs))
+        procs.append(NodeProcess("record", record_arguments(bag_dir) + robot_arg, env, logs))
         sim = NodeProcess("sim_bridge", ["-p", f"rate_factor:={args.rate}", "-p", f"stats_file:={stats}",
-                                         "-p", "reset_on_fall:=true"], env, logs)
+                                         "-p", "reset_on_fall:=true", *robot_arg], env, logs)
         procs.append(sim)
         if args.live:
-            procs.append(_start_viewer(args.live_port, env, logs, progress))
-        sent = _drive(script, domain, progress)
+            procs.append(_start_viewer(args.live_port, env, logs, progress, robot_arg))
+        sent = _drive(script, domain, progress, push_scale, ball_kg)
     except Exception as exc:
         for p in procs:
             p.stop()
@@ -243,6 +263,7 @@ def run(args: argparse.Namespace) -> int:
         "pushes": sum(1 for e in sent["events"] if e[1] == "push"),
         "balls": sum(1 for e in sent["events"] if e[1] == "ball"),
         "policy": data["policy"],
+        "robot": spec.name,
     }
     write_json(out / "summary.json", summary)
     write_json(args.json, summary)

@@ -145,7 +145,7 @@ def run(args: argparse.Namespace) -> int:
     write_cases_csv(result.rows, out / "cases.csv")
     f = result.figures
     what = "balls" if args.disturbance == "ball" else "impulses"
-    setup = f"{args.physics}, {what} x{args.impulse_scale:g}" if args.disturbance == "push" else f"{args.physics}, ball"
+    setup = f"{args.physics}, {what} x{protocol.impulse_scale:g}" if args.disturbance == "push" else f"{args.physics}, ball"
     label = f"{_short_name(args.policy)} ({setup})"
     plot_fig5(result.rows, out / "fig5.png",
               title=f"{label}: failure rate {100 * f['failure_rate']:.1f} % of {f['n']} {what}")

@@ -1,4 +1,5 @@
-"""Render a disturbed rollout of the simulated StarlETH: a push on the torso and a thrown 4 kg ball
+"""Render a disturbed rollout of the simulated robot (``--robot``, default StarlETH): a push on the torso and
+a thrown ball (StarlETH's 4 kg; Go1's 2 kg)
 (the paper's Fig. 4 test: v_x = 0.4 m/s, omega_z = 0.25 rad/s, ball at 6 m/s), offscreen to an MP4
 and a PNG contact sheet, plus plots of velocity tracking and footholds.
 
@@ -30,9 +31,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--width", type=int, default=640)
     parser.add_argument("--height", type=int, default=480)
     parser.add_argument("--json", help="write a few figures of the rollout to this JSON file")
+    from elm_footstep.robot_option import add_robot_argument
+
+    add_robot_argument(parser)
 
 
-def _plots(log: dict, out, push_time: float, ball_time: float, failure_time: float | None) -> list:
+def _plots(log: dict, out, push_time: float, ball_time: float, failure_time: float | None,
+           legs: tuple[str, ...]) -> list:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -40,9 +45,6 @@ def _plots(log: dict, out, push_time: float, ball_time: float, failure_time: flo
     import numpy as np
 
     from sim_bridge.controller import SUPPORT, SWING
-    from sim_bridge.robots import load_robot_spec
-
-    legs = load_robot_spec().legs
 
     t = log["time_s"]
     vb, wb, cmd = log["base_linear_velocity_body"], log["base_angular_velocity_body"], log["command"]
@@ -106,6 +108,12 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.report import write_json
     from sim_bridge import BallThrow, Case, Impulse, Simulation
 
+    from elm_footstep.robot_option import robot_sim_config
+
+    try:
+        config = robot_sim_config(args.robot)
+    except ValueError as exc:  # RobotSpecError
+        raise SystemExit(f"render: --robot: {exc}") from None
     try:
         policy = make_policy(args.policy)  # before anything is written
     except ValueError as exc:  # ModelFileError included
@@ -115,7 +123,8 @@ def run(args: argparse.Namespace) -> int:
     ctrl_dt = 0.0025
     every = max(1, int(round(1.0 / (args.fps * ctrl_dt))))
     fps = 1.0 / (every * ctrl_dt)
-    sim = Simulation(policy=policy, with_ball=True)
+    sim = Simulation(config, policy=policy, with_ball=True)
+    title, ball_kg = sim.robot.spec.title, float(sim.model.body_mass[sim.robot.ball_body])
     ball = BallThrow(time_s=args.ball_time, direction_rad=math.radians(args.ball_direction))
     case = Case(command=(args.vx, 0.0, args.wz), impulse=Impulse(args.push[0], args.push[1], args.push_time),
                 ball=ball, warmup_s=args.push_time, duration_s=args.duration - args.push_time)
@@ -123,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     log = res.log
     status = f"failed ({res.failure_reason} at {res.failure_time_s:.2f} s)" if res.failed else "survived"
     print(f"rollout: {status}, cost {res.cost:.1f}, {len(log['time_s'])} frames at {fps:.0f} fps")
-    written = _plots(log, out, args.push_time, args.ball_time, res.failure_time_s)
+    written = _plots(log, out, args.push_time, args.ball_time, res.failure_time_s, sim.robot.legs)
 
     from elm_footstep.video import render_frames, write_mp4
 
@@ -146,8 +155,8 @@ def run(args: argparse.Namespace) -> int:
             ax.imshow(frames[i])
             ax.set_title(f"t = {log['time_s'][i]:.2f} s", fontsize=9)
             ax.axis("off")
-        fig.suptitle(f"StarlETH, {args.policy} footholds: push {tuple(args.push)} kg m/s at {args.push_time} s, "
-                     f"4 kg ball at {args.ball_time} s -- {status}", fontsize=10)
+        fig.suptitle(f"{title}, {args.policy} footholds: push {tuple(args.push)} kg m/s at {args.push_time} s, "
+                     f"{ball_kg:g} kg ball at {args.ball_time} s -- {status}", fontsize=10)
         fig.tight_layout()
         fig.savefig(out / "contact_sheet.png")
         plt.close(fig)

@@ -18,7 +18,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sigma", type=float, default=0.5,
                         help="initial step in units of 4 cm (offsets) and 0.3 (gains) (default 0.5)")
     parser.add_argument("--cma-seed", type=int, default=1, help="CMA-ES's own seed (default 1)")
-    parser.add_argument("--impulse-scale", type=float, default=3.0, help="impulse scale of the cases (default 3)")
+    parser.add_argument("--start", type=float, nargs=5, default=None,
+                        metavar=("OUTWARD", "FORWARD_FORE", "FORWARD_HIND", "GAIN_X", "GAIN_Y"),
+                        help="the rule CMA-ES starts from (default 0.12 0 0 1.1 1.1: StarlETH's scale)")
+    parser.add_argument("--impulse-scale", type=float, default=None,
+                        help="impulse scale of the cases (default: the robot's calibrated one, robot.yaml's protocol; "
+                             "3 on StarlETH, docs/calibration.md)")
+    from elm_footstep.robot_option import add_robot_argument
+
+    add_robot_argument(parser)
     parser.add_argument("--validate-cases", type=int, default=0,
                         help="then score start, best and mean on this many cases of --validate-seed (default 0: no)")
     parser.add_argument("--validate-seed", type=int, default=22, help="seed of the validation cases (default 22)")
@@ -33,6 +41,16 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.report import format_table, write_json
     from elm_footstep.trainer.basesearch import PARAMETERS, preset_lines, search, validate
 
+    from elm_footstep.robot_option import RobotSpecError, robot_sim_config
+    from sim_bridge.robots import load_robot_spec
+
+    try:
+        robot = robot_sim_config(args.robot).robot
+        if args.impulse_scale is None:
+            args.impulse_scale = float(load_robot_spec(robot).protocol.get("impulse_scale", 3.0))
+    except RobotSpecError as exc:
+        print(f"elm-footstep tune-base: --robot: {exc}", file=sys.stderr)
+        return 2
     t0 = time.perf_counter()
 
     def show(entry: dict) -> None:
@@ -43,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = search(args.cases, args.seed, args.generations, popsize=args.popsize, impulse_scale=args.impulse_scale,
-                        sigma=args.sigma, workers=args.workers, cma_seed=args.cma_seed, progress=show)
+                        sigma=args.sigma, workers=args.workers, cma_seed=args.cma_seed, progress=show, robot=robot,
+                        **({"start": tuple(args.start)} if args.start else {}))
     except ValueError as exc:
         print(f"elm-footstep tune-base: {exc}", file=sys.stderr)
         return 2
@@ -54,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
                               f"{r['mean_cost_success']:.0f}") for name, r in scores.items()], header)
 
     names = ("start", "best", "mean")
-    figures = {"cases": args.cases, "seed": args.seed, "generations": args.generations, "popsize": args.popsize,
+    figures = {"robot": robot, "cases": args.cases, "seed": args.seed, "generations": args.generations, "popsize": args.popsize,
                "impulse_scale": args.impulse_scale}
     print(f"{args.cases} cases of seed {args.seed} (impulses x{args.impulse_scale:g}), {args.generations} "
           f"generations of {args.popsize}:")
@@ -63,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
         figures.update({f"{name}_{k}": v for k, v in result[name].items()})
     if args.validate_cases > 0:
         checked = validate([[result[name][k] for k in PARAMETERS] for name in names], args.validate_cases,
-                           args.validate_seed, impulse_scale=args.impulse_scale, workers=args.workers)
+                           args.validate_seed, impulse_scale=args.impulse_scale, workers=args.workers, robot=robot)
         print(f"the same rules on {args.validate_cases} cases of seed {args.validate_seed}:")
         print(table(dict(zip(names, checked))))
         figures.update({"validation_cases": args.validate_cases, "validation_seed": args.validate_seed})

@@ -46,7 +46,7 @@ PARAMS = (
     EXECUTOR_PARAM,
 )
 
-SHIPPED_MODEL = "config/models/starleth_footholds.slfn"
+SHIPPED_MODEL = "config/models/{robot}_footholds.slfn"  # per robot (its robot.yaml's name)
 
 
 class StateHalves:
@@ -150,11 +150,22 @@ class StateAnswerer:
         return self._payload.payload_stamped(xy, sec, nsec), st
 
 
-def shipped_model() -> Path | None:
-    """The model shipped with the package (installed share/ or the source tree), if any."""
+def shipped_model(robot: str = "starleth") -> Path | None:
+    """The model shipped with the package for ``robot`` (a shipped robot's name; installed share/ or the
+    source tree), if any."""
     from sim_bridge.share import share_file
 
-    return share_file(SHIPPED_MODEL)
+    return share_file(SHIPPED_MODEL.format(robot=robot))
+
+
+def _robot_name(param: str) -> str:
+    """The robot.yaml name of the ``robot`` parameter ('' = StarlETH); StartupError if it names none."""
+    from sim_bridge.robots import RobotSpecError, load_robot_spec
+
+    try:
+        return load_robot_spec(param.strip() or None).name
+    except (RobotSpecError, OSError) as exc:
+        raise StartupError(f"parameter 'robot': {exc}") from None
 
 
 def resolve_robot(param: str, policy: Any) -> Any:
@@ -175,10 +186,11 @@ def resolve_robot(param: str, policy: Any) -> Any:
     return frame
 
 
-def resolve_policy(spec: str) -> tuple[Any, str]:
+def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
     """(policy, description) for the ``model`` parameter: the policy ``make_policy`` names by ``spec``
-    (every name of ``elm-footstep evaluate --policy``, or a model file), the shipped model for an empty
-    one. StartupError naming the parameter for a name or a file that gives no policy."""
+    (every name of ``elm-footstep evaluate --policy``, or a model file), the shipped model of ``robot``
+    (the ``robot`` parameter; '' = StarlETH) for an empty one. StartupError naming the parameter for a
+    name or a file that gives no policy."""
     from sim_bridge.footholds import InvertedPendulumPolicy
 
     from elm_footstep.opelm import ModelFileError
@@ -187,9 +199,9 @@ def resolve_policy(spec: str) -> tuple[Any, str]:
 
     name = spec.strip()
     if not name:
-        path = shipped_model()
+        path = shipped_model(_robot_name(robot))
         if path is None:
-            return InvertedPendulumPolicy(), "the inverted-pendulum rule (no model ships with this package yet)"
+            return InvertedPendulumPolicy(), "the inverted-pendulum rule (no model ships for this robot)"
         name = str(path)
     try:
         policy = make_policy(name)

@@ -32,7 +32,7 @@ class PolicyNode(Node):
     def __init__(self) -> None:
         super().__init__("policy")
         p = self.p = declare_parameters(self, PARAMS)
-        self.policy, what = resolve_policy(p.model)
+        self.policy, what = resolve_policy(p.model, p.robot)
         frame = resolve_robot(p.robot, self.policy)
         single_thread_blas()  # small products: one thread is fastest (see SLFN docs)
         if p.state_queue_depth < 1:

@@ -18,6 +18,7 @@ from rclpy.task import Future
 from elm_footstep.bags import BagWriter, UnknownMessageTypeError, message_class, message_definition, normalize_type_name
 from elm_footstep.bags.cdr import trim_payload
 from elm_footstep.bags.errors import BagError, BagWriteError
+from elm_footstep.bags.metadata import ROBOT_KEY
 from elm_footstep.nodes.common import StartupError, declare_parameters, wall_timer
 from elm_footstep.nodes.record import (EXIT_WRITE_FAILED, PARAMS, default_output, parse_topic_list, qos_dict,
                                        subscription_policy)
@@ -46,7 +47,8 @@ class Recorder(Node):
         try:
             self.writer = BagWriter(output, compression=self.p.compression,
                                     chunk_size=self.p.chunk_size, overwrite=self.p.overwrite,
-                                    max_bag_size=self.p.max_bag_size, max_bag_duration_s=self.p.max_bag_duration)
+                                    max_bag_size=self.p.max_bag_size, max_bag_duration_s=self.p.max_bag_duration,
+                                    custom_data={ROBOT_KEY: self.p.robot})
         except (BagError, OSError, ValueError) as exc:
             raise StartupError(f"cannot create bag {output!r}: {exc}") from None
         self.finished = Future()

@@ -30,7 +30,7 @@ from sim_bridge import Case, SimConfig
 from sim_bridge.footholds import STANCE_RULE_PARAMETERS
 
 from ..policies import stance_name
-from ..protocol import ProtocolParameters, sample_cases
+from ..protocol import sample_cases
 from ..worker import BATCH_SIZE, current as current_worker, init_worker
 
 logger = logging.getLogger(__name__)
@@ -113,7 +113,7 @@ class _Runner:
 def search(n_cases: int, seed: int, generations: int, popsize: int = 8, impulse_scale: float = 3.0,
            sigma: float = 0.5, start: Sequence[float] = START, workers: int = 0, cma_seed: int = 1,
            config: SimConfig | None = None,
-           progress: Callable[[dict[str, Any]], None] | None = None) -> dict[str, Any]:
+           progress: Callable[[dict[str, Any]], None] | None = None, robot: str = "starleth") -> dict[str, Any]:
     """CMA-ES over the ``ip-stance`` rule on ``n_cases`` push cases of ``seed``; see the module docstring.
 
     Returns ``{"start": Score dict, "generations": [{"generation", "best", "mean"}...], "best": ...,
@@ -129,8 +129,7 @@ def search(n_cases: int, seed: int, generations: int, popsize: int = 8, impulse_
     lo, hi, scale = np.asarray(LOWER), np.asarray(UPPER), np.asarray(SCALE)
     if start.shape != (len(PARAMETERS),) or np.any(start < lo) or np.any(start > hi):
         raise ValueError(f"start must be {len(PARAMETERS)} numbers within {LOWER} .. {UPPER}")
-    cases = sample_cases(n_cases, seed, ProtocolParameters(impulse_scale=impulse_scale))
-    runner = _Runner(cases, workers or os.cpu_count() or 1, config or SimConfig())
+    cases, runner = _cases_and_runner(n_cases, seed, impulse_scale, workers, config, robot)
 
     def to_x(z: Sequence[float]) -> np.ndarray:
         return start + scale * np.asarray(z, dtype=float)
@@ -163,11 +162,21 @@ def search(n_cases: int, seed: int, generations: int, popsize: int = 8, impulse_
             "mean": history[-1]["mean"]}
 
 
+def _cases_and_runner(n_cases: int, seed: int, impulse_scale: float, workers: int, config: SimConfig | None,
+                      robot: str) -> tuple[list[Case], "_Runner"]:
+    """The push cases (the robot's protocol with its impulses x ``impulse_scale``) and their runner."""
+    from sim_bridge.config import sim_config_for
+
+    from ..protocol import protocol_for
+
+    cases = sample_cases(n_cases, seed, protocol_for(robot, impulse_scale=impulse_scale))
+    return cases, _Runner(cases, workers or os.cpu_count() or 1, config or sim_config_for(robot))
+
+
 def validate(xs: Sequence[Sequence[float]], n_cases: int, seed: int, impulse_scale: float = 3.0,
-             workers: int = 0, config: SimConfig | None = None) -> list[dict[str, Any]]:
+             workers: int = 0, config: SimConfig | None = None, robot: str = "starleth") -> list[dict[str, Any]]:
     """Score rules on ``n_cases`` cases of another ``seed`` (the same cases for each)."""
-    cases = sample_cases(n_cases, seed, ProtocolParameters(impulse_scale=impulse_scale))
-    runner = _Runner(cases, workers or os.cpu_count() or 1, config or SimConfig())
+    cases, runner = _cases_and_runner(n_cases, seed, impulse_scale, workers, config, robot)
     try:
         return [s.as_dict() for s in runner.score([tuple(float(v) for v in x) for x in xs])]
     finally:

@@ -171,7 +171,14 @@ def base_policy(preset: TrainerPreset) -> FootholdPolicy:
     the IP rule, a tuned stance rule, or the learned policy of ``preset.base_model`` -- a campaign around a
     learned policy, whose states are the ones that policy visits: one DAgger-style round), built once per
     worker process."""
-    return current_worker().policy(preset_base_name(preset))
+    return preset_worker(preset).policy(preset_base_name(preset))
+
+
+def preset_worker(preset: TrainerPreset) -> Any:
+    """This process's rollout worker for the preset's robot (:func:`elm_footstep.worker.current`)."""
+    from sim_bridge.config import sim_config_for
+
+    return current_worker(sim_config_for(preset.robot))
 
 
 def evals_to_fraction(history: Sequence[float], fraction: float = 0.95) -> int:
@@ -352,7 +359,7 @@ def solve_cases(tasks: Sequence[CaseTask]) -> list[CaseResult]:
     rclpy): every step of every case's optimisation -- a CMA-ES generation, a pruning try, the final
     rollouts -- goes into one batch of the worker's rollout engine with the other cases' steps, so the
     batch holds several generations at once. Each case's numbers are those of solving it alone."""
-    worker = current_worker()
+    worker = preset_worker(tasks[0].preset)
     parent = os.getppid()
     steps = [_solve_steps(task, worker, parent) for task in tasks]
     results: list[CaseResult | None] = [None] * len(tasks)
@@ -467,7 +474,7 @@ def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: Cor
     """The bag (written under .work/, renamed into bags/: the commit) and results/case.json."""
     from elm_footstep.bags import BagWriter
 
-    from .recording import record_rollout, write_solution
+    from .recording import ROBOT_KEY, record_rollout, write_solution
 
     root = Path(task.campaign_dir)
     name = case_name(task.index)
@@ -476,7 +483,8 @@ def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: Cor
     if work.exists():
         shutil.rmtree(work)
     with BagWriter(work, compression=task.preset.bag_compression,
-                   custom_data={"elm_footstep.trainer.case": str(task.index)}) as bag:
+                   custom_data={"elm_footstep.trainer.case": str(task.index),
+                                ROBOT_KEY: sim.config.robot}) as bag:
         rec = record_rollout(sim, task.case, policy, bag, cmd_vel_rate_hz=task.preset.cmd_vel_rate_hz)
         summary = {k: v for k, v in result.__dict__.items() if k not in ("corrections", "history")}
         summary["ticks_recorded"] = rec.ticks

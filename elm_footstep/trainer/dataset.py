@@ -35,6 +35,8 @@ from elm_footstep.features import StateError, mirror_action, mirror_features, st
 from elm_footstep.policy import TARGETS
 from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState, InvertedPendulumPolicy
 
+from elm_footstep.bags.metadata import bag_robot
+
 from .recording import TOPIC_CASE, TOPIC_CMD, TOPIC_FOOTHOLDS, TOPIC_GAIT, TOPIC_ODOM, case_summary_from_status
 
 logger = logging.getLogger(__name__)
@@ -53,6 +55,7 @@ class BagTuples:
     case_failed: bool = False  # /trainer/case says the optimised rollout fell anyway
     a_ip: np.ndarray | None = None  # (n, 2) the IP rule's foothold on the same (mirrored) states
     a_base: np.ndarray | None = None  # (n, 2) the base rule's (bag_tuples' base_rule), when one was given
+    robot: str = "starleth"  # the robot the bag was recorded on (its custom_data, bag_robot)
 
     def targets(self, target: str) -> np.ndarray:
         """What a model learns: ``"foothold"`` (the optimised foothold, the paper's choice),
@@ -80,8 +83,12 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     from elm_footstep.bags import BagReader
     from elm_footstep.messages import footholds_from_msg
 
+    from elm_footstep.features import robot_frame
+
     path = Path(path)
     reader = BagReader(path, strict=strict)
+    robot = bag_robot(reader)
+    frame = robot_frame(robot)
     window_start_ns = None
     case_failed = False
     if TOPIC_CASE in reader.topics:
@@ -110,7 +117,7 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
         if window_start_ns is not None and stamp < window_start_ns:
             return
         try:
-            st = state_from_messages(o, g, c, state)
+            st = state_from_messages(o, g, c, state, frame=frame)
         except StateError as exc:
             logger.warning("%s: state at %d ns rejected: %s", path, stamp, exc)
             return
@@ -150,7 +157,7 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
     a = np.array(rows_a).reshape(-1, 2)
     return BagTuples(path, X, a, np.array(legs, dtype=np.int64), np.array(stamps, dtype=np.int64), reader.damage,
                      case_failed, np.array(rows_ip).reshape(-1, 2),
-                     np.array(rows_base).reshape(-1, 2) if base_rule is not None else None)
+                     np.array(rows_base).reshape(-1, 2) if base_rule is not None else None, robot)
 
 
 def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
@@ -269,6 +276,9 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
         logger.info("%d bags of optimisations that fell anyway are not imitated: %s", len(failed),
                     ", ".join(f"{b.parent.parent.name}/{b.name}" for b in failed))  # case names repeat across campaigns
     usable = [b for b, t in tuples.items() if len(t.X) and b not in failed]
+    robots = sorted({tuples[b].robot for b in usable})
+    if len(robots) > 1:
+        raise ValueError(f"the bags were recorded on different robots ({', '.join(robots)}): one model per robot")
     for b in tuples:
         if b not in usable and b not in failed:
             logger.warning("bag %s has no swing-leg tuples in its window: not used", b)

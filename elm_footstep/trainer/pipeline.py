@@ -27,16 +27,18 @@ from ..policies import stance_name
 logger = logging.getLogger(__name__)
 
 
-def quick_evaluation(model_path: Path, n: int, seed: int = 0, impulse_scale: float = 1.0) -> dict[str, float]:
-    """Both policies (IP rule, the model through ``SLFNFootholdPolicy``) on the same ``n`` protocol cases
-    (the paper's protocol with its impulses times ``impulse_scale``)."""
+def quick_evaluation(model_path: Path, n: int, seed: int = 0, protocol: Any = None,
+                     robot: str = "starleth") -> dict[str, float]:
+    """Both policies (IP rule, the model through ``SLFNFootholdPolicy``) on the same ``n`` cases of
+    ``protocol`` (default: the robot's) on ``robot``."""
     from elm_footstep.evaluation import summarise
     from elm_footstep.policies import load_policy
-    from elm_footstep.protocol import ProtocolParameters, sample_cases
-    from sim_bridge import InvertedPendulumPolicy, SimConfig, Simulation
+    from elm_footstep.protocol import protocol_for, sample_cases
+    from sim_bridge import InvertedPendulumPolicy, Simulation
+    from sim_bridge.config import sim_config_for
 
-    cases = sample_cases(n, seed, ProtocolParameters(impulse_scale=impulse_scale))
-    sim = Simulation(SimConfig())
+    cases = sample_cases(n, seed, protocol if protocol is not None else protocol_for(robot))
+    sim = Simulation(sim_config_for(robot))
     out: dict[str, float] = {}
     for name, policy in (("ip", InvertedPendulumPolicy()), ("learned", load_policy(model_path))):
         sim.policy = policy
@@ -139,7 +141,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     card = {"campaign": f"{root} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
                         + "".join(f" + bags of {Path(d)}" for d in extra_campaigns),
             "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid",
-            "base_policy": base}
+            "base_policy": base, "robot": preset.robot}
     fit = fit_model(data, preset, root, seed, card_extra=card)
     summary.update({"fit_s": fit.fit_s, "test_rmse_mm": fit.test_rmse_mm, "test_mean_error_mm": fit.test_mean_error_mm,
                     "train_rmse_mm": fit.train_rmse_mm, "model_kernels": fit.n_kernels,
@@ -147,7 +149,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
                     "model_xml_bytes": fit.xml_path.stat().st_size})
     summary["figures"] = _write_figures(root, fit.binary_path)
     if preset.eval_cases > 0:
-        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases, impulse_scale=preset.protocol.impulse_scale))
+        summary.update(quick_evaluation(fit.xml_path, preset.eval_cases, protocol=preset.protocol, robot=preset.robot))
     summary["total_wall_s"] = time.perf_counter() - t0
     atomic_write_json(root / "summary.json", {k: (float(v) if isinstance(v, np.floating) else v)
                                               for k, v in summary.items()})

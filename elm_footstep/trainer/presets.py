@@ -31,6 +31,10 @@ class TrainerPreset:
     """Everything that defines a campaign besides its seed. Units in the names; impulses in kg m/s."""
 
     name: str = "custom"
+    #: the robot (a shipped robot's name or a robot folder, sim_bridge.robots): its controller, cost and
+    #: failure test (its robot.yaml); a preset naming no protocol gets the robot's (elm_footstep.protocol
+    #: .protocol_for), one naming some of the protocol's keys gets them on top of the robot's
+    robot: str = "starleth"
     # ---- cases: the disturbance protocol they are drawn from (the one evaluate uses; train on the
     # distribution the policy is evaluated on: impulse_scale 3 is the calibrated protocol,
     # docs/calibration.md); its duration_s is the recorded (and finally costed) window after the impulse
@@ -208,7 +212,8 @@ class TrainerPreset:
                 raise ValueError(f"preset {name!r}: unknown key {key!r} (known: {', '.join(sorted(known))})")
             default = known[key].default
             if key == "protocol":
-                value = ProtocolParameters.from_mapping(value, f"preset {name!r}: protocol")
+                given = ProtocolParameters.from_mapping(value, f"preset {name!r}: protocol")
+                value = _robot_protocol(name, values.get("robot"), {k: getattr(given, k) for k in value})
             elif isinstance(default, tuple):
                 value = tuple(float(v) for v in value)
                 if len(value) != 2:
@@ -218,6 +223,8 @@ class TrainerPreset:
             elif isinstance(default, bool) and not isinstance(value, bool):
                 raise ValueError(f"preset {name!r}: {key} must be true or false, got {value!r}")
             kwargs[key] = value
+        if "protocol" not in kwargs and kwargs.get("robot", "starleth") != "starleth":
+            kwargs["protocol"] = _robot_protocol(name, kwargs["robot"], {})
         return cls(**kwargs)
 
 
@@ -242,6 +249,17 @@ def load_parameters(path: str | os.PathLike[str] | None = None) -> dict[str, Any
     if not isinstance(params.get("presets"), dict):
         raise ValueError(f"{p}: no 'presets' group under ros__parameters")
     return params
+
+
+def _robot_protocol(preset: str, robot: Any, given: Mapping[str, Any]) -> ProtocolParameters:
+    """The robot's push protocol (default StarlETH's, the paper's) with a preset's ``given`` keys."""
+    from elm_footstep.protocol import protocol_for
+    from sim_bridge.robots import RobotSpecError
+
+    try:
+        return protocol_for(robot or None, **given)
+    except RobotSpecError as exc:
+        raise ValueError(f"preset {preset!r}: robot: {exc}") from None
 
 
 def load_preset(name: str, path: str | os.PathLike[str] | None = None) -> TrainerPreset:

@@ -33,6 +33,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from elm_footstep.bags.metadata import ROBOT_KEY  # noqa: F401 - the trainer's bags carry it
 from sim_bridge.footholds import FootholdPolicy, InvertedPendulumPolicy
 from sim_bridge.live import TickState, tick_state
 from sim_bridge.simulation import Case, Simulation

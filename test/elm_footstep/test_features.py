@@ -16,16 +16,21 @@ from sim_bridge.footholds import InvertedPendulumPolicy
 from sim_bridge.live import LiveSimulation
 
 
-@pytest.fixture(scope="module")
-def trotting():
-    live = LiveSimulation(command_timeout_s=0.0)
+def _trotted_and_pushed(config=None, push=(8.0, 6.0)) -> LiveSimulation:
+    """2.5 s of trotting at 0.4 m/s turning at 0.25 rad/s, a push, 75 ms more."""
+    live = LiveSimulation(config, command_timeout_s=0.0)
     live.set_command(0.4, 0.0, 0.25)
     for _ in range(1000):
         live.step()
-    live.push(8.0, 6.0)
+    live.push(*push)
     for _ in range(30):
         live.step()
     return live
+
+
+@pytest.fixture(scope="module")
+def trotting():
+    return _trotted_and_pushed()
 
 
 def test_messages_reproduce_the_controllers_features(trotting):
@@ -45,6 +50,37 @@ def test_messages_reproduce_the_controllers_features(trotting):
     ip = InvertedPendulumPolicy()
     for leg in range(4):
         np.testing.assert_allclose(ip.foothold(st, leg), ip.foothold(ref, leg), atol=1e-6)
+
+
+def test_messages_of_another_robot_reproduce_its_controllers_features_and_footholds():
+    """Go1's messages (its leg names FR, FL, RR, RL; its hips, gait timing and right legs) read through
+    its RobotFrame give its controller's features and IP footholds; the policy node's raw reader and
+    state answerer do the same; StarlETH's frame refuses Go1's leg names."""
+    from rclpy.serialization import serialize_message
+
+    from elm_footstep.features import StateError, robot_frame
+    from elm_footstep.nodes.policy import StateAnswerer
+    from sim_bridge.config import sim_config_for
+
+    live = _trotted_and_pushed(sim_config_for("go1"), (4.0, 3.0))
+    snap, ctrl = live.snapshot(), live.sim.controller
+    cmd = tuple(ctrl.command.current)
+    frame = robot_frame("go1")
+    st = state_from_messages(M.odometry(snap), M.gait_state(snap), cmd, frame=frame)
+    ref = ctrl.state
+    assert list(M.gait_state(snap).name) == ["FR", "FL", "RR", "RL"] and st.right_legs == (0, 2)
+    ip = InvertedPendulumPolicy()
+    for leg in range(4):
+        np.testing.assert_allclose(st.features(leg), ref.features(leg), rtol=0, atol=1e-9)
+        np.testing.assert_allclose(ip.foothold(st, leg), ip.foothold(ref, leg), atol=1e-6)
+    assert st.stance_duration_s == pytest.approx(ref.stance_duration_s, rel=1e-9)
+    reader, answerer = M.StateFieldReader(frame.legs), StateAnswerer(ip, frame)
+    odom, gait = reader.odom(serialize_message(M.odometry(snap))), reader.gait(serialize_message(M.gait_state(snap)))
+    _, answered = answerer.answer(st.time_s, odom, gait, cmd)
+    np.testing.assert_allclose(answerer.xy, [ip.foothold(ref, leg) for leg in range(4)], atol=1e-6)
+    assert answered.right_legs == (0, 2)
+    with pytest.raises(StateError, match="leg names must be"):
+        state_from_messages(M.odometry(snap), M.gait_state(snap), cmd)  # read as StarlETH's
 
 
 @pytest.mark.parametrize("field, value, match", [

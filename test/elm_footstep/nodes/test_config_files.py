@@ -41,7 +41,7 @@ def test_sim_bridge_takes_the_controller_parameter_files(tmp_path):
     assert run.returncode != 0 and "cannot load the simulation parameters" in run.stderr, run.stderr
 
 
-LAUNCH_ARGUMENTS = {"use_sim_time", "cmd_vel_stamped", "model", "teleop", "record", "bag", "viewer", "sim_params",
+LAUNCH_ARGUMENTS = {"robot", "use_sim_time", "cmd_vel_stamped", "model", "teleop", "record", "bag", "viewer", "sim_params",
                     "policy_params"}
 LAUNCHED = {"sim_bridge": "elm_footstep.nodes.sim", "policy": "elm_footstep.nodes.policy",
             "teleop": "elm_footstep.nodes.teleop", "record": "elm_footstep.nodes.record",

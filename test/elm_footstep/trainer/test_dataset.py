@@ -329,3 +329,34 @@ def test_the_base_policy_is_named_and_read_back_from_a_campaign_manifest(tmp_pat
     assert _campaign_base(tmp_path / "nowhere") is None  # no manifest: nothing to compare
     (tmp_path / "campaign.json").write_text("{not json")
     assert _campaign_base(tmp_path) is None
+
+
+def test_a_bag_of_another_robot_is_read_with_that_robots_legs_hips_and_mirror(tmp_path):
+    """A Go1 bag (the trainer writes its robot into custom_data) gives Go1's tuples: the controller's
+    features and footholds, mirrored for Go1's right legs (FR, RR: indices 0 and 2); bags of two robots
+    do not make one dataset."""
+    from elm_footstep.bags.metadata import ROBOT_KEY
+    from elm_footstep.features import mirror_action, mirror_features
+    from sim_bridge.config import sim_config_for
+
+    go1 = Simulation(sim_config_for("go1"))
+    case = Case(command=(0.3, 0.0, 0.2), impulse=Impulse(3.0, 2.0, 1.0), warmup_s=1.0, duration_s=0.6)
+    with BagWriter(tmp_path / "go1", custom_data={ROBOT_KEY: "go1"}) as bag:
+        rec = record_rollout(go1, case, InvertedPendulumPolicy(), bag)
+        write_solution(bag, np.zeros((0, 2)), 0, {"window_start_s": case.window_start_s}, int(rec.end_time_s * 1e9))
+    t = bag_tuples(tmp_path / "go1", window_only=False)
+    assert t.robot == "go1" and go1.robot.right_legs == (0, 2)
+    ctrl = rec.controller_footholds
+    index = {(int(round(s * 1e9)), int(leg)): i for i, (s, leg) in enumerate(zip(ctrl["time_s"], ctrl["leg"]))}
+    matched = 0
+    for j, (stamp, leg) in enumerate(zip(t.stamp_ns, t.leg)):
+        i = index.get((int(stamp), int(leg)))
+        if i is None or stamp < case.window_start_s * 1e9:
+            continue
+        matched += 1
+        np.testing.assert_allclose(t.X[j], mirror_features(ctrl["features"][i], int(leg), (0, 2)), atol=1e-9)
+        np.testing.assert_allclose(t.a[j], mirror_action(ctrl["foothold"][i], int(leg), (0, 2)), atol=1e-12)
+    assert matched > 100
+    _record(Simulation(), tmp_path / "starleth", _short_case(), InvertedPendulumPolicy())
+    with pytest.raises(ValueError, match="different robots"):
+        build_dataset([tmp_path / "go1", tmp_path / "starleth"], 0.5, 0.5, 0)

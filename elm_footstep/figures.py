@@ -205,11 +205,10 @@ def _touchdowns(log: dict, leg: int) -> np.ndarray:
     return np.nonzero((mode[1:, leg] == SUPPORT) & (mode[:-1, leg] != SUPPORT))[0] + 1
 
 
-def fig2_top(logs: dict[str, dict], results: dict[str, Any], t_push: float, out_path: Path, title: str) -> Path:
-    """Fig. 2, top view: torso paths and touchdowns of both rollouts from the push on; v_y over time."""
-    from sim_bridge.robots import load_robot_spec
-
-    legs = load_robot_spec().legs
+def fig2_top(logs: dict[str, dict], results: dict[str, Any], t_push: float, out_path: Path, title: str,
+             legs: Sequence[str]) -> Path:
+    """Fig. 2, top view: torso paths and touchdowns of both rollouts from the push on; v_y over time
+    (``legs``: the robot's leg names, the touchdowns' labels)."""
     plt = _pyplot()
     fig, (ax, axv) = plt.subplots(1, 2, figsize=(12, 5.2), dpi=110, gridspec_kw={"width_ratios": [1.4, 1]})
     styles = {"base policy": ("tab:blue", "o"), "optimised": ("tab:red", "s")}
@@ -342,7 +341,7 @@ def write_campaign_figures(campaign_dir: str | os.PathLike[str], out_dir: str | 
     title = (f"{root.name}, case {index}: push ({imp.ix_nsec:.1f}, {imp.iy_nsec:.1f}) kg m/s at {imp.time_s:.2f} s, "
              f"command v_x {case.command[0]:.2f} m/s, omega_z {case.command[2]:+.2f} rad/s; base policy vs optimised "
              f"footholds ({len(result.corrections)} corrected swings)")
-    written.paths.append(fig2_top(logs, results, imp.time_s, out / FIG2_TOP, title))
+    written.paths.append(fig2_top(logs, results, imp.time_s, out / FIG2_TOP, title, sim.robot.legs))
     written.case_index = index
     written.rollout_costs = {name: float(r.cost) for name, r in results.items()}
     if frames:

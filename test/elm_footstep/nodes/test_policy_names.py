@@ -34,6 +34,23 @@ def test_ip_empty_and_model_paths_resolve_as_before():
         assert resolve_policy(str(path))[1] == f"SLFN model {path}"
 
 
+def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_model():
+    """robot:=go1 with no model loads Go1's shipped model (its card says go1), whose states are read with
+    Go1's legs; a model of one robot is refused for another; an unknown robot is named."""
+    from elm_footstep.nodes.policy import resolve_robot
+
+    policy, what = resolve_policy("", "go1")
+    assert policy.robot == "go1" and what == f"SLFN model {shipped_model('go1')}"
+    assert resolve_robot("", policy).legs == ["FR", "FL", "RR", "RL"]
+    with pytest.raises(StartupError, match="trained on 'go1'"):
+        resolve_robot("starleth", policy)
+    starleth, _ = resolve_policy("", "")
+    assert starleth.robot == "starleth" and resolve_robot("", starleth).legs == ["LF", "RF", "LH", "RH"]
+    assert resolve_robot("go1", make_policy("ip")).spec.name == "go1"  # a rule runs on any robot
+    with pytest.raises(StartupError, match="parameter 'robot': unknown robot 'anymal'"):
+        resolve_robot("anymal", starleth)
+
+
 @pytest.mark.parametrize("name, message", [
     ("ip-random:abc", "ip-random:SIGMA_M"),
     ("ip-base:no_such_preset", "unknown preset 'no_such_preset'"),

@@ -82,6 +82,15 @@ class ControllerParameters:
     command: CommandLimits = field(default_factory=CommandLimits)
 
 
+def com_target_offset(robot: Robot, params: ControllerParameters) -> tuple[float, float]:
+    """The CoM target's offset from the torso origin (heading frame, m; ``balance_com``), which the VMC's
+    position error and the swing footholds take: the standing CoM's, else zero (loco's rule)."""
+    if not params.balance_com:
+        return (0.0, 0.0)
+    ox, oy, _ = robot.stand_com_offset_base
+    return (ox, oy)
+
+
 def _rows_view(array: np.ndarray, index: np.ndarray):
     """A zero-argument getter of ``array[index]``: a cached strided view if ``index`` is an arithmetic
     progression (the usual MJCF layout), else a fancy-index copy per call."""
@@ -146,7 +155,7 @@ class TrotController:
         self._l = (geo.hip_length_m, geo.thigh_length_m, geo.shank_length_m)
         self._knee = tuple(float(k) for k in robot.knee_sign)
         #: the CoM target's offset from the torso origin (heading frame, m): see balance_com
-        self._com_offset = tuple(robot.stand_com_offset_base[:2]) if p.balance_com else (0.0, 0.0)
+        self._com_offset = com_target_offset(robot, p)
         self._lateral = robot.hip_lateral_m  # per leg, the hip flexion joint's signed sideways offset
         v = p.vmc
         self._kp = tuple(v.kp_n_per_m)

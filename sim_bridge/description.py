@@ -42,7 +42,7 @@ def load_robot_model(path: str | Path | None = None, robot: RobotSpec | str | No
     return mujoco.MjModel.from_xml_path(str(path if path is not None else load_robot_spec(robot).scene_path()))
 
 
-def _robot_bodies(model: mujoco.MjModel, base_body: str = "base") -> list[int]:
+def _robot_bodies(model: mujoco.MjModel, base_body: str) -> list[int]:
     """Bodies of the robot's tree: the body ``base_body`` and its descendants, in model order."""
     base = model.body(base_body).id
     inside = {base}

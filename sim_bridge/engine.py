@@ -36,7 +36,7 @@ from mujoco import batch as mjbatch
 
 from . import engine_kernels as K
 from .blas import numpy_cblas
-from .controller import EVENT_NAMES
+from .controller import EVENT_NAMES, com_target_offset
 from .cost import TERMS
 from .disturbances import IMPULSE_METHOD
 from .footholds import (CorrectedPolicy, FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
@@ -195,7 +195,7 @@ def _controller_vector(config: SimConfig, robot: Robot, nominal_mass_kg: float) 
                                                       geo.foot_radius_m)
     c[K.C_KNEE:K.C_KNEE + 4] = robot.knee_sign
     c[K.C_LATERAL:K.C_LATERAL + 4] = robot.hip_lateral_m
-    c[K.C_COM_OFF:K.C_COM_OFF + 2] = robot.stand_com_offset_base[:2] if p.balance_com else (0.0, 0.0)
+    c[K.C_COM_OFF:K.C_COM_OFF + 2] = com_target_offset(robot, p)
     c[K.C_RIGHT:K.C_RIGHT + 4] = [float(leg in robot.right_legs) for leg in range(4)]
     c[K.C_FORE:K.C_FORE + 4] = [float(leg in robot.fore_legs) for leg in range(4)]
     c[K.C_MASS] = nominal_mass_kg  # the controller's model of the robot stays nominal
@@ -249,7 +249,7 @@ class RolloutEngine:
         if abs(self.substeps * model.opt.timestep - dt) > 1e-9:
             raise ValueError("the control period must be a multiple of the physics step")
         self.model, self.robot, self.batch_size, self.dt = model, robot, batch_size, dt
-        self._key = robot._stand_key
+        self._key = robot.stand_key
         self.batch = mjbatch.Batch(model, nsim=batch_size, nthread=1, persistent=True)
         b = self.batch
         self._f = {name: b.bind(name) for name in ("qpos", "qvel", "ctrl", "xfrc_applied", "time", "xmat", "xpos",

@@ -93,7 +93,7 @@ class Robot:
         self.floor_geom = lookup("geom", "floor", "scene: the floor geom").id
         self.foot_touch_adr = np.array([s.adr[0] for s in legwise("sensor", "foot_touch")], dtype=np.intp)
         self.torso_touch_adr = int(lookup("sensor", name["torso_touch"], "torso_touch").adr[0])
-        self._stand_key = lookup("key", name["stand_keyframe"], "stand_keyframe").id
+        self.stand_key = lookup("key", name["stand_keyframe"], "stand_keyframe").id
         has_ball = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "ball") >= 0
         self.ball_body = m.body("ball").id if has_ball else -1
         self.ball_qpos = int(m.joint("ball").qposadr[0]) if has_ball else -1
@@ -117,10 +117,11 @@ class Robot:
         self.joint_range = np.array([m.jnt_range[j.id] for j in joints])
         self.knee_sign = np.array(spec.knee_signs)
         scratch = mujoco.MjData(m)
-        mujoco.mj_resetDataKeyframe(m, scratch, self._stand_key)
+        mujoco.mj_resetDataKeyframe(m, scratch, self.stand_key)
         mujoco.mj_forward(m, scratch)
         rot = scratch.xmat[self.base_body].reshape(3, 3)
-        #: the robot's CoM relative to the torso origin in the standing keyframe, base frame (m)
+        #: the robot's CoM relative to the torso origin in the standing keyframe, base frame (m), of the
+        #: model as loaded (before a physics variant changes it: the controller's model stays nominal)
         self.stand_com_offset_base = tuple(float(v) for v in rot.T @ (scratch.subtree_com[self.base_body]
                                                                       - scratch.xpos[self.base_body]))
 
@@ -289,7 +290,7 @@ class Robot:
 
     def reset_standing(self, height_m: float | None = None) -> None:
         """Reset to the standing keyframe (StarlETH: torso 0.41 m), optionally at another torso height."""
-        mujoco.mj_resetDataKeyframe(self.model, self.data, self._stand_key)
+        mujoco.mj_resetDataKeyframe(self.model, self.data, self.stand_key)
         if height_m is not None:
             self.data.qpos[self.root_qpos + 2] = height_m
         mujoco.mj_forward(self.model, self.data)

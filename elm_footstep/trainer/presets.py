@@ -223,8 +223,8 @@ class TrainerPreset:
             elif isinstance(default, bool) and not isinstance(value, bool):
                 raise ValueError(f"preset {name!r}: {key} must be true or false, got {value!r}")
             kwargs[key] = value
-        if "protocol" not in kwargs and kwargs.get("robot", "starleth") != "starleth":
-            kwargs["protocol"] = _robot_protocol(name, kwargs["robot"], {})
+        if "protocol" not in kwargs:  # the robot's own (StarlETH's: the dataclass default)
+            kwargs["protocol"] = _robot_protocol(name, kwargs.get("robot"), {})
         return cls(**kwargs)
 
 

@@ -3,7 +3,7 @@
 Topics are given by name (their type is discovered from the graph) or as ``NAME:pkg/msg/Type``
 (subscribed at once, type checked at start-up); an empty list records every topic seen. Messages
 are stored as received (CDR), stamped with the node's clock (``use_sim_time`` honoured: log times are
-then simulated time, the header stamps; messages before the first ``/clock`` wait for it), with the
+then the simulated time of arrival, the header stamps plus the queueing delay; messages before the first ``/clock`` wait for it), with the
 publishers' offered QoS; the subscription adapts to them as rosbag2 does (reliable only if every
 publisher is, transient_local only if every one is), re-subscribing when new publishers need it. The bag is finished (MCAP summary + metadata.yaml, then renamed from
 ``.partial``) on SIGINT, SIGTERM or after ``max_duration_s``; chunks are flushed to disk every

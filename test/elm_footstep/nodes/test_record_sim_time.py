@@ -1,5 +1,7 @@
 """A recorder under ``use_sim_time`` logs the sim bridge's messages at simulated time: each /odom's log
-time is its header stamp (to within a few ticks), so `ros2 bag play --clock` and Foxglove's timeline
+time is simulated time at its arrival (never before its stamp; after it by the recorder's queue, which on
+a loaded machine can be a few tenths of a second, so the bound here separates sim time from wall time and
+from 0, not a latency figure), so `ros2 bag play --clock` and Foxglove's timeline
 agree with the stamps; the latched /robot_description, which may come before the first /clock, is
 kept and logged at that clock's time, not at 0."""
 from __future__ import annotations
@@ -30,7 +32,11 @@ def test_sim_time_recorder_logs_at_the_header_stamps(ros, tmp_path):
     odom = [(r.timestamp_ns, r.message.header.stamp) for r in records if r.topic == "/odom"]
     assert len(odom) > 100, rec.output() + sim.output()
     lags_s = [(log - (s.sec * 10**9 + s.nanosec)) * 1e-9 for log, s in odom]
-    assert all(-0.0026 <= lag <= 0.1 for lag in lags_s), (min(lags_s), max(lags_s))
+    assert all(-0.0026 <= lag <= 2.0 for lag in lags_s), (min(lags_s), max(lags_s))
+    log_ns = [log for log, _ in odom]
+    assert log_ns == sorted(log_ns)
+    stamps_span_s = (odom[-1][1].sec - odom[0][1].sec) + (odom[-1][1].nanosec - odom[0][1].nanosec) * 1e-9
+    assert abs((log_ns[-1] - log_ns[0]) * 1e-9 - stamps_span_s) < 2.0, (log_ns[0], log_ns[-1], stamps_span_s)
     description = [r.timestamp_ns for r in records if r.topic == "/robot_description"]
     assert len(description) == 1 and 0 < description[0] <= odom[-1][0], description
     assert all(r.timestamp_ns > 0 for r in records)

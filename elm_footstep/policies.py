@@ -22,7 +22,7 @@ from typing import Callable, Iterable, Sequence
 
 from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy, EstimatedStateIPPolicy,
                                   FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
-                                  StanceOffsetPolicy, stance_rule)
+                                  StanceOffsetPolicy, VelocityTrimPolicy, stance_rule)
 
 from .opelm import ModelFileError, load_model
 from .policy import SLFNFootholdPolicy
@@ -95,6 +95,28 @@ def _gated(args: list[str]) -> FootholdPolicy:
     return DisturbanceGatedPolicy(make_policy(inner), low, high)
 
 
+def _trim(args: list[str]) -> FootholdPolicy:
+    # trim:GAIN[:LATERAL_GAIN[:ERROR_LIMIT_MPS:LIMIT_M]]:POLICY -- the leading numbers, then POLICY's name
+    n = 0
+    while n < min(len(args) - 1, 4) and _is_number(args[n]):
+        n += 1
+    if n not in (1, 2, 4):
+        raise ValueError(f"{n} numbers before the policy")
+    numbers = _numbers(args[:n], (n,))
+    inner = ":".join(args[n:])
+    if inner.split(":", 1)[0].lower() == "trim":
+        raise ValueError("a trim around a trim")
+    return VelocityTrimPolicy(make_policy(inner), *numbers)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _estimated(args: list[str]) -> FootholdPolicy:
     delay_ms, error_mps = _numbers(args, (0, 2)) or (20.0, 0.1)
     return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error_mps)
@@ -152,6 +174,12 @@ FAMILIES: tuple[Family, ...] = (
            "the IP rule's to POLICY's as the velocity error the IP rule feeds back grows from LOW_MPS to HIGH_MPS "
            "(sim_bridge.DisturbanceGatedPolicy; undisturbed trotting stays below 0.23 m/s over bench trot's "
            "commands)", _gated),
+    Family("trim", "trim:GAIN:POLICY or trim:GAIN:LATERAL_GAIN:POLICY or "
+           "trim:GAIN:LATERAL_GAIN:ERROR_LIMIT_MPS:LIMIT_M:POLICY", "trim:0.1:ip-base:medium_tuned",
+           "any other policy with integral action on the torso's velocity error: its footholds moved forward by GAIN "
+           "(sideways by LATERAL_GAIN, default 0) times the integral of the error, clipped to +-ERROR_LIMIT_MPS "
+           "(default 0.1), the shift to +-LIMIT_M (default 0.05): removes the steady drift and speed error of a "
+           "biased rule (sim_bridge.VelocityTrimPolicy)", _trim),
     Family("ip-estimated", "ip-estimated or ip-estimated:DELAY_MS:ERROR_MPS", "ip-estimated:40:0.15",
            "the IP rule on a delayed, erroneous velocity estimate (the calibration study)", _estimated),
 )
@@ -255,6 +283,29 @@ def preset_base_name(preset) -> str:
         return preset.base_model
     numbers = preset.base_rule_numbers()
     return "ip" if numbers == IP_STANCE else stance_name(numbers)
+
+
+#: The velocity trim (``trim:GAIN:...``, :class:`sim_bridge.VelocityTrimPolicy`) the shipped models run
+#: with where no policy is named (the policy node, the demo): without it they drift when told to stand
+#: (their base rules' fore / hind offsets and their mean corrections are biased); docs/results.md.
+SHIPPED_TRIM_GAIN = 0.1
+
+
+def shipped_policy_name(model_path: str | os.PathLike[str]) -> str:
+    """The policy a shipped model file runs as by default: the model with the velocity trim."""
+    return f"trim:{SHIPPED_TRIM_GAIN!r}:{model_path}"
+
+
+def trained_robot(policy: FootholdPolicy) -> str | None:
+    """The robot a policy's learned model was trained on (its card's), looking through wrappers (a
+    ``base``), or None for a policy without a learned model."""
+    seen = 0
+    while policy is not None and seen < 16:
+        robot = getattr(policy, "robot", None)
+        if robot:
+            return str(robot)
+        policy, seen = getattr(policy, "base", None), seen + 1
+    return None
 
 
 def help_text() -> str:

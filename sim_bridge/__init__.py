@@ -19,7 +19,7 @@ from .cost import CostWeights, FailureCriteria
 from .disturbances import IMPULSE_METHOD, BallThrow, Impulse
 from .footholds import (FEATURE_NAMES, CorrectedPolicy, DisturbanceGatedPolicy, ExternalPolicy, FootholdPolicy, FootholdRecorder,
                         FootholdState, InvertedPendulumPolicy, EstimatedStateIPPolicy,
-                        RandomCorrectionIPPolicy, StanceOffsetPolicy, stance_rule)
+                        RandomCorrectionIPPolicy, StanceOffsetPolicy, VelocityTrimPolicy, stance_rule)
 from .robot import Robot, load_model, model_path
 from .robots import RobotSpec, RobotSpecError, load_robot_spec, shipped_robots
 from .simulation import Case, PhysicsVariant, RolloutResult, SimConfig, Simulation, rollout
@@ -28,5 +28,5 @@ __all__ = [
     "BallThrow", "Case", "ControllerParameters", "CorrectedPolicy", "DisturbanceGatedPolicy", "CostWeights", "ExternalPolicy",
     "FEATURE_NAMES", "FailureCriteria", "FootholdPolicy", "FootholdRecorder", "FootholdState", "IMPULSE_METHOD",
     "EstimatedStateIPPolicy", "Impulse", "RandomCorrectionIPPolicy", "InvertedPendulumPolicy", "PhysicsVariant", "RolloutResult", "SimConfig",
-    "Robot", "RobotSpec", "RobotSpecError", "Simulation", "StanceOffsetPolicy", "load_robot_spec", "shipped_robots", "stance_rule", "TrotController", "load_model", "model_path", "rollout",
+    "Robot", "RobotSpec", "RobotSpecError", "Simulation", "StanceOffsetPolicy", "VelocityTrimPolicy", "load_robot_spec", "shipped_robots", "stance_rule", "TrotController", "load_model", "model_path", "rollout",
 ]

@@ -18,7 +18,8 @@ trajectory (see the tests).
 Policies the engine runs are the ones made of these parts (:func:`program_of`): the IP rule (any gains
 and clamp), a stance offset around it or around a learned policy, a learned policy (an object with
 ``engine_stages()``, e.g. ``elm_footstep.policy.SLFNFootholdPolicy``), per-swing corrections
-(``CorrectedPolicy``) and random corrections (``RandomCorrectionIPPolicy``). Others (the estimated-state
+(``CorrectedPolicy``), random corrections (``RandomCorrectionIPPolicy``) and, around any of these, the
+velocity trim (``VelocityTrimPolicy``, its integral per member). Others (the estimated-state
 IP rule, external footholds) raise :class:`UnsupportedPolicy`: run them with ``Simulation``.
 """
 from __future__ import annotations
@@ -40,7 +41,7 @@ from .controller import EVENT_NAMES, com_target_offset
 from .cost import TERMS
 from .disturbances import IMPULSE_METHOD
 from .footholds import (CorrectedPolicy, FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
-                        StanceOffsetPolicy)
+                        StanceOffsetPolicy, VelocityTrimPolicy)
 from .force_distribution import _VSMALL, ContactForceDistribution
 from .robot import Robot, load_model
 from .simulation import _BAD_WARNINGS, Case, RolloutResult, SimConfig
@@ -75,7 +76,7 @@ class Program:
 
 
 #: the order the kernels apply the parts of a program in
-_ORDER = ("ip", "offset1", "learned", "offset2", "corrections", "random")
+_ORDER = ("ip", "offset1", "learned", "offset2", "corrections", "random", "trim")
 
 
 def stages_of(policy: FootholdPolicy) -> list[tuple]:
@@ -96,6 +97,9 @@ def stages_of(policy: FootholdPolicy) -> list[tuple]:
         def draws(run_seed: tuple, n: int, sigma: float = policy.sigma_m, seed: int = policy.seed) -> np.ndarray:
             return np.array([sigma * np.random.default_rng((seed, e)).standard_normal(2) for e in range(n)])
         return stages_of(policy.ip) + [("random", draws, policy.clamp_m, False)]
+    if type(policy) is VelocityTrimPolicy:
+        return stages_of(policy.base) + [("trim", policy.gain, policy.lateral_gain, policy.error_limit_mps,
+                                          policy.limit_m)]
     raise UnsupportedPolicy(f"the rollout engine cannot run a {type(policy).__name__}")
 
 
@@ -135,6 +139,9 @@ def program_of(policy: FootholdPolicy) -> Program:
         elif kind == "random":  # ("random", draws(run_seed, n) -> (n, 2), clamp, mirrored for the right legs)
             prog.draws = stage[1]
             row[K.P_RANDOM], row[K.P_RANDOM_CLAMP], row[K.P_RANDOM_MIRROR] = 1.0, float(stage[2]), float(bool(stage[3]))
+        elif kind == "trim":  # ("trim", gain, lateral gain, error limit, limit)
+            row[K.P_TRIM], row[K.P_TRIM_GAIN], row[K.P_TRIM_GAIN_Y], row[K.P_TRIM_ERROR], row[K.P_TRIM_LIMIT] = (
+                1.0, *map(float, stage[1:5]))
         else:  # pragma: no cover - stages_of makes only these
             raise UnsupportedPolicy(f"unknown policy part {kind!r}")
     if done < 0:
@@ -298,7 +305,7 @@ class RolloutEngine:
                 ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8), ("imp_r", (n, 9), f8),
                 ("tick", (n,), i8), ("window_tick", (n,), i8), ("n_ticks", (n,), i8), ("cost_raw", (n, 8), f8),
                 ("failure", (n,), i8), ("failure_tick", (n,), i8), ("first_window_event", (n,), i8),
-                ("wall", (n,), f8)):
+                ("wall", (n,), f8), ("trim", (n, 3), f8)):
             s[name] = z(shape, dtype=dtype)
 
     def _grow_tables(self, n_corrections: int, n_random: int) -> None:
@@ -341,6 +348,7 @@ class RolloutEngine:
                 s[name][i] = False
             s["mode"][i] = K.SUPPORT
             s["swing_event"][i] = -1
+            s["trim"][i] = (math.nan, 0.0, 0.0)  # VelocityTrimPolicy.reset_trim
             s["meas_r"][i] = s["imp_r"][i] = f["xmat"][i, self._idx["base_body"]]  # what a first impulse sees
             feet = f["site_xpos"][i][self._idx["foot_site"]]
             s["target"][i] = feet
@@ -501,7 +509,7 @@ class RolloutEngine:
             s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"], s["next_event"],
             s["swing_event"], s["meas_r"], s["meas_base"], s["meas_att"], s["meas_hip"], s["meas_hipv"],
             s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"], s["twist"],
-            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"])
+            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"], s["trim"])
         self._post_args = (
             c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"], f["subtree_com"],
             idx["base_body"], s["gduty"], s["in_stance"], s["stance_ph"], s["swing_ph"], s["prev_stance"],
@@ -509,7 +517,7 @@ class RolloutEngine:
             s["swing_event"], s["have_prev"], s["q_des_prev"], s["meas_r"], s["meas_base"], s["meas_att"],
             s["meas_hip"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"],
             s["query"], s["q_y"], s["q_pos"], s["foothold"], s["support"], s["tau"], s["ffd"], s["qp_h"], s["qp_g"],
-            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas)
+            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas, s["trim"])
         self._finish_args = (c, s["meas_r"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["support"],
                              s["qp_n"], s["qp_legs"], s["ffd"], s["tau"], s["slipping"], s["foot_prev"], s["events"],
                              s["act_torque"], f["ctrl"], s["ticks"], s["mode"])

@@ -58,7 +58,11 @@ P_LEARNED, P_LEARNED_DIRECT, P_LEARNED_CLAMP = 8, 9, 10
 P_S2, P_S2_OUT, P_S2_FF, P_S2_FH, P_S2_CLAMP = 11, 12, 13, 14, 15
 P_CORR, P_RANDOM, P_RANDOM_CLAMP, P_RANDOM_MIRROR = 16, 17, 18, 19
 P_LEARNED_MIRROR = 20  # the learned map works in the left legs' frame: mirror the right legs' features and y
-P_SIZE = 21
+P_TRIM, P_TRIM_GAIN, P_TRIM_GAIN_Y, P_TRIM_ERROR, P_TRIM_LIMIT = 21, 22, 23, 24, 25  # VelocityTrimPolicy, outermost
+P_SIZE = 26
+#: per-member state of the velocity trim (``trim`` arrays, n x 3): the time of its last advance (NaN: not
+#: started), the integrals of the clipped velocity error (heading frame x, y)
+T_LAST, T_IX, T_IY = 0, 1, 2
 
 # ---- failure codes (engine.FAILURE_REASONS)
 F_NONE, F_DIVERGED, F_TORSO, F_LOW, F_TILT = 0, 1, 2, 3, 4
@@ -104,11 +108,12 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
         ticks, gphase, gcycle, gduty, gadapt, in_stance, stance_ph, swing_ph, cmd_target, cmd_current,
         prev_stance, liftoff_off, target, early, late, grounded_prev, mode, events, next_event, swing_event,
         meas_r, meas_base, meas_att, meas_hip, meas_hipv, meas_foot, meas_q, meas_qd, meas_bias, grounded,
-        command, twist, query, foothold, support, mirror_signs, q_x, q_pos):
+        command, twist, query, foothold, support, mirror_signs, q_x, q_pos, trim):
     """Measure, command and gait, the leg state machine up to the foothold queries, the footholds of the
     rule-based part of every member's program, and for the members with a learned part the queried
     legs' 12 features (the paper's X, mirrored for the right legs where the map wants it), packed into
-    ``q_x`` (row ``q_pos[i, leg]``; the caller evaluates the map between :func:`pre` and :func:`post`).
+    ``q_x`` (row ``q_pos[i, leg]``; the caller evaluates the map between :func:`pre` and :func:`post`),
+    and the velocity trim's integral advanced at the tick's first query (VelocityTrimPolicy.advance).
     Returns the number of rows packed."""
     dt = c[C_DT]
     nq = 0
@@ -240,6 +245,9 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
             query[i, leg] = True
             # the rule-based program (sim_bridge.footholds: InvertedPendulumPolicy, StanceOffsetPolicy)
             p = prog[i]
+            if p[P_TRIM] != 0.0:  # VelocityTrimPolicy.advance (a no-op after the tick's first query)
+                _trim_advance(trim, i, time[i], vx, vy, cy, sy, cvx, cvy, p[P_TRIM_GAIN], p[P_TRIM_GAIN_Y],
+                              p[P_TRIM_ERROR], p[P_TRIM_LIMIT])
             vrx = 0.5 * (meas_hipv[i, leg, 0] + vx)
             vry = 0.5 * (meas_hipv[i, leg, 1] + vy)
             vhx = cy * vrx + sy * vry
@@ -269,6 +277,35 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
 
 
 @njit(cache=True)
+def _trim_advance(trim, i, t, vx, vy, cy, sy, cvx, cvy, gain, gain_y, error_limit, limit):
+    """VelocityTrimPolicy.advance of member ``i`` to time ``t`` (torso velocity vx, vy world; command
+    cvx, cvy heading frame)."""
+    last = trim[i, T_LAST]
+    if t == last:
+        return
+    trim[i, T_LAST] = t
+    if last != last:  # NaN: the run's first query starts the clock
+        return
+    if not t > last:  # time went back (never in the engine): the integrals start again
+        trim[i, T_IX] = 0.0
+        trim[i, T_IY] = 0.0
+        return
+    dt = t - last
+    e = error_limit
+    ne = -error_limit
+    if gain > 0.0:
+        ex = cy * vx + sy * vy - cvx
+        cap = limit / gain
+        ix = trim[i, T_IX] + (ne if ne > ex else (e if e < ex else ex)) * dt
+        trim[i, T_IX] = -cap if -cap > ix else (cap if cap < ix else ix)
+    if gain_y > 0.0:
+        ey = -sy * vx + cy * vy - cvy
+        cap = limit / gain_y
+        iy = trim[i, T_IY] + (ne if ne > ey else (e if e < ey else ey)) * dt
+        trim[i, T_IY] = -cap if -cap > iy else (cap if cap < iy else iy)
+
+
+@njit(cache=True)
 def _offset(ax, ay, right, fore, outward, forward_front, forward_hind, clamp):
     """StanceOffsetPolicy.foothold_xy of a right (``right``) or left leg, a fore (``fore``) or hind one."""
     if right:
@@ -287,7 +324,7 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
          gduty, in_stance, stance_ph, swing_ph, prev_stance, liftoff_off, target, early, late,
          grounded_prev, mode, events, swing_event, have_prev, q_des_prev,
          meas_r, meas_base, meas_att, meas_hip, meas_foot, meas_q, meas_qd, meas_bias, grounded, command,
-         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv):
+         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv, trim):
     """The rest of the program (the learned map's output from ``q_y``, offsets, corrections, random), swing
     targets, position-mode legs (IK + PD), virtual model control and the force distribution's
     unconstrained solve; ``qp_todo[i]`` marks members whose QP needs the active-set solver (the caller's
@@ -335,6 +372,10 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                         ry = -ry  # drawn in the left legs' frame
                     ax = _clamp(ax + rx, p[P_RANDOM_CLAMP])
                     ay = _clamp(ay + ry, p[P_RANDOM_CLAMP])
+            if p[P_TRIM] != 0.0:  # VelocityTrimPolicy: + the trim (its integral advanced in pre)
+                lim = p[P_TRIM_LIMIT]
+                ax = ax + _clamp(p[P_TRIM_GAIN] * trim[i, T_IX], lim)
+                ay = ay + _clamp(p[P_TRIM_GAIN_Y] * trim[i, T_IY], lim)
             foothold[i, leg, 0] = ax
             foothold[i, leg, 1] = ay
             phi = swing_ph[i, leg]

@@ -461,6 +461,118 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         return ix + g * (ax - ix), iy + g * (ay - iy)
 
 
+class VelocityTrimPolicy(FootholdPolicy):
+    """A base policy with integral action on the torso's velocity error: every foothold moved by
+
+        t_x = gain * integral of clip(v_x - v_x*, +-error_limit_mps) dt
+        t_y = lateral_gain * integral of clip(v_y - v_y*, +-error_limit_mps) dt,   each clamped to +-limit_m
+
+    (heading frame: v the torso's horizontal velocity, v* the command). The IP rule feeds the velocity
+    error back proportionally, so a foothold bias b (a stance rule's fore / hind offsets that do not cancel,
+    a learned map's mean correction, a swing that falls short) leaves a steady error of about
+    b / (k_fb sqrt(h / g)): the robot drifts when told to stand and walks slower or faster than commanded.
+    The integral removes that error (time constant about k_fb sqrt(h / g) / gain: 2 s at gain 0.1 on
+    StarlETH); standing, the integral is the distance travelled, so the trim holds the robot b / gain from
+    where it started (5 cm for StarlETH's tuned rule at gain 0.1). The clipped integrand keeps a push's
+    seconds of large error from winding it up (at most ``error_limit_mps`` times the time it lasts), so the
+    trim is slow against a push and the base policy's answer to it is left almost as it was; the integral
+    stops where its trim saturates (no wind-up). ``lateral_gain`` (default 0: forward only) does the same
+    sideways, for a robot whose sideways bias the controller does not balance (a learned map can couple
+    a sideways trim into a slow sway: StarlETH's shipped model at 0.6 m/s).
+
+    The integrals are the policy's per-run state (``reset`` clears them). They advance when the policy is
+    asked for a foothold at a later ``time_s`` than before, by the error of that state times the time since
+    the last advance (the first query of a run only starts the clock; an earlier ``time_s`` starts it
+    again, from zero): the same in the controller's tick (which asks for swing legs only; a tick without
+    one leaves the error to the next) and in the policy node, which asks for every state it receives.
+    """
+
+    def __init__(self, base: FootholdPolicy, gain: float, lateral_gain: float = 0.0, error_limit_mps: float = 0.1,
+                 limit_m: float = 0.05) -> None:
+        for name, v in (("gain", gain), ("lateral_gain", lateral_gain), ("error_limit_mps", error_limit_mps),
+                        ("limit_m", limit_m)):
+            if not (math.isfinite(v) and v >= 0.0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
+        self.base = base
+        self.gain = float(gain)
+        self.lateral_gain = float(lateral_gain)
+        self.error_limit_mps = float(error_limit_mps)
+        self.limit_m = float(limit_m)
+        self._base_xy = None
+        self._base_xy_of = None
+        self.reset_trim()
+
+    def reset_trim(self) -> None:
+        """Forget the integrals (and the clock they advance with)."""
+        self._last_t: float | None = None
+        self._ix = 0.0  # integrals of the clipped error, heading frame, m
+        self._iy = 0.0
+
+    def reset(self) -> None:
+        self.base.reset()
+        self.reset_trim()
+
+    def start_run(self, run_seed: tuple[int, ...]) -> None:
+        self.base.start_run(run_seed)
+
+    @property
+    def trim_m(self) -> tuple[float, float]:
+        """The foothold shift now (heading frame x, y), m."""
+        c, nc = self.limit_m, -self.limit_m
+        tx, ty = self.gain * self._ix, self.lateral_gain * self._iy
+        return nc if nc > tx else (c if c < tx else tx), nc if nc > ty else (c if c < ty else ty)
+
+    def advance(self, state: FootholdState) -> None:
+        """Advance the integrals to ``state.time_s``: nothing at the time of the last advance; from an
+        earlier time (a new run: a restarted sim bridge's time starts again at zero) they start again."""
+        t = state.time_s
+        last = self._last_t
+        if last is not None and t == last:
+            return
+        self._last_t = t
+        if last is None:
+            return
+        if not t > last:  # time went back: a new run (a restarted sim bridge)
+            self._ix = self._iy = 0.0
+            return
+        fast = state._tick_floats
+        if fast is not None:
+            _, _, vx, vy, cy, sy = fast
+        else:
+            vx, vy = state.base_linear_velocity_world[:2].tolist()
+            cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
+        dt = t - last
+        e, ne = self.error_limit_mps, -self.error_limit_mps
+        if self.gain > 0.0:
+            ex = cy * vx + sy * vy - state.command_vx_mps
+            cap = self.limit_m / self.gain  # the integral stops where its trim saturates
+            ix = self._ix + (ne if ne > ex else (e if e < ex else ex)) * dt
+            self._ix = -cap if -cap > ix else (cap if cap < ix else ix)
+        if self.lateral_gain > 0.0:
+            ey = -sy * vx + cy * vy - state.command_vy_mps
+            cap = self.limit_m / self.lateral_gain
+            iy = self._iy + (ne if ne > ey else (e if e < ey else ey)) * dt
+            self._iy = -cap if -cap > iy else (cap if cap < iy else iy)
+
+    def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
+        return np.array(self.foothold_xy(state, leg))
+
+    def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
+        self.advance(state)
+        ax, ay = _base_caller(self)(state, leg)
+        tx, ty = self.trim_m
+        return ax + tx, ay + ty
+
+    def footholds(self, state: FootholdState, out: np.ndarray | None = None) -> np.ndarray:
+        """All four legs at once (the policy node's call): the base's four footholds plus the trim."""
+        self.advance(state)
+        out = self.base.footholds(state, out)
+        tx, ty = self.trim_m
+        out[:, 0] += tx
+        out[:, 1] += ty
+        return out
+
+
 #: The numbers of a stance rule (:func:`stance_rule`), in order.
 STANCE_RULE_PARAMETERS: tuple[str, ...] = ("outward_m", "forward_front_m", "forward_hind_m", "gain_x", "gain_y")
 

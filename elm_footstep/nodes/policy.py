@@ -2,8 +2,8 @@
 
 Runs the foothold policy named by parameter ``model``: an SLFN model file, or any policy name that
 ``elm-footstep evaluate --policy`` accepts (``ip`` = the inverted-pendulum rule, ``ip-base:PRESET``,
-``ip-stance:...``, ``ip-random:SIGMA_M``, ...) through the same interface; empty = the shipped model
-when the package has one. It answers every state of the sim bridge (``odom`` + ``gait_state`` with
+``ip-stance:...``, ``ip-random:SIGMA_M``, ...) through the same interface; empty = the robot's shipped model
+with the velocity trim (``trim:0.1:MODEL``, ``elm_footstep.policies.shipped_policy_name``) when the package has one. It answers every state of the sim bridge (``odom`` + ``gait_state`` with
 the same stamp, and the latest ``cmd_vel``) with a ``footholds`` PoseArray stamped like that state
 (leg order LF, RF, LH, RH; positions relative to each hip in the heading frame, see
 ``elm_footstep.messages``) and ``footholds/markers``. The state
@@ -32,7 +32,7 @@ from elm_footstep.nodes.common import AT_LEAST_0, AT_LEAST_1, EXECUTOR_PARAM, No
 PARAMS = (
     Param("model", "", "foothold policy: an SLFN model file (.xml or .slfn) or a policy name of 'elm-footstep "
                        "evaluate --policy' ('ip' = the inverted-pendulum rule, ip-base:PRESET, ip-stance:..., "
-                       "ip-random:SIGMA_M, ...); empty = the shipped model if any, else the IP rule"),
+                       "ip-random:SIGMA_M, ...); empty = the shipped model with the velocity trim (trim:0.1:MODEL) if any, else the IP rule"),
     Param("robot", "", "the robot whose states arrive: a shipped one (starleth, go1) or a robot folder's path ('' = "
                        "the model card's robot; StarlETH for a rule)"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
@@ -174,7 +174,9 @@ def resolve_robot(param: str, policy: Any) -> Any:
     from elm_footstep.features import robot_frame
     from sim_bridge.robots import RobotSpecError, load_robot_spec
 
-    trained_on = getattr(policy, "robot", None)
+    from elm_footstep.policies import trained_robot
+
+    trained_on = trained_robot(policy)
     try:
         spec = load_robot_spec(param.strip() or trained_on or None)
         frame = robot_frame(spec)
@@ -194,15 +196,16 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
     from sim_bridge.footholds import InvertedPendulumPolicy
 
     from elm_footstep.opelm import ModelFileError
-    from elm_footstep.policies import make_policy
+    from elm_footstep.policies import make_policy, shipped_policy_name
     from elm_footstep.policy import SLFNFootholdPolicy
 
     name = spec.strip()
+    shipped = None
     if not name:
-        path = shipped_model(_robot_name(robot))
-        if path is None:
+        shipped = shipped_model(_robot_name(robot))
+        if shipped is None:
             return InvertedPendulumPolicy(), "the inverted-pendulum rule (no model ships for this robot)"
-        name = str(path)
+        name = shipped_policy_name(shipped)
     try:
         policy = make_policy(name)
     except ModelFileError as exc:
@@ -211,6 +214,8 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
         raise StartupError(f"parameter 'model': {exc}") from None
     except OSError as exc:  # a name the file system refuses to look up (too long, ...)
         raise StartupError(f"parameter 'model': {name!r}: {exc.strerror or exc}") from None
+    if shipped is not None:
+        return policy, f"SLFN model {shipped} with the velocity trim ({name})"
     if isinstance(policy, SLFNFootholdPolicy):
         return policy, f"SLFN model {name}"
     if name.lower() == "ip":

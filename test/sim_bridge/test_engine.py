@@ -49,7 +49,8 @@ def serial() -> Simulation:
 
 
 POLICIES = ["ip", "ip:1.4:0.3", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED),
-            f"offset:0.05:0.01:-0.02:{SHIPPED}"]
+            f"offset:0.05:0.01:-0.02:{SHIPPED}", "trim:0.1:ip-stance:0.18:0.015:-0.025:0.9:0.85",
+            f"trim:0.5:0.3:0.3:0.02:{SHIPPED}"]
 
 
 @pytest.mark.parametrize("name", POLICIES)
@@ -162,7 +163,8 @@ def test_the_engine_logs_what_the_serial_path_logs(serial):
     assert got.log["slips"][-1] == want.events["slipping"] and len(got.log["slips"]) == len(want.log["time_s"])
 
 
-@pytest.mark.parametrize("name", ["ip", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED)])
+@pytest.mark.parametrize("name", ["ip", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED),
+                                  "trim:0.2:0.2:ip"])
 def test_another_robot_runs_the_same_in_the_engine(name):
     """Go1 (its own leg order FR, FL, RR, RL: right legs 0 and 2; the hip flexion joint beside the
     abduction axis; its CoM balanced, ``balance_com``) in the engine is Go1 on the serial path, bit for

@@ -256,3 +256,91 @@ def test_clamp_is_min_of_max_bit_for_bit(policy_of):
             got = clamped.foothold_xy(st, leg)
             want = tuple(min(max(v, -0.25), 0.25) for v in free.foothold_xy(st, leg))
             assert tuple(map(float.hex, got)) == tuple(map(float.hex, want)), (got, want)
+
+
+def test_velocity_trim_integrates_the_clipped_error_once_per_time_and_saturates():
+    """The trim's integral advances only when the state's time moves on, by the clipped heading-frame error
+    of the torso times the time since its last advance (the first query only starts the clock); the
+    shift saturates at limit_m and the integral stops there (no wind-up); reset forgets it."""
+    from sim_bridge import VelocityTrimPolicy
+
+    ip = InvertedPendulumPolicy()
+    st = make_state(yaw=0.5)  # torso (0.5, 0.1) world, command (0.4, 0) heading
+    c, s = math.cos(0.5), math.sin(0.5)
+    ex, ey = c * 0.5 + s * 0.1 - 0.4, -s * 0.5 + c * 0.1  # 0.0347..., -0.1519...
+    trim = VelocityTrimPolicy(InvertedPendulumPolicy(), gain=0.2, lateral_gain=0.2, error_limit_mps=0.1, limit_m=0.05)
+    st.time_s = 1.0
+    assert trim.foothold_xy(st, 0) == ip.foothold_xy(st, 0)  # the clock starts, nothing integrated
+    st.time_s = 1.5
+    trim.foothold_xy(st, 0)
+    assert trim.foothold_xy(st, 1) == pytest.approx(  # the second leg of the same tick adds nothing more
+        np.add(ip.foothold_xy(st, 1), (0.2 * 0.5 * ex, 0.2 * 0.5 * -0.1)), abs=1e-15)
+    assert trim.trim_m == pytest.approx((0.2 * 0.5 * ex, -0.01), abs=1e-15)
+    st.time_s = 0.2  # time going back (a restarted sim bridge): the integral starts again
+    assert trim.foothold_xy(st, 0) == ip.foothold_xy(st, 0) and trim.trim_m == (0.0, 0.0)
+    st.time_s = 0.7
+    trim.foothold_xy(st, 0)
+    assert trim.trim_m == pytest.approx((0.2 * 0.5 * ex, -0.01), abs=1e-15)
+    for t in (5.0, 100.0):  # ey clipped to -0.1: -0.1 * 0.2 per second saturates at -0.05 m
+        st.time_s = t
+        trim.foothold_xy(st, 0)
+    assert trim.trim_m[1] == -0.05 and trim.trim_m[0] == pytest.approx(0.05)
+    st.base_linear_velocity_world[:2] = (c * 0.4, s * 0.4)  # now on command: the error is 0
+    st.time_s = 101.0
+    trim.foothold_xy(st, 0)
+    assert trim.trim_m[1] == -0.05  # not wound past the limit: it does not linger
+    st.base_linear_velocity_world[:2] = (c * 0.4 - s * 0.1, s * 0.4 + c * 0.1)  # +0.1 m/s sideways
+    st.time_s = 102.0
+    trim.foothold_xy(st, 0)
+    assert trim.trim_m[1] == pytest.approx(-0.05 + 0.2 * 0.1, abs=1e-12)
+    trim.reset()
+    assert trim.trim_m == (0.0, 0.0)
+    st.time_s = 200.0
+    assert trim.foothold_xy(st, 0) == ip.foothold_xy(st, 0)
+    forward = VelocityTrimPolicy(InvertedPendulumPolicy(), gain=0.2)  # lateral_gain 0: forward only
+    st = make_state(yaw=0.5)
+    for t in (0.0, 1.0):
+        st.time_s = t
+        forward.foothold_xy(st, 0)
+    assert forward.trim_m == pytest.approx((0.2 * ex, 0.0), abs=1e-15) and forward.trim_m[1] == 0.0
+    for bad in ({"gain": -0.1}, {"gain": float("nan")}, {"gain": 0.1, "error_limit_mps": -1.0},
+                {"gain": 0.1, "limit_m": float("inf")}, {"gain": 0.1, "lateral_gain": -1.0}):
+        with pytest.raises(ValueError, match="finite and >= 0"):
+            VelocityTrimPolicy(ip, **{"gain": 0.1, **bad})
+
+
+def test_velocity_trim_stops_the_drift_of_a_biased_rule():
+    """A rule whose fore and hind offsets do not cancel (on average 0.5 cm behind the hips) drifts forward
+    when told to trot in place (the IP rule's feedback balances the bias with a steady velocity); with the
+    trim it holds its place, and with gain 0 it is the rule itself, bit for bit."""
+    from sim_bridge import Case, Simulation, StanceOffsetPolicy, VelocityTrimPolicy
+
+    def biased():
+        return StanceOffsetPolicy(0.0, forward_front_m=0.015, forward_hind_m=-0.025)
+
+    case = Case(command=(0.0, 0.0, 0.0), warmup_s=1.0, duration_s=9.0)
+
+    def travel(policy) -> tuple[float, object]:
+        sim = Simulation(policy=policy)
+        res = sim.run(case)
+        return float(np.hypot(*sim.robot.base_position[:2])), res
+
+    drift, plain = travel(biased())
+    held, _ = travel(VelocityTrimPolicy(biased(), gain=0.1))
+    assert drift > 0.1 and held < 0.3 * drift, (drift, held)
+    _, off = travel(VelocityTrimPolicy(biased(), gain=0.0))
+    assert (off.cost, off.events) == (plain.cost, plain.events)
+
+
+def test_velocity_trim_answers_all_four_legs_as_leg_by_leg():
+    """``footholds`` (the policy node's call) gives what ``foothold`` gives per leg, with one advance."""
+    from sim_bridge import StanceOffsetPolicy, VelocityTrimPolicy
+
+    one = VelocityTrimPolicy(StanceOffsetPolicy(0.05, forward_front_m=0.01), gain=0.3, lateral_gain=0.2)
+    four = VelocityTrimPolicy(StanceOffsetPolicy(0.05, forward_front_m=0.01), gain=0.3, lateral_gain=0.2)
+    st = make_state(yaw=0.2)
+    for t in (0.0, 0.25, 0.5):
+        st.time_s = t
+        want = np.array([one.foothold(st, leg) for leg in range(4)])
+        np.testing.assert_array_equal(four.footholds(st), want)
+    assert four.trim_m == one.trim_m != (0.0, 0.0)

@@ -16,7 +16,8 @@ from elm_footstep.nodes.policy import resolve_policy, shipped_model
 from ros_testing import ros_env, unique_domain_id, wait_for
 
 NAMED = ["ip-base:medium_tuned", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", "ip-wide:0.05",
-         "ip-estimated:40:0.15", "ip:1.1:0.25"]
+         "ip-estimated:40:0.15", "ip:1.1:0.25", "trim:0.1:ip", "trim:0.2:0.05:ip-base:medium_tuned",
+         "trim:0.2:0.1:0.05:0.03:ip"]
 
 
 @pytest.mark.parametrize("name", NAMED)
@@ -29,8 +30,11 @@ def test_every_evaluate_policy_name_resolves(name):
 def test_ip_empty_and_model_paths_resolve_as_before():
     assert resolve_policy("ip")[1] == "the inverted-pendulum rule"
     path = shipped_model()
-    if path is not None:
-        assert resolve_policy("")[1] == f"SLFN model {path}"
+    if path is not None:  # empty: the shipped model with the velocity trim; a model file: that file alone
+        policy, what = resolve_policy("")
+        assert what == f"SLFN model {path} with the velocity trim (trim:0.1:{path})"
+        assert type(policy).__name__ == "VelocityTrimPolicy" and policy.gain == 0.1
+        assert type(policy.base).__name__ == "SLFNFootholdPolicy"
         assert resolve_policy(str(path))[1] == f"SLFN model {path}"
 
 
@@ -40,13 +44,15 @@ def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_
     from elm_footstep.nodes.policy import resolve_robot
 
     policy, what = resolve_policy("", "go1")
-    assert policy.robot == "go1" and what == f"SLFN model {shipped_model('go1')}"
+    assert policy.base.robot == "go1" and what.startswith(f"SLFN model {shipped_model('go1')} with the velocity trim")
     assert resolve_robot("", policy).legs == ["FR", "FL", "RR", "RL"]
     with pytest.raises(StartupError, match="trained on 'go1'"):
         resolve_robot("starleth", policy)
     starleth, _ = resolve_policy("", "")
-    assert starleth.robot == "starleth" and resolve_robot("", starleth).legs == ["LF", "RF", "LH", "RH"]
+    assert starleth.base.robot == "starleth" and resolve_robot("", starleth).legs == ["LF", "RF", "LH", "RH"]
     assert resolve_robot("go1", make_policy("ip")).spec.name == "go1"  # a rule runs on any robot
+    with pytest.raises(StartupError, match="trained on 'go1'"):  # through any wrapper
+        resolve_robot("starleth", make_policy(f"trim:0.1:offset:0.01:0:0:{shipped_model('go1')}"))
     with pytest.raises(StartupError, match="parameter 'robot': unknown robot 'anymal'"):
         resolve_robot("anymal", starleth)
 
@@ -55,6 +61,10 @@ def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_
     ("ip-random:abc", "ip-random:SIGMA_M"),
     ("ip-base:no_such_preset", "unknown preset 'no_such_preset'"),
     ("ip-stance:0.1", "ip-stance:OUTWARD_M"),
+    ("trim:0.1:0.2:0.3:ip", "3 numbers before the policy"),
+    ("trim:-0.1:ip", "gain must be finite and >= 0"),
+    ("trim:0.1:trim:0.1:ip", "a trim around a trim"),
+    ("trim:0.1", "trim:GAIN:POLICY"),
     ("walk-nicely", "unknown foothold policy 'walk-nicely'"),
     ("/nonexistent/m.slfn", "no such model file"),
     ("a" * 5000, "parameter 'model'"),

@@ -291,18 +291,20 @@ def _trim_advance(trim, i, t, vx, vy, cy, sy, cvx, cvy, gain, gain_y, error_limi
         trim[i, T_IY] = 0.0
         return
     dt = t - last
+    if gain > 0.0:
+        trim[i, T_IX] = _trim_axis(trim[i, T_IX], cy * vx + sy * vy - cvx, error_limit, dt, gain, limit)
+    if gain_y > 0.0:
+        trim[i, T_IY] = _trim_axis(trim[i, T_IY], -sy * vx + cy * vy - cvy, error_limit, dt, gain_y, limit)
+
+
+@njit(cache=True)
+def _trim_axis(integral, error, error_limit, dt, gain, limit):
+    """sim_bridge.footholds._trim_axis: one axis of the trim's integral, clipped integrand, no wind-up."""
     e = error_limit
     ne = -error_limit
-    if gain > 0.0:
-        ex = cy * vx + sy * vy - cvx
-        cap = limit / gain
-        ix = trim[i, T_IX] + (ne if ne > ex else (e if e < ex else ex)) * dt
-        trim[i, T_IX] = -cap if -cap > ix else (cap if cap < ix else ix)
-    if gain_y > 0.0:
-        ey = -sy * vx + cy * vy - cvy
-        cap = limit / gain_y
-        iy = trim[i, T_IY] + (ne if ne > ey else (e if e < ey else ey)) * dt
-        trim[i, T_IY] = -cap if -cap > iy else (cap if cap < iy else iy)
+    v = integral + (ne if ne > error else (e if e < error else error)) * dt
+    cap = limit / gain
+    return -cap if -cap > v else (cap if cap < v else v)
 
 
 @njit(cache=True)

@@ -461,6 +461,16 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         return ix + g * (ax - ix), iy + g * (ay - iy)
 
 
+def _trim_axis(integral: float, error: float, error_limit: float, dt: float, gain: float, limit: float) -> float:
+    """One axis of :meth:`VelocityTrimPolicy.advance`: the integral plus the error clipped to
+    +-``error_limit`` times ``dt``, stopped where ``gain`` times it saturates at +-``limit`` (no wind-up).
+    ``engine_kernels._trim_axis`` is the same arithmetic."""
+    e, ne = error_limit, -error_limit
+    v = integral + (ne if ne > error else (e if e < error else error)) * dt
+    cap = limit / gain
+    return -cap if -cap > v else (cap if cap < v else v)
+
+
 class VelocityTrimPolicy(FootholdPolicy):
     """A base policy with integral action on the torso's velocity error: every foothold moved by
 
@@ -542,17 +552,12 @@ class VelocityTrimPolicy(FootholdPolicy):
             vx, vy = state.base_linear_velocity_world[:2].tolist()
             cy, sy = math.cos(state.yaw_rad), math.sin(state.yaw_rad)
         dt = t - last
-        e, ne = self.error_limit_mps, -self.error_limit_mps
         if self.gain > 0.0:
-            ex = cy * vx + sy * vy - state.command_vx_mps
-            cap = self.limit_m / self.gain  # the integral stops where its trim saturates
-            ix = self._ix + (ne if ne > ex else (e if e < ex else ex)) * dt
-            self._ix = -cap if -cap > ix else (cap if cap < ix else ix)
+            self._ix = _trim_axis(self._ix, cy * vx + sy * vy - state.command_vx_mps, self.error_limit_mps, dt,
+                                  self.gain, self.limit_m)
         if self.lateral_gain > 0.0:
-            ey = -sy * vx + cy * vy - state.command_vy_mps
-            cap = self.limit_m / self.lateral_gain
-            iy = self._iy + (ne if ne > ey else (e if e < ey else ey)) * dt
-            self._iy = -cap if -cap > iy else (cap if cap < iy else iy)
+            self._iy = _trim_axis(self._iy, -sy * vx + cy * vy - state.command_vy_mps, self.error_limit_mps, dt,
+                                  self.lateral_gain, self.limit_m)
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))

@@ -22,7 +22,9 @@ Nominal walking (a foothold policy must not cost undisturbed walking):
   (whose ratio is of yaw rates). Per case: ``speed_ratio_vx0.2_wz+0.0``, ...
 - ``cost_per_5s_standing`` / ``cost_per_5s_walking``: eq. (9) cost over the measured window, per 5 s,
   of the zero-command case / mean over all other cases; ``cost_ratio_standing`` /
-  ``cost_ratio_walking``: the policy's divided by the IP rule's.
+  ``cost_ratio_walking``: the policy's divided by the IP rule's. ``cost_per_5s_walking_energy``, ...: the
+  walking cost by eq. (9) term (:data:`sim_bridge.cost.TERMS`; printed beside the IP rule's), which says
+  what a policy's extra cost is: energy, a limit cost, tracking.
 - ``slips``: slip events of the controller (``slipping``) after settling, summed over all cases.
 Every figure is written for the policy (plain key) and for the IP rule (``ip_`` + key); with
 ``--policy ip`` both are the same run. Other keys: falls (all cases), cases, mean_cost_per_5s,
@@ -126,7 +128,8 @@ def _figures(vx: float, wz: float, duration: float, settle: float, policy: str, 
             "rms_inst": rms_inst, "height": float(pos[sel, 2].mean()) if sel.any() else float("nan"),
             "distance": dist, "measured_s": measured_s, "achieved_vx": achieved_vx, "achieved_wz": achieved_wz,
             "whole_cycles": k, "slips": int(slips), "rtf": res.sim_time_s / max(res.wall_time_s, 1e-9),
-            "events": res.events, "cost_per_5s": res.cost * 5.0 / max(duration - settle, 1e-9)}
+            "events": res.events, "cost_per_5s": res.cost * 5.0 / max(duration - settle, 1e-9),
+            "cost_terms_per_5s": {k: v * 5.0 / max(duration - settle, 1e-9) for k, v in res.cost_terms.items()}}
 
 
 def speed_ratio(row: dict) -> float:
@@ -156,6 +159,8 @@ def policy_figures(rows: list[dict], duration_s: float, settle_s: float) -> dict
         "cost_per_5s_walking": sum(r["cost_per_5s"] for r in walking) / len(walking),
         "slips": sum(r["slips"] for r in rows),
     }
+    for term in walking[0]["cost_terms_per_5s"]:
+        figures[f"cost_per_5s_walking_{term}"] = sum(r["cost_terms_per_5s"][term] for r in walking) / len(walking)
     for r in rows:
         tag = _tag(r["vx"], r["wz"])
         figures[f"rms_{tag}"] = r["rms"]
@@ -217,6 +222,12 @@ def run(args: argparse.Namespace) -> int:
              f"{figures['cost_ratio_' + k[len('cost_per_5s_'):]]:.3f}" if k.startswith("cost_per_5s_") else "")
             for k in summary]
     print(format_table(side, ("figure", args.policy, "IP rule", "ratio")))
+    if args.policy != REFERENCE:
+        terms = [k[len("cost_per_5s_walking_"):] for k in mine if k.startswith("cost_per_5s_walking_")]
+        print("walking cost by eq. (9) term (per 5 s, mean over the walking cases):")
+        print(format_table([(t, f"{mine['cost_per_5s_walking_' + t]:.1f}", f"{ref['cost_per_5s_walking_' + t]:.1f}",
+                             f"{mine['cost_per_5s_walking_' + t] - ref['cost_per_5s_walking_' + t]:+.1f}")
+                            for t in terms], ("term", args.policy, "IP rule", "difference")))
     write_json(args.json, figures)
     print(f"falls = {mine['falls']}, max_tracking_rms = {mine['max_tracking_rms']:.3f} m/s "
           f"(instantaneous {mine['max_tracking_rms_instantaneous']:.3f}), drift in place "

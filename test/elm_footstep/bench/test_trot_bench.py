@@ -26,3 +26,9 @@ def test_bench_trot_reports_nominal_walking_beside_the_ip_rule(tmp_path):
     assert abs(f["cost_ratio_standing"] - f["cost_per_5s_standing"] / f["ip_cost_per_5s_standing"]) < 1e-9
     assert abs(f["cost_ratio_walking"] - f["cost_per_5s_walking"] / f["ip_cost_per_5s_walking"]) < 1e-9
     assert f["cost_per_5s_walking"] != f["ip_cost_per_5s_walking"]  # another policy: other footholds
+    from sim_bridge.cost import TERMS
+
+    for prefix in ("", "ip_"):  # the walking cost by term adds up to the walking cost
+        parts = [f[f"{prefix}cost_per_5s_walking_{t}"] for t in TERMS]
+        assert min(parts) >= 0.0 and f[f"{prefix}cost_per_5s_walking_energy"] > 0.0
+        assert abs(sum(parts) - f[prefix + "cost_per_5s_walking"]) < 1e-9 * f[prefix + "cost_per_5s_walking"]

@@ -18,6 +18,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "fit-demo": ("elm_footstep.commands.fit_demo", "fit an OP-ELM on a built-in problem and print the table"),
     "table1": ("elm_footstep.commands.table1", "the simple task of Section III: time-optimal BVP, OP-ELM vs MDP, Table I, Fig. 1"),
     "evaluate": ("elm_footstep.commands.evaluate", "the paper's impulse protocol: failure rate, cost, Fig. 5"),
+    "judge": ("elm_footstep.commands.judge", "a learned policy against the IP rule, the best rule and its null model (McNemar), and on undisturbed walking: one verdict"),
     "render": ("elm_footstep.commands.render", "render a disturbed rollout (push + ball) to MP4, PNG and plots"),
     "tune-base": ("elm_footstep.commands.tune_base", "search the base foothold rule (stance offsets, IP gains) over a population of pushes"),
     "train": ("elm_footstep.commands.train", "offline trainer: disturbed trajectory optimisations -> bags -> OP-ELM foothold model"),

@@ -12,7 +12,7 @@
     momentum_budget_nsec: 200.0         # impulse + throw_ball: at most this much momentum at once, N s
     momentum_refill_nsec_per_s: 50.0    # ... refilled at this rate (N s per simulated s); beyond: refused
     robot: starleth             # starleth | go1 | a robot folder's path (MJCF scene + robot.yaml)
-    physics: nominal            # nominal | perturbed
+    physics: nominal            # nominal | perturbed | KEY=VALUE,... (timestep, friction, contact_timeconst, torso_mass)
     sim_config: ""              # on top of the robot's, e.g. the installed share/elm_footstep/config/sim.yaml
     cost_config: ""
     reset_on_fall: true

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable
 
 import mujoco
@@ -30,6 +30,10 @@ from .robot import Robot, as_rows, load_model
 logger = logging.getLogger(__name__)
 
 PHYSICS_VARIANTS = ("nominal", "perturbed")
+#: The keys of a physics set-up written out (``PhysicsVariant.named("friction=0.4,torso_mass=1.2")``), each
+#: with the field it sets.
+PHYSICS_KEYS: dict[str, str] = {"timestep": "timestep_s", "friction": "foot_friction",
+                                "contact_timeconst": "contact_timeconst_s", "torso_mass": "torso_mass_scale"}
 _BAD_WARNINGS = np.array([int(w) for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADCTRL,
                                              mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS)])
 
@@ -46,12 +50,51 @@ class PhysicsVariant:
 
     @classmethod
     def named(cls, name: str) -> "PhysicsVariant":
-        if name == "nominal":
+        """``nominal``, ``perturbed`` (step 1.25 ms, foot friction 0.65, contact time constant 10 ms, torso
+        +10 %), or a set-up written out: ``KEY=VALUE,...`` with the keys of :data:`PHYSICS_KEYS` (``timestep``
+        s, ``friction`` of the feet, ``contact_timeconst`` s of the feet's contacts: larger is softer,
+        ``torso_mass`` the torso's mass and inertia as a multiple of the nominal one, which the controller keeps
+        assuming), optionally after ``nominal`` or ``perturbed`` as the first item, whose values the others
+        replace: e.g. ``perturbed,friction=0.4``. ``ValueError`` says what is wrong."""
+        text = str(name).strip()
+        if text == "nominal":
             return cls()
-        if name == "perturbed":
+        if text == "perturbed":
             return cls(name="perturbed", timestep_s=0.00125, foot_friction=0.65, contact_timeconst_s=0.01,
                        torso_mass_scale=1.10)
-        raise ValueError(f"unknown physics variant {name!r}; choose from {PHYSICS_VARIANTS}")
+        items = [item.strip() for item in text.split(",")]
+        if "=" not in text or not all(items):
+            raise ValueError(f"unknown physics set-up {name!r}: {' or '.join(PHYSICS_VARIANTS)}, or KEY=VALUE,... "
+                             f"with keys {', '.join(PHYSICS_KEYS)} (e.g. friction=0.4,torso_mass=1.2)")
+        start = cls.named(items.pop(0)) if items[0] in PHYSICS_VARIANTS else cls()
+        values: dict[str, float] = {}
+        for item in items:
+            key, sep, value = (part.strip() for part in item.partition("="))
+            if not sep or key not in PHYSICS_KEYS:
+                raise ValueError(f"physics set-up {name!r}: {item!r} is not KEY=VALUE with a key of "
+                                 f"{', '.join(PHYSICS_KEYS)}")
+            if key in values:
+                raise ValueError(f"physics set-up {name!r}: {key} given twice")
+            try:
+                number = float(value)
+            except ValueError:
+                raise ValueError(f"physics set-up {name!r}: {key}={value!r} is not a number") from None
+            if not (math.isfinite(number) and number > 0.0):
+                raise ValueError(f"physics set-up {name!r}: {key} must be a finite number > 0, got {value!r}")
+            values[key] = number
+        if values.get("timestep", 0.0) > 0.01:
+            raise ValueError(f"physics set-up {name!r}: timestep {values['timestep']} s is more than 10 ms")
+        return replace(start, name=text, **{PHYSICS_KEYS[k]: v for k, v in values.items()})
+
+    def check_timestep(self, control_period_s: float) -> None:
+        """``ValueError`` unless the control period is a whole number of this set-up's physics steps (a set-up
+        that keeps the MJCF's step: nothing to check here)."""
+        if self.timestep_s is None:
+            return
+        n = round(control_period_s / self.timestep_s)
+        if n < 1 or abs(n * self.timestep_s - control_period_s) > 1e-9:
+            raise ValueError(f"physics set-up {self.name!r}: the control period ({control_period_s * 1e3:g} ms) must be "
+                             f"a whole number of physics steps ({self.timestep_s * 1e3:g} ms)")
 
     def apply(self, model: mujoco.MjModel, robot: StarlETH) -> None:
         if self.timestep_s is not None:

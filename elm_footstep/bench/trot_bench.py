@@ -57,6 +57,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "is always run beside it)")
     parser.add_argument("--max-speed", type=float, default=0.8, choices=(0.8, 1.0),
                         help="the fastest straight case, m/s (default 0.8; 1.0 adds a case at 1.0 m/s)")
+    parser.add_argument("--physics", default="nominal",
+                        help="physics set-up, as evaluate --physics takes it (default nominal)")
     from elm_footstep.robot_option import add_robot_argument
 
     add_robot_argument(parser)
@@ -71,15 +73,17 @@ def cases_up_to(max_speed: float) -> tuple[tuple[float, float], ...]:
     return CASES + (((1.0, 0.0),) if max_speed >= 1.0 else ())
 
 
-def _run_policy(args: tuple[float, float, str, str, float]) -> list[dict]:
-    """Every case of :func:`cases_up_to` under one policy, on one rollout engine (a member per case)."""
+def _run_policy(args: tuple) -> list[dict]:
+    """Every case of :func:`cases_up_to` under one policy, on one rollout engine (a member per case):
+    ``args`` = (duration, settle, policy, robot, max_speed[, physics set-up name, default nominal])."""
     from elm_footstep.policies import make_policy
     from elm_footstep.robot_option import robot_sim_config
-    from sim_bridge import Case, Simulation
+    from sim_bridge import Case, PhysicsVariant, Simulation
     from sim_bridge.engine import RolloutEngine, supports
 
-    duration, settle, policy, robot, max_speed = args
+    duration, settle, policy, robot, max_speed = args[:5]
     config = robot_sim_config(robot)
+    config.physics = PhysicsVariant.named(args[5] if len(args) > 5 else "nominal")
     pol = make_policy(policy)
     speeds = cases_up_to(max_speed)
     cases = [Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle) for vx, wz in speeds]
@@ -192,11 +196,18 @@ def run(args: argparse.Namespace) -> int:
     if not 0.0 <= args.settle < args.duration:
         print("bench trot: --settle must lie in [0, --duration)")
         return 2
+    from sim_bridge import PhysicsVariant
+
+    try:
+        PhysicsVariant.named(args.physics).check_timestep(robot_sim_config(args.robot).controller.control_period_s)
+    except ValueError as exc:
+        print(f"bench trot: --physics: {exc}")
+        return 2
     policies = [args.policy] if args.policy == REFERENCE else [args.policy, REFERENCE]
     workers = min(args.workers or os.cpu_count() or 1, len(policies))
     with ProcessPoolExecutor(max_workers=workers) as pool:  # one process (one rollout engine) per policy
-        rows = [r for part in pool.map(_run_policy, [(args.duration, args.settle, p, robot, args.max_speed)
-                                                                       for p in policies]) for r in part]
+        rows = [r for part in pool.map(_run_policy, [(args.duration, args.settle, p, robot, args.max_speed,
+                                                      args.physics) for p in policies]) for r in part]
     per_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
     for p, prow in per_policy.items():
         table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",
@@ -212,6 +223,7 @@ def run(args: argparse.Namespace) -> int:
     figures: dict[str, Any] = dict(mine)
     figures["policy"] = args.policy
     figures["robot"] = robot
+    figures["physics"] = args.physics
     figures.update({f"ip_{k}": v for k, v in ref.items()})
     for what in ("standing", "walking"):
         base = ref[f"cost_per_5s_{what}"]

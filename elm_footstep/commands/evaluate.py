@@ -65,9 +65,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ball-speed", type=float, nargs=2, default=(low, high), metavar=("LOW", "HIGH"),
                         help=f"ball speed range, m/s (default {low:g} {high:g})")
     add_robot_argument(parser)
-    parser.add_argument("--physics", choices=("nominal", "perturbed"), default="nominal",
-                        help="physics set-up: nominal, or perturbed (step 1.25 ms, friction 0.65, softer "
-                             "contacts, +10 %% torso mass unknown to the controller)")
+    parser.add_argument("--physics", default="nominal",
+                        help="physics set-up: nominal, perturbed (step 1.25 ms, friction 0.65, softer "
+                             "contacts, +10 %% torso mass unknown to the controller), or one written out: KEY=VALUE,... "
+                             "with keys timestep (s), friction (the feet's), contact_timeconst (s, the feet's contacts: "
+                             "larger is softer), torso_mass (x nominal, unknown to the controller), after nominal or "
+                             "perturbed if given first, e.g. perturbed,friction=0.4 (default nominal)")
 
 
 def _check(flag: str, spec: str, impulses: int) -> tuple[Any, list[dict[str, Any]] | None]:
@@ -122,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = robot_sim_config(args.robot)
         config.physics = PhysicsVariant.named(args.physics)
+        config.physics.check_timestep(config.controller.control_period_s)
         given = {name: tuple(value) if isinstance(value, list) else value for name, value in (
             ("vx_range_mps", args.vx_range), ("wz_range_radps", args.wz_range), ("ix_range_nsec", args.ix_range),
             ("iy_range_nsec", args.iy_range), ("impulse_scale", args.impulse_scale)) if value is not None}

@@ -49,8 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="impulse scale (default: the robot's calibrated one, robot.yaml's protocol; 3 on StarlETH)")
     parser.add_argument("--directions", choices=("half", "all"), default="half",
                         help="half: the paper's impulse directions; all: every horizontal direction (default half)")
-    parser.add_argument("--physics", choices=("nominal", "perturbed"), default="nominal",
-                        help="physics set-up of the push cases (default nominal; undisturbed walking: nominal)")
+    parser.add_argument("--physics", default="nominal",
+                        help="physics set-up of the push cases and the undisturbed ones, as evaluate --physics takes "
+                             "it (default nominal)")
     parser.add_argument("--best-rule", default=None,
                         help="the best rule-based policy (default: the base rule of the robot's shipped model)")
     parser.add_argument("--trim", type=float, default=None, metavar="GAIN",
@@ -216,7 +217,7 @@ def _walking(policy: str, robot: str, args: Any) -> dict[str, Any]:
 
     from elm_footstep.bench.trot_bench import REFERENCE, _run_policy, policy_figures
 
-    jobs = [(args.trot_duration, args.trot_settle, p, robot, args.max_speed) for p in (policy, REFERENCE)]
+    jobs = [(args.trot_duration, args.trot_settle, p, robot, args.max_speed, args.physics) for p in (policy, REFERENCE)]
     with ProcessPoolExecutor(max_workers=min(2, args.workers or 2)) as pool:
         mine, ref = [policy_figures(rows, args.trot_duration, args.trot_settle) for rows in pool.map(_run_policy, jobs)]
     out = dict(mine)
@@ -250,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
         team = lineup(args.policy, args.best_rule, args.trim, args.robot)
         config = robot_sim_config(team.robot)
         config.physics = PhysicsVariant.named(args.physics)
+        config.physics.check_timestep(config.controller.control_period_s)
         scale = args.impulse_scale
         if scale is None:
             scale = float(load_robot_spec(team.robot).protocol.get("impulse_scale", 3.0))
@@ -285,8 +287,8 @@ def run(args: argparse.Namespace) -> int:
     f["wall_s"] = time.perf_counter() - t0
     names = [("the judged policy", team.policy)] + [(role, name) for role, name in roles]
     head = (f"# Verdict: {team.policy}\n\n{args.impulses} push cases of seed {args.seed} ({team.robot}, impulses "
-            f"×{scale:g}, directions {args.directions}, {args.physics} physics); undisturbed: `bench trot` "
-            f"({args.trot_duration:g} s a case, up to {args.max_speed:g} m/s). Policies:\n\n"
+            f"×{scale:g}, directions {args.directions}, physics {args.physics}); undisturbed: `bench trot` "
+            f"({args.trot_duration:g} s a case, up to {args.max_speed:g} m/s, the same physics). Policies:\n\n"
             + "\n".join(f"- {role}: `{name}`" for role, name in names) + "\n\n")
     table = format_table([r[1:] for r in rows], ("criterion", "figure", "target", "met"))
     text = head + table + f"\n\n{passed} of {len(judged)} criteria met.\n"

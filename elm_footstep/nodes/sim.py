@@ -50,7 +50,8 @@ PARAMS = (
                                               "(a flood of 100 pushes of 199 N s in 2 s applies 1)", range=AT_LEAST_0),
     Param("robot", "starleth", "the robot: a shipped one (starleth, go1) or a robot folder's path (an MJCF scene and "
                                "robot.yaml, sim_bridge/robots.py)"),
-    Param("physics", "nominal", "physics set-up: nominal | perturbed (overrides the one in sim_config)"),
+    Param("physics", "nominal", "physics set-up: nominal | perturbed | KEY=VALUE,... with keys timestep, friction, "
+          "contact_timeconst, torso_mass (as evaluate --physics; overrides the one in sim_config)"),
     Param("sim_config", "", "controller/failure parameter file in sim_bridge's format (config/sim.yaml), on top of "
                             "the robot's; '' = the robot's"),
     Param("cost_config", "", "cost weights file (config/cost.yaml), on top of the robot's; '' = the robot's"),

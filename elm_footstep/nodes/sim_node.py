@@ -31,7 +31,7 @@ from elm_footstep.nodes.common import StartupError, Window, declare_parameters, 
 from elm_footstep.nodes.sim import PARAMS
 from sim_bridge.config import load_sim_config
 from sim_bridge.live import LiveSimulation
-from sim_bridge.simulation import PHYSICS_VARIANTS, PhysicsVariant
+from sim_bridge.simulation import PhysicsVariant
 
 ROUND_TRIP_WINDOW = 200_000  # round trips kept for the statistics (over 8 min at 400 Hz)
 
@@ -47,8 +47,10 @@ class SimBridge(Node):
             raise StartupError(f"parameter 'rate_factor' must be >= 0, got {p.rate_factor}")
         if p.publish_every_ticks < 1:
             raise StartupError("parameter 'publish_every_ticks' must be >= 1")
-        if p.physics not in PHYSICS_VARIANTS:
-            raise StartupError(f"parameter 'physics' must be one of {PHYSICS_VARIANTS}, got {p.physics!r}")
+        try:
+            physics = PhysicsVariant.named(p.physics)
+        except ValueError as exc:
+            raise StartupError(f"parameter 'physics': {exc}") from None
         sim_yaml = input_file("sim_config", p.sim_config) if p.sim_config else None
         cost_yaml = input_file("cost_config", p.cost_config) if p.cost_config else None
         if p.stats_file:
@@ -57,7 +59,11 @@ class SimBridge(Node):
             config = load_sim_config(sim_yaml, cost_yaml, robot=p.robot)
         except (OSError, ValueError, TypeError, KeyError) as exc:  # RobotSpecError included
             raise StartupError(f"cannot load the simulation parameters: {exc}") from None
-        config.physics = PhysicsVariant.named(p.physics)
+        config.physics = physics
+        try:
+            physics.check_timestep(config.controller.control_period_s)
+        except ValueError as exc:
+            raise StartupError(f"parameter 'physics': {exc}") from None
         try:
             self.live = LiveSimulation(config,
                                        foothold_timeout_s=p.foothold_timeout_s,

@@ -32,3 +32,16 @@ def test_bench_trot_reports_nominal_walking_beside_the_ip_rule(tmp_path):
         parts = [f[f"{prefix}cost_per_5s_walking_{t}"] for t in TERMS]
         assert min(parts) >= 0.0 and f[f"{prefix}cost_per_5s_walking_energy"] > 0.0
         assert abs(sum(parts) - f[prefix + "cost_per_5s_walking"]) < 1e-9 * f[prefix + "cost_per_5s_walking"]
+
+
+def test_bench_trot_runs_on_another_physics_set_up_and_refuses_a_bad_one(tmp_path, capsys):
+    figures = {}
+    for physics in ("nominal", "friction=0.3,torso_mass=1.3"):
+        js = tmp_path / f"{len(figures)}.json"
+        assert main(["bench", "trot", "--duration", "2", "--settle", "1", "--workers", "1", "--physics", physics,
+                     "--json", str(js)]) == 0
+        figures[physics] = json.loads(js.read_text())
+    assert figures["friction=0.3,torso_mass=1.3"]["physics"] == "friction=0.3,torso_mass=1.3"
+    assert figures["nominal"]["cost_per_5s_walking"] != figures["friction=0.3,torso_mass=1.3"]["cost_per_5s_walking"]
+    assert main(["bench", "trot", "--physics", "friction=-1"]) == 2
+    assert "--physics" in capsys.readouterr().out

@@ -138,4 +138,10 @@ def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
     assert "no model file" in capsys.readouterr().out
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--impulses", "0"]) == 2
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--trot-settle", "5", "--trot-duration", "2"]) == 2
+    assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--physics", "moon", "--out", str(tmp_path)]) == 2
+    assert "unknown physics set-up 'moon'" in capsys.readouterr().out
+    assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--physics", "timestep=0.0007", "--out", str(tmp_path)]) == 2
+    assert "whole number of physics steps" in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="whole number of physics steps"):  # evaluate takes the same set-ups
+        main(["evaluate", "--impulses", "2", "--physics", "timestep=0.0007", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())

@@ -47,8 +47,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--impulses", type=int, default=1000, help="push cases (default 1000)")
     parser.add_argument("--impulse-scale", type=float, default=None,
                         help="impulse scale (default: the robot's calibrated one, robot.yaml's protocol; 3 on StarlETH)")
-    parser.add_argument("--directions", choices=("half", "all"), default="half",
-                        help="half: the paper's impulse directions; all: every horizontal direction (default half)")
+    parser.add_argument("--directions", choices=("half", "all"), default=None,
+                        help="half: the paper's impulse directions; all: every horizontal direction (default half for "
+                             "pushes, all for the ball)")
+    parser.add_argument("--disturbance", choices=("push", "ball"), default="push",
+                        help="push: the impulse protocol; ball: the 4 kg ball, as evaluate --disturbance (default push)")
     parser.add_argument("--physics", default="nominal",
                         help="physics set-up of the push cases and the undisturbed ones, as evaluate --physics takes "
                              "it (default nominal)")
@@ -172,7 +175,8 @@ def _better(f: dict[str, Any], k: int) -> bool:
 def verdict(f: dict[str, Any], order: dict[str, int], walk: dict[str, Any], args: Any) -> list[tuple[str, ...]]:
     """The verdict's rows (:func:`_criterion`'s) from the push figures ``f`` (``evaluate --baselines``
     keys; ``order``: which baseline<k> each role is), and ``bench trot``'s figures ``walk``."""
-    rows = [_criterion("", "failures under pushes", f"{100 * f['failure_rate']:.1f} % of {f['n']}", "", None)]
+    hit = "the ball" if getattr(args, "disturbance", "push") == "ball" else "pushes"
+    rows = [_criterion("", f"failures under {hit}", f"{100 * f['failure_rate']:.1f} % of {f['n']}", "", None)]
     k = order["ip"]
     ratio = f[f"baseline{k}_failure_rate_ratio"]
     rows.append(_criterion("vs_ip", "failures vs the IP rule", _paired(f, k), f"≤ {args.target_ip_ratio:g} ×, p < {ALPHA:g}",
@@ -255,7 +259,9 @@ def run(args: argparse.Namespace) -> int:
         scale = args.impulse_scale
         if scale is None:
             scale = float(load_robot_spec(team.robot).protocol.get("impulse_scale", 3.0))
-        protocol = protocol_for(team.robot, impulse_scale=scale, directions=args.directions)
+        args.directions = args.directions or ("all" if args.disturbance == "ball" else "half")
+        protocol = protocol_for(team.robot, impulse_scale=scale, directions=args.directions,
+                                disturbance=args.disturbance)
     except (ValueError, OSError) as exc:  # ModelFileError, RobotSpecError
         print(f"judge: {exc}")
         return 2
@@ -272,7 +278,8 @@ def run(args: argparse.Namespace) -> int:
         runs.append((name, result.rows))
         order[role] = k
     f: dict[str, Any] = {"policy": team.policy, "robot": team.robot, "seed": args.seed, "physics": args.physics,
-                         "impulse_scale": scale, "directions": args.directions, "model": str(team.model),
+                         "impulse_scale": scale, "directions": args.directions, "disturbance": args.disturbance,
+                         "model": str(team.model),
                          "target": team.target, **mine.figures, **compare_baselines(mine.rows, runs)}
     for role, k in order.items():
         f[f"role_{role}"] = f"baseline{k}"
@@ -286,8 +293,10 @@ def run(args: argparse.Namespace) -> int:
     f["criteria"], f["passed"] = len(judged), passed
     f["wall_s"] = time.perf_counter() - t0
     names = [("the judged policy", team.policy)] + [(role, name) for role, name in roles]
-    head = (f"# Verdict: {team.policy}\n\n{args.impulses} push cases of seed {args.seed} ({team.robot}, impulses "
-            f"×{scale:g}, directions {args.directions}, physics {args.physics}); undisturbed: `bench trot` "
+    what = (f"push cases of seed {args.seed} ({team.robot}, impulses ×{scale:g}" if args.disturbance == "push" else
+            f"ball cases of seed {args.seed} ({team.robot}, the 4 kg ball")
+    head = (f"# Verdict: {team.policy}\n\n{args.impulses} {what}, directions {args.directions}, physics "
+            f"{args.physics}); undisturbed: `bench trot` "
             f"({args.trot_duration:g} s a case, up to {args.max_speed:g} m/s, the same physics). Policies:\n\n"
             + "\n".join(f"- {role}: `{name}`" for role, name in names) + "\n\n")
     table = format_table([r[1:] for r in rows], ("criterion", "figure", "target", "met"))

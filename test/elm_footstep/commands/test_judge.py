@@ -133,6 +133,19 @@ def test_a_tiny_judgement_writes_its_verdict_and_every_policys_cases(tmp_path, m
         assert len((out / f"{name}.csv").read_text().splitlines()) == 7  # a header and the 6 cases
 
 
+def test_a_judgement_under_the_ball(tmp_path, monkeypatch):
+    monkeypatch.setenv("ELM_FOOTSTEP_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(null_model, "POOL_CASES", 2)
+    monkeypatch.setattr(null_model, "POOL_PROTOCOL", ProtocolParameters(warmup_s=0.6, duration_s=0.4, impulse_scale=3))
+    js = tmp_path / "ball.json"
+    assert main(["judge", "--policy", str(_linear_model(tmp_path)), "--seed", "5", "--impulses", "3", "--disturbance",
+                 "ball", "--trot-duration", "1.5", "--trot-settle", "1", "--out", str(tmp_path / "o"),
+                 "--json", str(js)]) == 0
+    f = json.loads(js.read_text())
+    assert (f["disturbance"], f["directions"], f["n"]) == ("ball", "all", 3) and "ball_hits" in f
+    assert "failures under the ball" in (tmp_path / "o" / "verdict.md").read_text()
+
+
 def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
     assert main(["judge", "--policy", "ip", "--seed", "1", "--out", str(tmp_path)]) == 2
     assert "no model file" in capsys.readouterr().out

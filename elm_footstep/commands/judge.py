@@ -129,8 +129,11 @@ def lineup(policy: str, best_rule: str | None = None, trim: float | None = None,
     path = model_part(policy)
     card = load_model(path).card
     target = str(card.get("target", "foothold"))
-    robot = robot or str(card.get("robot", "starleth"))
+    trained = str(card.get("robot", "starleth"))
+    robot = robot or trained
     robot_name = load_robot_spec(robot).name
+    if robot_name != trained:
+        raise ValueError(f"{path} was trained on {trained!r}, not on {robot_name!r} (--robot)")
     # the rule the model's outputs are added to (a map of footholds: none, and no null model)
     base = str(card["base_rule"]) if target == "base_correction" else ("ip" if target == "ip_correction" else None)
     if best_rule is None:

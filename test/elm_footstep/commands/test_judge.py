@@ -61,6 +61,8 @@ def test_what_cannot_be_judged_is_named():
         lineup("trim:0.1:no/such/model.slfn")
     with pytest.raises(ValueError):
         lineup(SHIPPED, best_rule="no-such-rule")
+    with pytest.raises(ValueError, match="trained on 'go1', not on 'starleth'"):
+        lineup(GO1, robot="starleth")
 
 
 def test_trim_prefix():

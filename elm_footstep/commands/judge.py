@@ -165,7 +165,9 @@ def _criterion(key: str, name: str, figure: str, target: str, ok: bool | None) -
 
 def _paired(f: dict[str, Any], k: int) -> str:
     p = f"baseline{k}_"
-    return (f"{f[p + 'failure_rate_ratio']:.3f} × ({100 * f[p + 'failure_rate']:.1f} %; McNemar "
+    r = f[p + "failure_rate_ratio"]
+    ratio = f"{r:.3f} ×" if r == r else "no ratio"  # NaN: the other policy failed in none
+    return (f"{ratio} ({100 * f[p + 'failure_rate']:.1f} %; McNemar "
             f"{f[p + 'mcnemar_only_baseline_failed']} / {f[p + 'mcnemar_only_policy_failed']}, "
             f"p = {f[p + 'mcnemar_p']:.2g})")
 

@@ -54,6 +54,7 @@ def test_tiny_preset_killed_resumed_end_to_end(tmp_path):
         not any((out / ".work").iterdir())
     assert len(list((out / "results").glob("case_*.json"))) == 4
     assert "test error" in run.stdout and "rollouts/s/core" in run.stdout
+    assert f"elm-footstep judge --policy trim:0.1:{summary['model_binary']} --seed" in run.stdout  # what to run next
 
     # every bag: rosbags reads it, with the online topics and the trainer's extras
     from rosbags.highlevel import AnyReader

@@ -10,10 +10,12 @@ What is run (``--seed``: use an evaluation seed, one nothing was chosen on):
 - ``ip``: the IP rule;
 - the best rule (``--best-rule``; default: the base rule of the robot's shipped model, the rule ``tune-base``
   found, e.g. StarlETH's ``ip-base:medium_tuned``);
-- the model's own base (its card's ``base_rule``; the IP rule for ``ip_correction``), where it differs from
-  the best rule;
-- ``null:BASE:MODEL`` at that base (not for a model of footholds, ``target: foothold``, which has no
-  corrections to draw; the row says so).
+- the model's own base (its card's ``base_rule``), where it is neither the best rule nor the IP rule;
+- ``null:BASE:MODEL`` at that base (the IP rule for ``ip_correction``; not for a model of footholds,
+  ``target: foothold``, which has no corrections to draw: the row says so).
+
+``--disturbance ball``, ``--directions all`` and ``--physics`` are ``evaluate``'s; the undisturbed half runs on
+the same physics.
 
 A judged policy with the velocity trim (``trim:GAIN:MODEL``, as the node runs the shipped models) has every
 other policy run with the same trim, so that the comparison is of the policies as they run; ``--trim GAIN``

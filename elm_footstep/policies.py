@@ -122,17 +122,24 @@ def _estimated(args: list[str]) -> FootholdPolicy:
     return EstimatedStateIPPolicy(delay_s=delay_ms / 1000.0, error_mps=error_mps)
 
 
+def model_file(text: str, what: str = "the name") -> Path:
+    """The path of the model file ``text`` names: as given, else the package's copy (``config/models/...`` from
+    any directory); ValueError naming ``what`` when ``text`` is no model file name."""
+    model = Path(text)
+    if model.suffix.lower() not in MODEL_SUFFIXES:
+        raise ValueError(f"{what} must be a model file ({' / '.join(MODEL_SUFFIXES)}), got {text!r}")
+    if not model.exists() and not model.is_absolute():
+        from sim_bridge.share import share_file
+
+        model = share_file(text) or model
+    return model
+
+
 def _null(args: list[str]) -> FootholdPolicy:
     # null:BASE:MODEL -- MODEL is the last part (a model file), BASE everything between (any policy name)
     if len(args) < 2 or not args[-1] or not all(args[:-1]):
         raise ValueError("a base policy and a model file")
-    model = Path(args[-1])
-    if model.suffix.lower() not in MODEL_SUFFIXES:
-        raise ValueError(f"the last part must be a model file ({' / '.join(MODEL_SUFFIXES)}), got {args[-1]!r}")
-    if not model.exists() and not model.is_absolute():
-        from sim_bridge.share import share_file  # config/models/... of the package, from any directory
-
-        model = share_file(str(model)) or model
+    model = model_file(args[-1], "the last part")
     from .null_model import NullModelPolicy
 
     if open_model(model)[1] is None:  # ModelFileError names a bad file

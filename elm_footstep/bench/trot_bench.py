@@ -73,17 +73,17 @@ def cases_up_to(max_speed: float) -> tuple[tuple[float, float], ...]:
     return CASES + (((1.0, 0.0),) if max_speed >= 1.0 else ())
 
 
-def _run_policy(args: tuple) -> list[dict]:
+def run_policy(args: tuple) -> list[dict]:
     """Every case of :func:`cases_up_to` under one policy, on one rollout engine (a member per case):
-    ``args`` = (duration, settle, policy, robot, max_speed[, physics set-up name, default nominal])."""
+    ``args`` = (duration, settle, policy, robot, max_speed, physics set-up name)."""
     from elm_footstep.policies import make_policy
     from elm_footstep.robot_option import robot_sim_config
     from sim_bridge import Case, PhysicsVariant, Simulation
     from sim_bridge.engine import RolloutEngine, supports
 
-    duration, settle, policy, robot, max_speed = args[:5]
+    duration, settle, policy, robot, max_speed, physics = args
     config = robot_sim_config(robot)
-    config.physics = PhysicsVariant.named(args[5] if len(args) > 5 else "nominal")
+    config.physics = PhysicsVariant.named(physics)
     pol = make_policy(policy)
     speeds = cases_up_to(max_speed)
     cases = [Case(command=(vx, 0.0, wz), warmup_s=settle, duration_s=duration - settle) for vx, wz in speeds]
@@ -175,6 +175,17 @@ def policy_figures(rows: list[dict], duration_s: float, settle_s: float) -> dict
     return figures
 
 
+def beside_reference(mine: dict[str, Any], ref: dict[str, Any]) -> dict[str, Any]:
+    """A policy's :func:`policy_figures` with the IP rule's beside them (``ip_`` + key) and the cost ratios
+    (``cost_ratio_standing`` / ``cost_ratio_walking``: the policy's over the IP rule's)."""
+    figures = dict(mine)
+    figures.update({f"ip_{k}": v for k, v in ref.items()})
+    for what in ("standing", "walking"):
+        base = ref[f"cost_per_5s_{what}"]
+        figures[f"cost_ratio_{what}"] = mine[f"cost_per_5s_{what}"] / base if base > 0 else float("nan")
+    return figures
+
+
 def run(args: argparse.Namespace) -> int:
     import os
     from concurrent.futures import ProcessPoolExecutor
@@ -184,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.robot_option import RobotSpecError, robot_sim_config
 
     try:
-        robot = robot_sim_config(args.robot).robot
+        config = robot_sim_config(args.robot)
     except RobotSpecError as exc:
         print(f"bench trot: --robot: {exc}")
         return 2
@@ -199,15 +210,15 @@ def run(args: argparse.Namespace) -> int:
     from sim_bridge import PhysicsVariant
 
     try:
-        PhysicsVariant.named(args.physics).check_timestep(robot_sim_config(args.robot).controller.control_period_s)
+        PhysicsVariant.named(args.physics).check_timestep(config.controller.control_period_s)
     except ValueError as exc:
         print(f"bench trot: --physics: {exc}")
         return 2
     policies = [args.policy] if args.policy == REFERENCE else [args.policy, REFERENCE]
     workers = min(args.workers or os.cpu_count() or 1, len(policies))
     with ProcessPoolExecutor(max_workers=workers) as pool:  # one process (one rollout engine) per policy
-        rows = [r for part in pool.map(_run_policy, [(args.duration, args.settle, p, robot, args.max_speed,
-                                                      args.physics) for p in policies]) for r in part]
+        rows = [r for part in pool.map(run_policy, [(args.duration, args.settle, p, config.robot, args.max_speed,
+                                                     args.physics) for p in policies]) for r in part]
     per_policy = {p: [r for r in rows if r["policy"] == p] for p in policies}
     for p, prow in per_policy.items():
         table = [(f"{r['vx']:.1f}", f"{r['wz']:+.1f}", "FELL " + str(r["reason"]) if r["fell"] else "ok",
@@ -220,14 +231,8 @@ def run(args: argparse.Namespace) -> int:
                                    "distance m", "speed ratio", "late TD", "slips", "cost / 5 s")))
     mine = policy_figures(per_policy[args.policy], args.duration, args.settle)
     ref = policy_figures(per_policy[REFERENCE], args.duration, args.settle)
-    figures: dict[str, Any] = dict(mine)
-    figures["policy"] = args.policy
-    figures["robot"] = robot
-    figures["physics"] = args.physics
-    figures.update({f"ip_{k}": v for k, v in ref.items()})
-    for what in ("standing", "walking"):
-        base = ref[f"cost_per_5s_{what}"]
-        figures[f"cost_ratio_{what}"] = mine[f"cost_per_5s_{what}"] / base if base > 0 else float("nan")
+    figures = beside_reference(mine, ref)
+    figures.update(policy=args.policy, robot=config.robot, physics=args.physics)
     summary = ("falls", "max_tracking_rms", "drift_in_place_m_per_min", "speed_ratio_min", "speed_ratio_max",
                "cost_per_5s_standing", "cost_per_5s_walking", "slips")
     side = [(k, f"{mine[k]:.3g}", f"{ref[k]:.3g}",

@@ -93,18 +93,13 @@ class Lineup:
 
 def model_part(name: str) -> Path:
     """The model file a policy name ends with; ValueError if it ends with none."""
-    from elm_footstep.policies import MODEL_SUFFIXES
+    from elm_footstep.policies import model_file
 
-    last = name.strip().rsplit(":", 1)[-1]
-    if Path(last).suffix.lower() not in MODEL_SUFFIXES:
-        raise ValueError(f"{name!r} ends with no model file ({' / '.join(MODEL_SUFFIXES)}): judge compares a learned "
-                         "policy with the null model of its corrections, so it needs the model")
-    path = Path(last)
-    if not path.exists() and not path.is_absolute():
-        from sim_bridge.share import share_file  # config/models/... of the package, from any directory
-
-        path = share_file(last) or path
-    return path
+    try:
+        return model_file(name.strip().rsplit(":", 1)[-1], f"the last part of {name!r}")
+    except ValueError as exc:
+        raise ValueError(f"{exc}: judge compares a learned policy with the null model of its corrections, "
+                         "so it needs the model") from None
 
 
 def trim_prefix(name: str) -> str:
@@ -226,17 +221,12 @@ def _walking(policy: str, robot: str, args: Any) -> dict[str, Any]:
     """``bench trot``'s figures of ``policy`` with the IP rule's beside them (``ip_`` keys)."""
     from concurrent.futures import ProcessPoolExecutor
 
-    from elm_footstep.bench.trot_bench import REFERENCE, _run_policy, policy_figures
+    from elm_footstep.bench.trot_bench import REFERENCE, beside_reference, policy_figures, run_policy
 
     jobs = [(args.trot_duration, args.trot_settle, p, robot, args.max_speed, args.physics) for p in (policy, REFERENCE)]
     with ProcessPoolExecutor(max_workers=min(2, args.workers or 2)) as pool:
-        mine, ref = [policy_figures(rows, args.trot_duration, args.trot_settle) for rows in pool.map(_run_policy, jobs)]
-    out = dict(mine)
-    out.update({f"ip_{k}": v for k, v in ref.items()})
-    for what in ("standing", "walking"):
-        base = ref[f"cost_per_5s_{what}"]
-        out[f"cost_ratio_{what}"] = mine[f"cost_per_5s_{what}"] / base if base > 0 else float("nan")
-    return out
+        mine, ref = [policy_figures(rows, args.trot_duration, args.trot_settle) for rows in pool.map(run_policy, jobs)]
+    return beside_reference(mine, ref)
 
 
 def run(args: argparse.Namespace) -> int:

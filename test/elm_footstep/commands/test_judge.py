@@ -53,7 +53,7 @@ def test_models_of_other_targets(tmp_path):
 
 
 def test_what_cannot_be_judged_is_named():
-    with pytest.raises(ValueError, match="no model file"):
+    with pytest.raises(ValueError, match="must be a model file"):
         lineup("ip-base:medium_tuned")  # a rule has no corrections to judge against a null
     with pytest.raises(ValueError, match="has a trim already"):
         lineup(f"trim:0.1:{SHIPPED}", trim=0.2)
@@ -150,7 +150,7 @@ def test_a_judgement_under_the_ball(tmp_path, monkeypatch):
 
 def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
     assert main(["judge", "--policy", "ip", "--seed", "1", "--out", str(tmp_path)]) == 2
-    assert "no model file" in capsys.readouterr().out
+    assert "must be a model file" in capsys.readouterr().out
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--impulses", "0"]) == 2
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--trot-settle", "5", "--trot-duration", "2"]) == 2
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--physics", "moon", "--out", str(tmp_path)]) == 2

@@ -46,6 +46,9 @@ class BagDamagedError(BagError):
             f"({self.messages_read} complete messages before it)"
         )
 
+    def __reduce__(self):  # picklable (a dataset's bags are read in worker processes)
+        return type(self), (self.path, self.offset, self.reason, self.messages_read)
+
 
 class BagTruncatedError(BagDamagedError):
     """The storage file ends early (e.g. its recorder was killed mid-write)."""

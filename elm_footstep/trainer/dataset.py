@@ -30,6 +30,7 @@ from pathlib import Path
 from typing import Iterable, Sequence
 
 import numpy as np
+from numba import njit
 
 from elm_footstep.features import StateError, mirror_action, mirror_features, state_from_messages
 from elm_footstep.policy import TARGETS
@@ -178,27 +179,72 @@ def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
     cov[:, flat] = 0.0
     cov[flat, flat] = 1.0
     L = np.linalg.cholesky(cov)
-    Z = np.linalg.solve(L, (X - mu).T).T
-    kept: list[int] = []
-    kept_z = np.zeros((0, X.shape[1]))
+    Z = np.ascontiguousarray(np.linalg.solve(L, (X - mu).T).T)
+    # the kept states: kept_z[:n_tree] in one k-d tree, the ones kept since in a small second tree rebuilt per
+    # chunk; the big tree is rebuilt when the recent ones reach an eighth of it (a few rebuilds in all). A
+    # state is checked against both: the same answers as one tree of every kept state.
+    kept = np.zeros(n, dtype=np.int64)
+    kept_z = np.empty_like(Z)
+    n_kept = n_tree = 0
+    tree = None
     for s in range(0, n, chunk):
         zc = Z[s:s + chunk]
-        if kept_z.shape[0]:
-            dist, _ = cKDTree(kept_z).query(zc, k=1, distance_upper_bound=threshold)
-            candidates = np.flatnonzero(~(dist < threshold))
-        else:
-            candidates = np.arange(zc.shape[0])
-        new: list[int] = []
-        for i in candidates:  # greedy within the chunk, in order
-            if new:
-                dd = np.linalg.norm(zc[new] - zc[i], axis=1)
-                if dd.min() < threshold:
-                    continue
-            new.append(int(i))
-        kept.extend(s + j for j in new)
-        if new:
-            kept_z = np.vstack([kept_z, zc[new]])
-    return np.asarray(kept, dtype=np.int64)
+        # most states lie near one of the last states kept (consecutive states of a trajectory): those are
+        # settled first, by brute force; the trees answer for the rest
+        far = _far_from(zc, kept_z[max(0, n_kept - 256):n_kept], threshold)
+        if n_kept - n_tree > max(chunk, n_tree // 8):
+            tree, n_tree = cKDTree(kept_z[:n_kept]), n_kept
+        for part in (tree, cKDTree(kept_z[n_tree:n_kept]) if n_kept > n_tree else None):
+            # an approximate nearest neighbour (eps 2: within 3 x the nearest's distance) that lies within the
+            # threshold settles a state for certain, at a tenth of an exact search's cost; the exact search
+            # answers for the few left
+            for eps in (2.0, 0.0):
+                if part is not None and far.any():
+                    dist, _ = part.query(zc[far], k=1, eps=eps, distance_upper_bound=threshold)
+                    far[np.flatnonzero(far)[dist < threshold]] = False
+        new = _greedy(zc, np.flatnonzero(far), threshold)  # greedy within the chunk, in order
+        kept[n_kept:n_kept + len(new)] = s + new
+        kept_z[n_kept:n_kept + len(new)] = zc[new]
+        n_kept += len(new)
+    return kept[:n_kept].copy()
+
+
+@njit(cache=True)
+def _far_from(zc: np.ndarray, recent: np.ndarray, threshold: float) -> np.ndarray:
+    """For each row of ``zc``: no row of ``recent`` lies within ``threshold`` (the last rows tried first)."""
+    far = np.ones(zc.shape[0], dtype=np.bool_)
+    for i in range(zc.shape[0]):
+        for j in range(recent.shape[0] - 1, -1, -1):
+            d2 = 0.0
+            for c in range(zc.shape[1]):
+                t = zc[i, c] - recent[j, c]
+                d2 += t * t
+            if math.sqrt(d2) < threshold:
+                far[i] = False
+                break
+    return far
+
+
+@njit(cache=True)
+def _greedy(zc: np.ndarray, candidates: np.ndarray, threshold: float) -> np.ndarray:
+    """The candidates (rows of ``zc``, in order) at least ``threshold`` from every one kept before them."""
+    out = np.empty(len(candidates), dtype=np.int64)
+    n = 0
+    for i in candidates:
+        far = True
+        for j in range(n):
+            k = out[j]
+            d2 = 0.0
+            for c in range(zc.shape[1]):
+                t = zc[i, c] - zc[k, c]
+                d2 += t * t
+            if math.sqrt(d2) < threshold:
+                far = False
+                break
+        if far:
+            out[n] = i
+            n += 1
+    return out[:n]
 
 
 @dataclass
@@ -239,9 +285,19 @@ def split_bags(bags: Sequence[Path], test_fraction: float, seed: int) -> tuple[l
     return train, test
 
 
+def _read_bag(job: tuple[Path, FootholdPolicy | None]) -> tuple[BagTuples | None, str]:
+    """A bag's tuples, or why it cannot be read: one bag of :func:`build_dataset` (in a worker process)."""
+    from elm_footstep.bags import BagError
+
+    try:
+        return bag_tuples(job[0], strict=False, base_rule=job[1]), ""
+    except (BagError, OSError, ValueError) as exc:
+        return None, str(exc)
+
+
 def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
                   seed: int, use_failed_cases: bool = False, target: str = "foothold",
-                  base_rule_spec: str = "") -> Dataset:
+                  base_rule_spec: str = "", workers: int = 1, mp_context: object = None) -> Dataset:
     """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify.
 
     A bag whose optimised rollout still fell (``failed`` in ``/trainer/case``) is left out unless
@@ -249,8 +305,9 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     (tumbling, tipping) are ones no foothold helps in, so imitating them only spends the model's
     kernels on noise. ``target``: what ``a_train`` / ``a_test`` hold (:meth:`BagTuples.targets`);
     ``base_rule_spec``: the base rule of ``base_correction`` (a rule's name, :func:`elm_footstep.policies.card_base`).
+    ``workers``: processes reading the bags (``mp_context``: their multiprocessing context); the dataset is
+    the same for any number.
     """
-    from elm_footstep.bags import BagError
     from elm_footstep.policies import card_base
 
     if target == "base_correction" and not base_rule_spec:
@@ -260,13 +317,21 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     tuples: dict[Path, BagTuples] = {}
     skipped: list[tuple[Path, str]] = []
     damaged: list[tuple[Path, str]] = []
-    for b in sorted(Path(p) for p in bags):
-        try:
-            tuples[b] = t = bag_tuples(b, strict=False, base_rule=rule)
-        except (BagError, OSError, ValueError) as exc:
-            logger.warning("skipping bag %s: %s", b, exc)
-            skipped.append((b, str(exc)))
+    paths = sorted(Path(p) for p in bags)
+    jobs = [(b, rule) for b in paths]
+    if workers > 1 and len(paths) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=min(workers, len(paths)), mp_context=mp_context) as pool:
+            read = list(pool.map(_read_bag, jobs, chunksize=max(1, len(jobs) // (8 * workers))))
+    else:
+        read = [_read_bag(j) for j in jobs]
+    for b, (t, why) in zip(paths, read):
+        if t is None:
+            logger.warning("skipping bag %s: %s", b, why)
+            skipped.append((b, why))
             continue
+        tuples[b] = t
         if t.damage is not None:
             logger.warning("bag %s is damaged: %d tuples from before the damage used, the rest skipped (%s)",
                            b, len(t.X), t.damage)

@@ -119,6 +119,11 @@ def test_damaged_parts_of_bags_are_skipped_by_name(sim, tmp_path, caplog):
         np.testing.assert_array_equal(part.a, whole[p.name].a[:len(part.a)])
     assert sorted(p.name for p in ds.train_bags + ds.test_bags) == [p.name for p in paths]
     assert len(ds.X_train) > 0 and len(ds.X_test) > 0 and ds.raw_train_tuples >= len(ds.X_train)
+    # read by two worker processes: the same dataset, the same bags named damaged and skipped
+    par = build_dataset(paths + [tmp_path / "case_00004"], threshold=0.5, test_fraction=0.5, seed=0, workers=2)
+    assert (par.damaged, par.skipped, par.train_bags, par.test_bags) == (ds.damaged, ds.skipped, ds.train_bags, ds.test_bags)
+    for a, b in ((par.X_train, ds.X_train), (par.a_train, ds.a_train), (par.X_test, ds.X_test), (par.a_test, ds.a_test)):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_sparsify_keeps_distinct_states_only():
@@ -132,6 +137,21 @@ def test_sparsify_keeps_distinct_states_only():
     assert 0 < k2.size < k1.size < 3000
     with pytest.raises(ValueError):
         sparsify(Z, 0.0)
+
+
+def test_sparsify_is_the_greedy_rule_whatever_the_chunk():
+    # the plain rule: a state is kept when it lies >= threshold from every state kept before it (whitened)
+    rng = np.random.default_rng(1)
+    X = np.cumsum(rng.normal(size=(4000, 3)), axis=0) * 0.05 + rng.normal(size=(4000, 3))  # trajectories' drift
+    mu, L = X.mean(0), np.linalg.cholesky(np.cov(X, rowvar=False) + 1e-9 * np.eye(3))
+    Z = np.linalg.solve(L, (X - mu).T).T
+    expected: list[int] = []
+    for i, z in enumerate(Z):
+        if not expected or np.linalg.norm(Z[expected] - z, axis=1).min() >= 0.3:
+            expected.append(i)
+    assert len(expected) > 200  # enough kept states that the k-d trees are rebuilt several times
+    for chunk in (7, 64, 2048):
+        assert sparsify(X, 0.3, chunk=chunk).tolist() == expected
 
 
 def test_split_holds_out_whole_bags():

@@ -13,13 +13,13 @@ PACKAGE = "elm_footstep"
 # Every executable the package offers: `ros2 run elm_footstep <name>` or `<name>` on PATH.
 CONSOLE_SCRIPTS = [
     "elm-footstep = elm_footstep.cli:main",
-    "record = elm_footstep.nodes.record:main",
-    "replay = elm_footstep.nodes.replay:main",
+    "record = elm_footstep.nodes.entry:record",
+    "replay = elm_footstep.nodes.entry:replay",
     "teleop = elm_footstep.nodes.teleop:main",
-    "sim_bridge = elm_footstep.nodes.sim:main",
+    "sim_bridge = elm_footstep.nodes.entry:sim_bridge",
     "policy = elm_footstep.nodes.policy:main",
     "trainer = elm_footstep.nodes.trainer:main",
-    "viewer = elm_footstep.nodes.viewer:main",
+    "viewer = elm_footstep.nodes.entry:viewer",
 ]
 
 setup(

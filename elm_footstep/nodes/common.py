@@ -419,13 +419,15 @@ class Window:
         return [float(np.percentile(v, q)) if v.size else float("nan") for q in qs]
 
 
-def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
+def run_node(spec: NodeSpec, argv: Sequence[str] | None = None, early_signals: list[int] | None = None) -> int:
     """The ``main()`` of a node: --help, params-file checks, rclpy.init, spin, clean shutdown.
 
     The node may define ``finished`` (an rclpy Future; spinning stops when it is done),
     ``exit_code`` (int), ``foreground()`` (run in the main thread while a background thread
     spins, e.g. the teleop keyboard loop) and ``close()`` (always called before shutdown, also
-    after SIGINT/SIGTERM: the recorder finishes its bag there).
+    after SIGINT/SIGTERM: the recorder finishes its bag there). ``early_signals``: the list a console
+    script of :mod:`elm_footstep.nodes.entry` collects SIGINT / SIGTERM in from its first line on; a
+    graceful node stops at once for any signal in it.
     """
     as_program = argv is None  # a console script / ``python -m``, not a call from other code
     argv = list(sys.argv if argv is None else argv)
@@ -452,10 +454,10 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
 
     # A graceful node takes SIGINT/SIGTERM from here on, also while it is being built: a signal that
     # arrives then (the recorder has just created its bag) stops it as soon as it exists.
-    early_signals: list[int] = []
+    early: list[int] = early_signals if early_signals is not None else []
     if spec.graceful_stop:
         for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda signum, frame: early_signals.append(signum))
+            signal.signal(sig, lambda signum, frame: early.append(signum))
     try:
         rclpy.init(args=argv, signal_handler_options=SignalHandlerOptions.NO if spec.graceful_stop else None)
     except Exception as exc:  # noqa: BLE001 - rcl reports bad --ros-args as RCLError
@@ -495,8 +497,8 @@ def run_node(spec: NodeSpec, argv: Sequence[str] | None = None) -> int:
                             finished.set_result(signum)
                     signal.signal(signal.SIGINT, stop)
                     signal.signal(signal.SIGTERM, stop)
-                    if early_signals:
-                        stop(early_signals[0], None)
+                    if early:
+                        stop(early[0], None)
                 # A timeout, so that a Python signal handler runs even when the graph is quiet.
                 while rclpy.ok() and not finished.done():
                     executor.spin_once(timeout_sec=0.1)

@@ -85,11 +85,11 @@ SPEC = NodeSpec(
 GIL_SWITCH_INTERVAL_S = 1e-4
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, early_signals: list[int] | None = None) -> int:
     import sys
 
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    return run_node(SPEC, argv)
+    return run_node(SPEC, argv, early_signals)
 
 
 if __name__ == "__main__":

@@ -55,8 +55,8 @@ SPEC = NodeSpec(
 )
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    return run_node(SPEC, argv)
+def main(argv: Sequence[str] | None = None, early_signals: list[int] | None = None) -> int:
+    return run_node(SPEC, argv, early_signals)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,38 @@
+"""The console scripts of the nodes that stop gracefully on SIGINT / SIGTERM (``record``, ``replay``,
+``sim_bridge``, ``viewer``): each takes both signals first, before the node's module and its libraries
+are imported, and hands the ones that came to :func:`elm_footstep.nodes.common.run_node`.
+
+A SIGINT that arrives while Python imports a module raises KeyboardInterrupt there, and where that
+happens inside the import system's own clean-up (a module lock's callback) Python prints "Exception
+ignored" and goes on: the signal is lost and a recorder, fully started, ran on (a fault test, a 1 kHz
+stream, both cores loaded: 2 of about 300 signals at 0.45-0.72 s after start). This module imports
+nothing but ``signal`` and ``importlib`` before the handlers are in place.
+"""
+from __future__ import annotations
+
+
+def _graceful(module: str) -> int:
+    import signal
+
+    early: list[int] = []
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: early.append(signum))
+    import importlib
+
+    return importlib.import_module(f"elm_footstep.nodes.{module}").main(early_signals=early)
+
+
+def record() -> int:
+    return _graceful("record")
+
+
+def replay() -> int:
+    return _graceful("replay")
+
+
+def sim_bridge() -> int:
+    return _graceful("sim")
+
+
+def viewer() -> int:
+    return _graceful("viewer")

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | go1 | medium_robust | small_refine | paper
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | go1 | medium_robust | small_refine | paper | paper_tuned
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -290,6 +290,37 @@
         wave_size: 32
         neighbours: 4
         sparsify_threshold: 1.0
+        test_fraction: 0.1
+        n_sigmoid: 30000
+        n_kernels: 1000
+        eval_cases: 0
+      # the paper's budget (8 correction vectors over the whole 5 s, <= 300 rollouts, 4 neighbours) around
+      # medium_tuned's base rule, with the medium presets' correction penalty and pruning (the optima that
+      # beat random corrections around that base), sparsified to about the paper's 60,000 tuples
+      # (threshold 1.7 kept 61,493 of paper's 3,626,266 window tuples)
+      paper_tuned:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 880
+        undisturbed_cases: 88
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 8
+        events_before_impact: 2
+        opt_duration_s: 5.0
+        popsize: 10
+        max_evals: 300
+        patience_generations: 5
+        wave_size: 32
+        neighbours: 4
+        sparsify_threshold: 1.7
         test_fraction: 0.1
         n_sigmoid: 30000
         n_kernels: 1000

@@ -7,8 +7,17 @@ happens inside the import system's own clean-up (a module lock's callback) Pytho
 ignored" and goes on: the signal is lost and a recorder, fully started, ran on (a fault test, a 1 kHz
 stream, both cores loaded: 2 of about 300 signals at 0.45-0.72 s after start). This module imports
 nothing but ``signal`` and ``importlib`` before the handlers are in place.
+
+``python -m elm_footstep.nodes.entry NODE [--ros-args ...]`` runs one of them the same way (NODE: ``record``,
+``replay``, ``sim_bridge``, ``viewer``): what :mod:`elm_footstep.nodes.launcher` starts them with (the demo,
+the benchmarks, the fault checks), where ``python -m elm_footstep.nodes.record`` would import the node's
+libraries before its handlers exist.
 """
 from __future__ import annotations
+
+
+#: console script name -> node module
+GRACEFUL = {"record": "record", "replay": "replay", "sim_bridge": "sim", "viewer": "viewer"}
 
 
 def _graceful(module: str) -> int:
@@ -36,3 +45,12 @@ def sim_bridge() -> int:
 
 def viewer() -> int:
     return _graceful("viewer")
+
+
+if __name__ == "__main__":
+    import sys
+
+    if len(sys.argv) < 2 or sys.argv[1] not in GRACEFUL:
+        sys.stderr.write(f"usage: python -m elm_footstep.nodes.entry {{{','.join(GRACEFUL)}}} [--ros-args ...]\n")
+        raise SystemExit(2)
+    raise SystemExit(_graceful(GRACEFUL[sys.argv.pop(1)]))

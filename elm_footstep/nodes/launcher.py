@@ -1,7 +1,9 @@
 """Start nodes of this package as separate processes (what ``ros2 launch`` does on a full install).
 
 Used by the demo, the benchmarks and the tests on pip-only installs, where launch/ros2cli are not available:
-each node runs as ``python -m elm_footstep.nodes.<name> --ros-args ...`` with the environment it
+each node runs as ``python -m elm_footstep.nodes.<name> --ros-args ...`` (the graceful ones, which stop
+cleanly on SIGINT / SIGTERM, as ``python -m elm_footstep.nodes.entry <name> ...``: their handlers in place
+before anything heavy is imported, see :mod:`elm_footstep.nodes.entry`) with the environment it
 needs (the venv prefix on ``AMENT_PREFIX_PATH``, the ROS domain, localhost discovery), its output in
 a log file, and is stopped with SIGINT (so it closes cleanly), then SIGKILL if it hangs.
 """
@@ -15,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 from typing import Callable, Sequence
+
+from .entry import GRACEFUL
 
 NODE_MODULES = {
     "sim_bridge": "elm_footstep.nodes.sim",
@@ -58,10 +62,11 @@ class NodeProcess:
         """``preexec_fn``: run in the child before the node starts (a resource limit, signal dispositions)."""
         module = NODE_MODULES.get(node, node)
         self.name = node
+        graceful = next((k for k, v in GRACEFUL.items() if module == f"elm_footstep.nodes.{v}"), None)
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_path = log_dir / f"{node}.log"
         self._log = open(self.log_path, "wb")
-        cmd = [sys.executable, "-m", module]
+        cmd = [sys.executable, "-m", "elm_footstep.nodes.entry", graceful] if graceful else [sys.executable, "-m", module]
         if ros_args:
             cmd += ["--ros-args", *ros_args]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,

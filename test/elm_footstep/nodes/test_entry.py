@@ -4,9 +4,11 @@ cleanly once it is built (a recorder: a finished bag, exit 0) instead of raising
 inside an import, where Python may print "Exception ignored" and lose it."""
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import textwrap
+import time
 
 import pytest
 
@@ -41,3 +43,33 @@ def test_signal_while_the_node_module_imports_stops_the_recorder_cleanly(tmp_pat
     assert "KeyboardInterrupt" not in out.stderr, out.stderr
     assert bag.exists() and not partial_path(bag).exists(), out.stdout + out.stderr
     assert BagReader(bag).finished and BagReader(bag).info.message_count == 0
+
+
+def test_entry_module_names_its_nodes():
+    out = subprocess.run([sys.executable, "-m", "elm_footstep.nodes.entry", "nope"], capture_output=True, text=True,
+                         timeout=60)
+    assert out.returncode == 2 and "record,replay,sim_bridge,viewer" in out.stderr, out.stderr
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("delay_s", [0.0, 0.15, 0.3, 0.6])
+def test_launched_recorder_signalled_while_starting_ends_without_a_partial_bag(tmp_path, delay_s):
+    """The launcher (demo, benchmarks, fault checks) starts the recorder through the entry module, so a
+    SIGINT at any moment of its start-up ends it: no bag at all, or a finished one; never a recorder that
+    runs on (the fault check's SIGINT 0.71 s after start was lost when it ran ``-m ...nodes.record``)."""
+    from elm_footstep.nodes.launcher import NodeProcess, private_domain_id, ros_environment
+
+    bag = tmp_path / "b"
+    env = ros_environment(private_domain_id(), tmp_path / "log")
+    rec = NodeProcess("record", ["-p", f"output:={bag}", "-p", "topics:=['/odom:nav_msgs/msg/Odometry']"], env,
+                      tmp_path / "log")
+    assert rec.proc.args[1:4] == ["-m", "elm_footstep.nodes.entry", "record"]
+    time.sleep(delay_s)
+    rec.signal(signal.SIGINT)
+    code = rec.wait(60)
+    out = rec.output()
+    rec.stop()
+    assert code is not None, out
+    assert not partial_path(bag).exists(), out
+    if bag.exists():
+        assert code == 0 and BagReader(bag).finished, out

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | go1 | medium_robust | small_refine | paper | paper_tuned
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | go1 | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -305,6 +305,35 @@
         target: base_correction
         n_cases: 880
         undisturbed_cases: 88
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 8
+        events_before_impact: 2
+        opt_duration_s: 5.0
+        popsize: 10
+        max_evals: 300
+        patience_generations: 5
+        wave_size: 32
+        neighbours: 4
+        sparsify_threshold: 1.7
+        test_fraction: 0.1
+        n_sigmoid: 30000
+        n_kernels: 1000
+        eval_cases: 0
+      # paper_tuned at half the cases (440 pushes + 44 undisturbed; about 1 h on 2 cores): the same per-case
+      # budget around the same base, set beside medium_tuned (320 cases, 4 vectors over 2.5 s, <= 64 rollouts)
+      paper_tuned_half:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 440
+        undisturbed_cases: 44
         protocol:
           impulse_scale: 3.0
           duration_s: 5.0

@@ -26,6 +26,9 @@ def _graceful(module: str) -> int:
     early: list[int] = []
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda signum, frame: early.append(signum))
+    # the launcher starts a graceful node with both signals blocked (they stay pending through exec and
+    # Python's start-up, where a KeyboardInterrupt could be lost as well): delivered here, to the handler
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM))
     import importlib
 
     return importlib.import_module(f"elm_footstep.nodes.{module}").main(early_signals=early)

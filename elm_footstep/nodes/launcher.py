@@ -2,8 +2,8 @@
 
 Used by the demo, the benchmarks and the tests on pip-only installs, where launch/ros2cli are not available:
 each node runs as ``python -m elm_footstep.nodes.<name> --ros-args ...`` (the graceful ones, which stop
-cleanly on SIGINT / SIGTERM, as ``python -m elm_footstep.nodes.entry <name> ...``: their handlers in place
-before anything heavy is imported, see :mod:`elm_footstep.nodes.entry`) with the environment it
+cleanly on SIGINT / SIGTERM, as ``python -m elm_footstep.nodes.entry <name> ...`` with both signals blocked
+until its handlers are in place, see :mod:`elm_footstep.nodes.entry`) with the environment it
 needs (the venv prefix on ``AMENT_PREFIX_PATH``, the ROS domain, localhost discovery), its output in
 a log file, and is stopped with SIGINT (so it closes cleanly), then SIGKILL if it hangs.
 """
@@ -54,6 +54,17 @@ def private_domain_id() -> int:
     return random.Random(os.getpid() ^ time.time_ns()).randint(30, 99)
 
 
+def _signals_blocked(then: Callable[[], None] | None) -> Callable[[], None]:
+    """A ``preexec_fn`` that blocks SIGINT and SIGTERM in the child (the mask survives exec), then runs
+    ``then``: a signal sent while the interpreter starts stays pending instead of raising
+    KeyboardInterrupt somewhere in Python's start-up, where it can be lost."""
+    def apply() -> None:
+        signal.pthread_sigmask(signal.SIG_BLOCK, (signal.SIGINT, signal.SIGTERM))
+        if then is not None:
+            then()
+    return apply
+
+
 class NodeProcess:
     """One node process; ``stop()`` sends SIGINT and waits (then kills)."""
 
@@ -66,7 +77,10 @@ class NodeProcess:
         log_dir.mkdir(parents=True, exist_ok=True)
         self.log_path = log_dir / f"{node}.log"
         self._log = open(self.log_path, "wb")
-        cmd = [sys.executable, "-m", "elm_footstep.nodes.entry", graceful] if graceful else [sys.executable, "-m", module]
+        cmd = [sys.executable, "-m", module]
+        if graceful:  # SIGINT / SIGTERM blocked until the entry module's handlers take them (pending till then)
+            cmd = [sys.executable, "-m", "elm_footstep.nodes.entry", graceful]
+            preexec_fn = _signals_blocked(preexec_fn)
         if ros_args:
             cmd += ["--ros-args", *ros_args]
         self.proc = subprocess.Popen(cmd, env=env, stdout=self._log, stderr=subprocess.STDOUT,

@@ -73,3 +73,23 @@ def test_launched_recorder_signalled_while_starting_ends_without_a_partial_bag(t
     assert not partial_path(bag).exists(), out
     if bag.exists():
         assert code == 0 and BagReader(bag).finished, out
+
+
+def test_launcher_starts_graceful_nodes_with_the_signals_blocked_until_their_handlers_exist():
+    """The blocked mask survives exec, so a signal sent while the interpreter starts stays pending; the
+    entry module unblocks both once its handlers are in place, and the pending one reaches the node."""
+    from elm_footstep.nodes.launcher import _signals_blocked
+
+    code = "import signal; print(sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])))"
+    out = subprocess.run([sys.executable, "-c", code], preexec_fn=_signals_blocked(None),
+                         capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == str(sorted([int(signal.SIGINT), int(signal.SIGTERM)])), out.stderr
+    code = ("import os, signal, sys; sys.argv = ['x', 'nope']\n"
+            "os.kill(os.getpid(), signal.SIGINT)  # while blocked: pending, no KeyboardInterrupt\n"
+            "from elm_footstep.nodes import entry\n"
+            "import types; sys.modules['elm_footstep.nodes.nope'] = types.SimpleNamespace(main=lambda early_signals:"
+            " print(sorted(int(s) for s in signal.pthread_sigmask(signal.SIG_BLOCK, [])), early_signals) or 0)\n"
+            "sys.exit(entry._graceful('nope'))")
+    out = subprocess.run([sys.executable, "-c", code], preexec_fn=_signals_blocked(None), capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.strip() == f"[] [{int(signal.SIGINT)}]", out.stdout + out.stderr

@@ -209,17 +209,23 @@ def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
     return kept[:n_kept].copy()
 
 
+@njit(cache=True, inline="always")
+def _within(u: np.ndarray, v: np.ndarray, threshold: float) -> bool:
+    """Euclidean distance of two rows below ``threshold`` (the sparsification's test, one definition)."""
+    d2 = 0.0
+    for c in range(u.shape[0]):
+        t = u[c] - v[c]
+        d2 += t * t
+    return math.sqrt(d2) < threshold
+
+
 @njit(cache=True)
 def _far_from(zc: np.ndarray, recent: np.ndarray, threshold: float) -> np.ndarray:
     """For each row of ``zc``: no row of ``recent`` lies within ``threshold`` (the last rows tried first)."""
     far = np.ones(zc.shape[0], dtype=np.bool_)
     for i in range(zc.shape[0]):
         for j in range(recent.shape[0] - 1, -1, -1):
-            d2 = 0.0
-            for c in range(zc.shape[1]):
-                t = zc[i, c] - recent[j, c]
-                d2 += t * t
-            if math.sqrt(d2) < threshold:
+            if _within(zc[i], recent[j], threshold):
                 far[i] = False
                 break
     return far
@@ -233,12 +239,7 @@ def _greedy(zc: np.ndarray, candidates: np.ndarray, threshold: float) -> np.ndar
     for i in candidates:
         far = True
         for j in range(n):
-            k = out[j]
-            d2 = 0.0
-            for c in range(zc.shape[1]):
-                t = zc[i, c] - zc[k, c]
-                d2 += t * t
-            if math.sqrt(d2) < threshold:
+            if _within(zc[i], zc[out[j]], threshold):
                 far = False
                 break
         if far:

@@ -127,9 +127,15 @@ class NodeSpec:
     params: tuple[Param, ...]
     node_class: str                 # "module:Class" of the rclpy node, imported and built after rclpy.init
     notes: str = ""                 # extra --help text (topics, keys)
-    # SIGINT/SIGTERM complete the node's ``finished`` future instead of interrupting it, so a
-    # callback is never cut off mid-way (the recorder never stops inside a bag write).
-    graceful_stop: bool = False
+
+    @property
+    def graceful_stop(self) -> bool:
+        """SIGINT/SIGTERM complete the node's ``finished`` future instead of interrupting it, so a
+        callback is never cut off mid-way (the recorder never stops inside a bag write): the nodes
+        of :data:`elm_footstep.nodes.entry.GRACEFUL`, whose console scripts take both signals first."""
+        from .entry import GRACEFUL
+
+        return self.executable in GRACEFUL
 
 
 def build_node(spec: NodeSpec) -> Any:

@@ -16,7 +16,9 @@ libraries before its handlers exist.
 from __future__ import annotations
 
 
-#: console script name -> node module
+#: console script name -> node module, of the nodes that stop gracefully (``NodeSpec.graceful_stop``):
+#: between callbacks (the recorder finishes its bag, the sim bridge writes its statistics, the viewer stops
+#: its server)
 GRACEFUL = {"record": "record", "replay": "replay", "sim_bridge": "sim", "viewer": "viewer"}
 
 

@@ -123,7 +123,6 @@ SPEC = NodeSpec(
     summary=__doc__ or "",
     params=PARAMS,
     node_class="elm_footstep.nodes.record_node:Recorder",  # imported when the node is built: --help needs no rclpy
-    graceful_stop=True,
     notes="Example: record --ros-args -p output:=runs/trot -p \"topics:=['/odom','/joint_states']\"",
 )
 

@@ -174,7 +174,6 @@ SPEC = NodeSpec(
     summary=__doc__ or "",
     params=PARAMS,
     node_class="elm_footstep.nodes.replay_node:Replay",  # imported when the node is built: --help needs no rclpy
-    graceful_stop=True,
     notes="Example: replay --ros-args -p bag:=runs/trot -p rate:=0.5 -p clock:=true",
 )
 

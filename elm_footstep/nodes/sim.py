@@ -72,7 +72,6 @@ SPEC = NodeSpec(
     summary=__doc__ or "",
     params=PARAMS,
     node_class="elm_footstep.nodes.sim_node:SimBridge",  # imported when the node is built: --help needs no rclpy
-    graceful_stop=True,  # SIGINT/SIGTERM end the run between ticks: close() writes the statistics
     notes=("Examples:\n  sim_bridge --ros-args -p rate_factor:=2.0\n"
            "  (push)  publish geometry_msgs/Vector3Stamped on /impulse: vector (10, 5, 0) N s, frame_id base\n"
            "  (ball)  publish geometry_msgs/Vector3Stamped on /throw_ball: vector (0, -6, 0) m/s"),

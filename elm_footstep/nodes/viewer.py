@@ -50,7 +50,6 @@ SPEC = NodeSpec(
     summary=__doc__ or "",
     params=PARAMS,
     node_class="elm_footstep.nodes.viewer_node:Viewer",  # imported when the node is built: --help needs no rclpy
-    graceful_stop=True,  # SIGINT/SIGTERM complete ``finished``: close() stops the server
     notes="Example: viewer --ros-args -p port:=8765   (then Foxglove: Open connection, ws://localhost:8765)",
 )
 

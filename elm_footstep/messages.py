@@ -196,52 +196,139 @@ def footholds(xy: np.ndarray, t_s: float, frame_id: str = HEADING_FRAME) -> Any:
     return msg
 
 
-class FootholdsPayload:
-    """The serialised (CDR) ``footholds`` PoseArray of :func:`footholds`, refilled in place: what the
-    policy node publishes (``Publisher.publish`` takes bytes), because rclpy's conversion of a Python
-    PoseArray for publication costs about 20 µs more than publishing its bytes (2-core Xeon).
+class PayloadTemplate:
+    """The CDR bytes of ``build(values)`` stamped ``(sec, nanosec)``, for any ``values``, made by
+    refilling one serialised message in place: once a message's strings and sequence lengths are fixed,
+    the numbers it carries sit at fixed offsets of its bytes, so building a message object and encoding it
+    (20-60 µs each on a 2-core Xeon) becomes a copy of its numbers and its stamp (about 2 µs).
 
-    The layout is not written out here: it is taken from rclpy's own serialisation of a template
-    made by :func:`footholds` (the offsets of a distinctive stamp and of distinctive positions), so
-    ``payload(xy, t_s)`` is byte for byte ``serialize_message(footholds(xy, t_s, frame_id))``.
+    ``build(values)`` makes the message from ``n`` numbers, each of which must land unchanged in one
+    ``float64`` field (e.g. :func:`odometry` of a snapshot whose numbers are ``values``); the stamp is
+    ``msg.header.stamp`` (or a Clock's ``clock``). The bytes are those of the bags' codec
+    (``elm_footstep.bags.cdr``), which rclpy publishes and reads as they are. Nothing of the layout is
+    written out here: the template is built from distinctive numbers and a distinctive stamp, each of which
+    must be found exactly once in its bytes, and the refilled payload of other numbers is checked against
+    the encoding of ``build`` of them before the template is used. RuntimeError when a message does not
+    allow this (a number ``build`` transforms, or one that is not a float64 field).
     """
 
     _SEC, _NSEC = 0x5A5A5A5A, 0x3C3C3C3C  # a stamp no serialisation of the rest can contain
+    _STAMP = struct.Struct("<iI")
+
+    def __init__(self, build: Callable[[np.ndarray], Any], n: int) -> None:
+        from elm_footstep.bags.cdr import codec_for
+        from elm_footstep.bags.msgtypes import message_definition, type_name_of
+
+        marks = 1.0e300 + np.arange(float(n)) * 1e290  # distinctive doubles, one per number
+        msg = build(marks)
+        #: the message's type (``pkg/msg/Type``) and its codec: the one the bags use, which writes zeros
+        #: into the alignment padding (rclpy's serialisation leaves whatever was in memory there)
+        self.type_name = type_name_of(msg)
+        self._codec = codec_for(self.type_name, message_definition(self.type_name))
+        buf = bytearray(self._encode(msg, self._SEC, self._NSEC))
+        stamp = self._STAMP.pack(self._SEC, self._NSEC)
+        at = [buf.find(struct.pack("<d", m)) for m in marks]
+        if buf[:2] != b"\x00\x01" or buf.find(stamp) < 0 or buf.find(stamp) != buf.rfind(stamp):
+            raise RuntimeError("unexpected serialisation (not little-endian CDR, or no single stamp)")
+        if any(a < 4 or (a - 4) % 8 or a != buf.rfind(struct.pack("<d", m)) for a, m in zip(at, marks)):
+            raise RuntimeError("a number of the message is not one aligned float64 field of its payload")
+        self._buf = buf
+        self._stamp_at = buf.find(stamp)
+        self._doubles = np.ndarray(((len(buf) - 4) // 8,), dtype="<f8", buffer=buf, offset=4)
+        self._index = (np.asarray(at, dtype=np.intp) - 4) // 8
+        probe = np.random.default_rng(0).uniform(-1.0, 1.0, n)
+        if self.payload(probe, 1, 2) != self._encode(build(probe), 1, 2):
+            raise RuntimeError("the refilled payload differs from the serialised message")
+
+    def _encode(self, msg: Any, sec: int, nanosec: int) -> bytes:
+        stamp = msg.header.stamp if hasattr(msg, "header") else msg.clock
+        stamp.sec, stamp.nanosec = sec, nanosec
+        return bytes(self._codec.encode(msg))
+
+    def payload(self, values: Any, sec: int, nanosec: int) -> bytes:
+        """The serialised message of ``values`` (``n`` numbers, any shape) stamped ``(sec, nanosec)``.
+        ValueError for a ``sec`` outside int32 or a ``nanosec`` outside uint32."""
+        try:
+            self._STAMP.pack_into(self._buf, self._stamp_at, sec, nanosec)
+        except struct.error as exc:
+            raise ValueError(f"stamp ({sec}, {nanosec}) does not fit builtin_interfaces/Time: {exc}") from None
+        self._doubles[self._index] = np.ravel(values)
+        return bytes(self._buf)
+
+
+class FootholdsPayload:
+    """The serialised (CDR) ``footholds`` PoseArray of :func:`footholds`, refilled in place
+    (:class:`PayloadTemplate`): what the policy node publishes (``Publisher.publish`` takes bytes),
+    because rclpy's conversion of a Python PoseArray for publication costs about 20 µs more than
+    publishing its bytes (2-core Xeon), and what the trainer's bags store: ``payload(xy, t_s)`` is the
+    serialisation of ``footholds(xy, t_s, frame_id)``.
+    """
 
     def __init__(self, frame_id: str = HEADING_FRAME) -> None:
-        from rclpy.serialization import serialize_message
-
-        marks = 1.0e300 + np.arange(8.0) * 1e290  # distinctive doubles, one per position component
-        template = footholds(marks.reshape(4, 2), 0.0, frame_id)
-        template.header.stamp.sec, template.header.stamp.nanosec = self._SEC, self._NSEC
-        buf = bytearray(serialize_message(template))
-        stamp_at = buf.find(struct.pack("<iI", self._SEC, self._NSEC))
-        at = [buf.find(struct.pack("<d", m)) for m in marks]
-        if buf[:2] != b"\x00\x01" or stamp_at < 0 or min(at) < 0:
-            raise RuntimeError("unexpected serialisation of geometry_msgs/PoseArray (not little-endian CDR)")
-        stride = at[2] - at[0]
-        if any(at[2 * i] != at[0] + i * stride or at[2 * i + 1] != at[2 * i] + 8 for i in range(4)):
-            raise RuntimeError("unexpected layout of the serialised PoseArray")
-        self._buf = buf
-        self._stamp = struct.Struct("<iI")
-        self._stamp_at = stamp_at
-        self._xy = np.ndarray((4, 2), dtype="<f8", buffer=buf, offset=at[0], strides=(stride, 8))
+        self._template = PayloadTemplate(lambda v: footholds(v, 0.0, frame_id), 8)
+        self.type_name = self._template.type_name
 
     def payload(self, xy: np.ndarray, t_s: float) -> bytes:
         """The serialised PoseArray of footholds ``xy`` (4, 2) stamped ``t_s`` (ValueError for a time no
         stamp carries, :func:`stamp_parts`)."""
-        return self.payload_stamped(xy, *stamp_parts(t_s))
+        return self._template.payload(xy, *stamp_parts(t_s))
 
     def payload_stamped(self, xy: np.ndarray, sec: int, nanosec: int) -> bytes:
         """The same stamped exactly ``(sec, nanosec)``: the stamp of the state it answers, copied as it
         came (no float round trip, which cannot hold every stamp: 2^31 s has no room for nanoseconds in
         a double). ValueError for a ``sec`` outside int32 or a ``nanosec`` outside uint32."""
-        try:
-            self._stamp.pack_into(self._buf, self._stamp_at, sec, nanosec)
-        except struct.error as exc:
-            raise ValueError(f"stamp ({sec}, {nanosec}) does not fit builtin_interfaces/Time: {exc}") from None
-        self._xy[:] = xy
-        return bytes(self._buf)
+        return self._template.payload(xy, sec, nanosec)
+
+
+#: The per-tick state messages of a :class:`~sim_bridge.live.TickState`: each one's builder and the
+#: snapshot's numbers it carries, in the order its :class:`TickPayload` takes them.
+TICK_MESSAGES: dict[str, tuple[Callable[..., Any], tuple[str, ...]]] = {
+    "clock": (lambda snap: clock(snap.time_s), ()),
+    "odometry": (lambda snap, **frames: odometry(snap, **frames),
+                 ("base_position_world", "base_quaternion_wxyz", "base_linear_velocity_body",
+                  "base_angular_velocity_body")),
+    "joint_state": (lambda snap, **frames: joint_state(snap, **frames),
+                    ("joint_positions", "joint_velocities", "joint_torques")),
+    "imu": (lambda snap, **frames: imu(snap, **frames),
+            ("base_quaternion_wxyz", "base_angular_velocity_body", "base_linear_acceleration_body")),
+    "gait_state": (lambda snap: gait_state(snap), ("swing_phase", "stance_phase", "foot_normal_force_n")),
+}
+
+
+class TickPayload:
+    """One per-tick state message (``kind``: a key of :data:`TICK_MESSAGES`) of snapshots like ``snap``
+    (the same joint and leg names), serialised through a :class:`PayloadTemplate` of its builder:
+    ``payload(snap)`` is the serialisation of ``odometry(snap, **frames)`` (and so on), what the sim
+    bridge node publishes and the trainer's bags store each tick. ``frames``: the builder's frame ids
+    (``odom_frame``, ``base_frame``, ``frame_id``). The template's snapshot has only the numbers listed in
+    :data:`TICK_MESSAGES`, so a builder that reads another one fails here, not silently."""
+
+    def __init__(self, kind: str, snap: Any, **frames: str) -> None:
+        from types import SimpleNamespace
+
+        build, fields = TICK_MESSAGES[kind]
+        sizes = [np.size(getattr(snap, f)) for f in fields]
+        self._fields = fields
+        self._names = (tuple(snap.joint_names), tuple(snap.leg_names))
+
+        def from_values(values: np.ndarray) -> Any:
+            fake = SimpleNamespace(time_s=0.0, joint_names=self._names[0], leg_names=self._names[1])
+            at = 0
+            for f, n in zip(fields, sizes):
+                setattr(fake, f, values[at:at + n])
+                at += n
+            return build(fake, **frames)
+
+        self._template = PayloadTemplate(from_values, sum(sizes))
+        self.type_name = self._template.type_name
+
+    def payload(self, snap: Any) -> bytes:
+        """The serialised message of ``snap`` (ValueError for other joint or leg names than the template's,
+        or a time no stamp carries)."""
+        if tuple(snap.joint_names) != self._names[0] or tuple(snap.leg_names) != self._names[1]:
+            raise ValueError("the snapshot's joint or leg names are not those of the template")
+        values = np.concatenate([np.ravel(getattr(snap, f)) for f in self._fields]) if self._fields else ()
+        return self._template.payload(values, *stamp_parts(snap.time_s))
 
 
 def raw_decoder(msg_class: type) -> Callable[[bytes], Any]:

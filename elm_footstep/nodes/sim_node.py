@@ -105,7 +105,7 @@ class SimBridge(Node):
         self.create_subscription(PoseArray, "footholds", self._on_footholds, qos, raw=True)
         self.create_subscription(Vector3Stamped, "impulse", self._on_impulse, 10)
         self.create_subscription(Vector3Stamped, "throw_ball", self._on_ball, 10)
-        self._reuse: dict[str, Any] = {}
+        self._payloads: dict[str, Any] = {}  # the state messages' serialised templates (made at the first tick)
         self._sent: collections.OrderedDict[int, float] = collections.OrderedDict()
         self._round_trips = Window(ROUND_TRIP_WINDOW)
         self._fallbacks_warned = 0
@@ -263,17 +263,20 @@ class SimBridge(Node):
 
     def _publish_state(self, snap: Any) -> None:
         key = M.stamp_key(M.time_msg(snap.time_s))
-        reuse = self._reuse  # one message object per topic, refilled every tick (the loop is one thread)
-        self.pub_clock.publish(M.clock(snap.time_s))
-        reuse["joints"] = M.joint_state(snap, self.p.base_frame, reuse.get("joints"))
-        self.pub_joints.publish(reuse["joints"])
-        reuse["imu"] = M.imu(snap, self.p.base_frame, reuse.get("imu"))
-        self.pub_imu.publish(reuse["imu"])
+        if not self._payloads:  # the state's messages are published as bytes, refilled every tick (M.TickPayload)
+            base = {"frame_id": self.p.base_frame}
+            odom = {"odom_frame": self.p.odom_frame, "base_frame": self.p.base_frame}
+            self._payloads = {kind: M.TickPayload(kind, snap, **frames) for kind, frames in
+                              (("clock", {}), ("joint_state", base), ("imu", base), ("gait_state", {}),
+                               ("odometry", odom))}
+        payloads = self._payloads
+        self.pub_clock.publish(payloads["clock"].payload(snap))
+        self.pub_joints.publish(payloads["joint_state"].payload(snap))
+        self.pub_imu.publish(payloads["imu"].payload(snap))
         # the state's two halves: gait_state first, odom last; a state is out when its last half is,
         # and its round trip is timed from there (the policy node pairs the halves in either order)
-        reuse["gait"] = M.gait_state(snap, reuse.get("gait"))
-        self.pub_gait.publish(reuse["gait"])
-        reuse["odom"] = M.odometry(snap, self.p.odom_frame, self.p.base_frame, reuse.get("odom"))
+        self.pub_gait.publish(payloads["gait_state"].payload(snap))
+        odom_bytes = payloads["odometry"].payload(snap)
         timed = snap.time_s >= self.p.round_trip_from_s  # before: a warm-up, not timed
         with self.lock:  # entered before the publication, so that no answer can come before it
             self.live.state_published(key)  # the footholds that answer it are taken
@@ -283,7 +286,7 @@ class SimBridge(Node):
                     self._sent.popitem(last=False)
                     if self._first_answer:
                         self.lost += 1
-        self.pub_odom.publish(reuse["odom"])
+        self.pub_odom.publish(odom_bytes)
         if timed:
             out = time.perf_counter()
             with self.lock:

@@ -3,7 +3,9 @@
 :func:`record_rollout` runs a :class:`~sim_bridge.simulation.Case` with ``Simulation.run`` itself
 (its ``on_tick`` hook), takes a :class:`~sim_bridge.live.TickState` snapshot of
 every tick (what the controller acted on, as ``LiveSimulation.snapshot`` does for the live node), and
-turns it into the online messages with :mod:`elm_footstep.messages`. The footholds published are the
+turns it into the online messages of :mod:`elm_footstep.messages`, serialised by refilling one template
+per topic (``TickPayload``, ``FootholdsPayload``: the same bytes as encoding each built message, about
+a third of the recording's time less). The footholds published are the
 policy's answers for that tick's state (the optimised ``CorrectedPolicy``): for the legs in swing they
 are exactly what the simulated controller used (checked in the tests against its FootholdRecorder).
 
@@ -52,6 +54,9 @@ TOPIC_CORRECTIONS = "/trainer/corrections"
 TOPIC_CASE = "/trainer/case"
 ONLINE_TOPICS = (TOPIC_CLOCK, TOPIC_ODOM, TOPIC_JOINTS, TOPIC_IMU, TOPIC_GAIT, TOPIC_CMD, TOPIC_FOOTHOLDS)
 TRAINER_TOPICS = (TOPIC_IP_FOOTHOLDS, TOPIC_CORRECTIONS, TOPIC_CASE)
+#: the per-tick state topics and their messages (``elm_footstep.messages.TICK_MESSAGES``), in the order written
+_STATE_TOPICS = ((TOPIC_CLOCK, "clock"), (TOPIC_ODOM, "odometry"), (TOPIC_JOINTS, "joint_state"),
+                 (TOPIC_IMU, "imu"), (TOPIC_GAIT, "gait_state"))
 
 
 def snapshot(sim: Simulation) -> TickState:
@@ -96,6 +101,16 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
     twist = Twist()
     twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in case.command)
     ticks = 0
+    # each tick's messages as the bag's own encoding of messages.odometry(snap) etc., refilled in place
+    # (M.TickPayload): the templates are made at the first tick, from its snapshot, in the topics' order
+    payloads: list[tuple[str, Any]] = []
+
+    def templates(snap: TickState) -> list[tuple[str, Any]]:
+        made = [(topic, M.TickPayload(kind, snap)) for topic, kind in _STATE_TOPICS]
+        made += [(topic, M.FootholdsPayload()) for topic in (TOPIC_FOOTHOLDS, TOPIC_IP_FOOTHOLDS)]
+        for topic, payload in made:
+            bag.add_topic(topic, payload.type_name)
+        return made
 
     def write_tick(tick: int, failure: str | None) -> None:
         nonlocal ticks
@@ -104,14 +119,13 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
         for leg in range(4):
             xy[leg] = policy.foothold(st, leg)
             xy_ip[leg] = ip_rule.foothold(st, leg)
+        if not payloads:
+            payloads.extend(templates(snap))
         stamp = _ns(snap.time_s)
-        bag.write(TOPIC_CLOCK, M.clock(snap.time_s), stamp)
-        bag.write(TOPIC_ODOM, M.odometry(snap), stamp)
-        bag.write(TOPIC_JOINTS, M.joint_state(snap), stamp)
-        bag.write(TOPIC_IMU, M.imu(snap), stamp)
-        bag.write(TOPIC_GAIT, M.gait_state(snap), stamp)
-        bag.write(TOPIC_FOOTHOLDS, M.footholds(xy, snap.time_s), stamp)
-        bag.write(TOPIC_IP_FOOTHOLDS, M.footholds(xy_ip, snap.time_s), stamp)
+        for topic, payload in payloads[:-2]:
+            bag.write_serialized(topic, payload.payload(snap), stamp)
+        for (topic, payload), feet in zip(payloads[-2:], (xy, xy_ip)):
+            bag.write_serialized(topic, payload.payload(feet, snap.time_s), stamp)
         ticks += 1
         nxt = tick + 1
         if failure is None and nxt % cmd_every == 0 and nxt < n_ticks:  # the command of the next tick

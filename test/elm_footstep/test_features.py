@@ -252,7 +252,8 @@ def test_footholds_message_round_trip_and_validation():
 
 
 def test_serialised_footholds_are_rclpys_serialisation_of_the_message():
-    """The policy node publishes FootholdsPayload bytes: they must be what rclpy makes of footholds()."""
+    """The policy node publishes FootholdsPayload bytes: what rclpy makes of footholds() (its padding
+    bytes aside, which rclpy leaves as they were in memory), read back by rclpy as that message."""
     from geometry_msgs.msg import PoseArray
     from rclpy.serialization import deserialize_message, serialize_message
 
@@ -261,9 +262,61 @@ def test_serialised_footholds_are_rclpys_serialisation_of_the_message():
     for t_s in (0.0, 0.0025, 3.25, 1e5 + 0.9999999996, *rng.uniform(0, 1e4, 50)):
         xy = rng.normal(scale=0.2, size=(4, 2))
         data = writer.payload(xy, t_s)
-        assert data == serialize_message(M.footholds(xy, t_s))
+        assert data == serialize_message(M.footholds(xy, t_s))  # "heading": a layout without padding
         back, stamp = M.footholds_from_msg(deserialize_message(data, PoseArray))
         np.testing.assert_array_equal(back, xy)
         assert stamp == pytest.approx(t_s, abs=1e-9)
-    other = M.FootholdsPayload(frame_id="a_longer_frame_name")
-    assert other.payload(xy, 2.0) == serialize_message(M.footholds(xy, 2.0, frame_id="a_longer_frame_name"))
+    other = M.FootholdsPayload(frame_id="a_longer_frame_name")  # 4 bytes of padding before the poses
+    data = other.payload(xy, 2.0)
+    assert len(data) == len(serialize_message(M.footholds(xy, 2.0, frame_id="a_longer_frame_name")))
+    assert deserialize_message(data, PoseArray) == M.footholds(xy, 2.0, frame_id="a_longer_frame_name")
+
+
+def test_tick_payloads_are_the_serialisation_of_each_state_message(trotting):
+    """The sim bridge node publishes, and the trainer's bags store, TickPayload bytes: for snapshots of a
+    trotting robot (and of Go1), each is byte for byte the bag codec's encoding of the message builder's
+    message, with the frames asked for, and rclpy reads it back as that message."""
+    from rclpy.serialization import deserialize_message
+
+    from elm_footstep.bags.cdr import codec_for
+    from elm_footstep.bags.msgtypes import message_class, message_definition, type_name_of
+    from sim_bridge.config import sim_config_for
+
+    def encode(msg):
+        name = type_name_of(msg)
+        return codec_for(name, message_definition(name)).encode(msg)
+
+    frames = {"clock": {}, "gait_state": {}, "joint_state": {"frame_id": "trunk"},
+              "imu": {"frame_id": "imu_link"}, "odometry": {"odom_frame": "world", "base_frame": "trunk"}}
+    builders = {kind: build for kind, (build, _) in M.TICK_MESSAGES.items()}
+    for live in (trotting, _trotted_and_pushed(sim_config_for("go1"), (4.0, 3.0))):
+        payloads = {kind: M.TickPayload(kind, live.snapshot(), **frames[kind]) for kind in M.TICK_MESSAGES}
+        for k in range(12):
+            snap = live.snapshot()
+            for kind, payload in payloads.items():
+                msg = builders[kind](snap, **frames[kind])
+                data = payload.payload(snap)
+                assert data == encode(msg), kind
+                assert deserialize_message(data, message_class(payload.type_name)) == msg, kind
+            for _ in range(7):
+                live.step()
+    with pytest.raises(ValueError, match="joint or leg names"):  # a snapshot of another robot
+        payloads["odometry"].payload(trotting.snapshot())
+
+
+def test_payload_template_refuses_what_it_cannot_refill():
+    """A number the builder transforms, or one that is not a float64 field, is found at construction
+    (RuntimeError); a stamp no Time carries is a ValueError that changes nothing."""
+    from rclpy.serialization import deserialize_message
+    from geometry_msgs.msg import PoseArray
+
+    with pytest.raises(RuntimeError, match="differs|float64"):
+        M.PayloadTemplate(lambda v: M.footholds(2.0 * v, 0.0), 8)
+    with pytest.raises(RuntimeError, match="float64"):  # the last of the 8 numbers is not in the message
+        M.PayloadTemplate(lambda v: M.footholds(np.r_[v[:7], 0.5], 0.0), 8)
+    template = M.PayloadTemplate(lambda v: M.footholds(v, 0.0), 8)
+    before = template.payload(np.arange(8.0), 3, 4)
+    with pytest.raises(ValueError, match="does not fit"):
+        template.payload(np.ones(8), 2**31, 0)
+    assert template.payload(np.arange(8.0), 3, 4) == before
+    assert deserialize_message(before, PoseArray) == M.footholds(np.arange(8.0), 3.000000004)

@@ -71,6 +71,39 @@ def test_recorded_bag_is_the_controllers_rollout(sim, tmp_path):
     assert tw.stamp_ns.min() >= int(case.window_start_s * 1e9) and 0 < len(tw.X) < len(t.X)
 
 
+def test_recorded_messages_are_the_message_builders(sim, tmp_path):
+    """The bag's per-tick messages (written from refilled templates) are byte for byte the bag codec's
+    encoding of elm_footstep.messages' builders of each tick's snapshot, in the same order and stamps as
+    a bag written message by message."""
+    from elm_footstep import messages as M
+    from elm_footstep.bags import BagReader
+    from elm_footstep.trainer import recording as R
+
+    case = _short_case()
+    policy = CorrectedPolicy(InvertedPendulumPolicy(), [[0.02, 0.01], [-0.01, 0.03]], 2)
+    _record(sim, tmp_path / "bag", case, policy)
+    ip_rule = InvertedPendulumPolicy()
+    with BagWriter(tmp_path / "reference") as ref:  # the same ticks, each message built and encoded
+        def write(tick, failure):
+            snap, st = R.snapshot(sim), sim.controller.state
+            stamp = int(round(snap.time_s * 1e9))
+            for topic, msg in ((R.TOPIC_CLOCK, M.clock(snap.time_s)), (R.TOPIC_ODOM, M.odometry(snap)),
+                               (R.TOPIC_JOINTS, M.joint_state(snap)), (R.TOPIC_IMU, M.imu(snap)),
+                               (R.TOPIC_GAIT, M.gait_state(snap))):
+                ref.write(topic, msg, stamp)
+            for topic, rule in ((R.TOPIC_FOOTHOLDS, policy), (R.TOPIC_IP_FOOTHOLDS, ip_rule)):
+                ref.write(topic, M.footholds(np.array([rule.foothold(st, leg) for leg in range(4)]), snap.time_s),
+                          stamp)
+
+        sim.policy = policy
+        sim.run(case, on_tick=write)
+    per_tick = [R.TOPIC_CLOCK, R.TOPIC_ODOM, R.TOPIC_JOINTS, R.TOPIC_IMU, R.TOPIC_GAIT, R.TOPIC_FOOTHOLDS,
+                R.TOPIC_IP_FOOTHOLDS]
+    got = list(BagReader(tmp_path / "bag").messages(per_tick, decode="raw"))
+    want = list(BagReader(tmp_path / "reference").messages(decode="raw"))
+    assert len(got) == len(want) > 7 * 200 and got == want
+
+
 def test_left_right_mirrored_case_gives_mirrored_pairs(sim, tmp_path):
     # mirror: I_y -> -I_y, omega_z -> -omega_z, and the gait half a cycle on (LF+RH <-> RF+LH)
     _record(sim, tmp_path / "a", _short_case(iy=6.0, wz=0.2, phase=0.0), InvertedPendulumPolicy())

@@ -247,12 +247,15 @@ class PayloadTemplate:
 
     def payload(self, values: Any, sec: int, nanosec: int) -> bytes:
         """The serialised message of ``values`` (``n`` numbers, any shape) stamped ``(sec, nanosec)``.
-        ValueError for a ``sec`` outside int32 or a ``nanosec`` outside uint32."""
+        ValueError for another count of numbers, a ``sec`` outside int32 or a ``nanosec`` outside uint32."""
         try:
             self._STAMP.pack_into(self._buf, self._stamp_at, sec, nanosec)
         except struct.error as exc:
             raise ValueError(f"stamp ({sec}, {nanosec}) does not fit builtin_interfaces/Time: {exc}") from None
-        self._doubles[self._index] = np.ravel(values)
+        count = values.size if isinstance(values, np.ndarray) else np.size(values)
+        if count != self._index.size:  # (put would repeat too few numbers)
+            raise ValueError(f"{count} numbers for a template of {self._index.size}")
+        self._doubles.put(self._index, values)  # values of any shape, flattened
         return bytes(self._buf)
 
 

@@ -318,5 +318,7 @@ def test_payload_template_refuses_what_it_cannot_refill():
     before = template.payload(np.arange(8.0), 3, 4)
     with pytest.raises(ValueError, match="does not fit"):
         template.payload(np.ones(8), 2**31, 0)
+    with pytest.raises(ValueError, match="4 numbers for a template of 8"):
+        template.payload(np.ones(4), 3, 4)
     assert template.payload(np.arange(8.0), 3, 4) == before
     assert deserialize_message(before, PoseArray) == M.footholds(np.arange(8.0), 3.000000004)

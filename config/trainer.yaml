@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | go1 | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | go1 | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -172,6 +172,35 @@
         opt_duration_s: 2.5
         popsize: 8
         max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # medium_tuned with the paper's per-case budget (<= 300 rollouts) and everything else the same: the same
+      # 4 correction vectors over the same 2.5 s, on the same cases at the same seed; does a better-optimised
+      # optimum teach more? (docs/results.md, 2026-12-18)
+      medium_tuned_budget:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 300
         patience_generations: 5
         wave_size: 8
         neighbours: 3

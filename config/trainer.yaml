@@ -19,7 +19,9 @@
     # sparsify_threshold: minimum Mahalanobis distance (in standard deviations of the training states)
     # between kept states; measured on 4 tiny bags (10,526 window tuples): 0.3 keeps 32 %, 0.5 19 %,
     # 1.0 8 %; more bags fill the space, so the same threshold keeps a smaller share. Calibrate paper's
-    # to ~60,000 tuples from the dataset line of the summary.
+    # to ~60,000 tuples from the dataset line of the summary. sparsify_average: true gives each kept state
+    # the mean target of the states it stands for (those nearest to it) instead of its own: a local average
+    # over the optimiser's per-case noise (default false; a fit key: refit finished bags with it).
     presets:
       # keys not given take the TrainerPreset defaults (e.g. sigma_cold_m 0.02, sigma_warm_m 0.01,
       # correction_penalty 200 per m^2, correction_bound_m 0.15, min_improvement 0.002)

@@ -161,15 +161,8 @@ def bag_tuples(path: str | os.PathLike[str], window_only: bool = True, strict: b
                      np.array(rows_base).reshape(-1, 2) if base_rule is not None else None, robot)
 
 
-def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
-    """Indices of the tuples kept by greedy Mahalanobis sparsification (see the module docstring)."""
-    from scipy.spatial import cKDTree
-
-    if not (threshold > 0 and math.isfinite(threshold)):
-        raise ValueError(f"sparsification threshold must be positive, got {threshold}")
-    n = X.shape[0]
-    if n == 0:
-        return np.zeros(0, dtype=np.int64)
+def _whitened(X: np.ndarray) -> np.ndarray:
+    """``X`` in the coordinates where the Mahalanobis distance of the sparsification is Euclidean."""
     mu = X.mean(axis=0)
     cov = np.cov(X, rowvar=False) + 1e-9 * np.eye(X.shape[1])
     # constant features (e.g. a fixed command) have zero variance: give them unit scale
@@ -179,7 +172,36 @@ def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
     cov[:, flat] = 0.0
     cov[flat, flat] = 1.0
     L = np.linalg.cholesky(cov)
-    Z = np.ascontiguousarray(np.linalg.solve(L, (X - mu).T).T)
+    return np.ascontiguousarray(np.linalg.solve(L, (X - mu).T).T)
+
+
+def averaged_targets(X: np.ndarray, a: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """The targets of the kept tuples ``keep`` (:func:`sparsify` of ``X``), each the mean of the targets of
+    every tuple whose nearest kept state (Mahalanobis) it is: every tuple lies within the threshold of one,
+    so this is a local average over the neighbourhood a kept state stands for, which smooths the
+    optimiser's per-case noise instead of keeping one draw of it (``sparsify_average`` of a preset)."""
+    from scipy.spatial import cKDTree
+
+    if keep.size == 0:
+        return a[keep]
+    Z = _whitened(X)
+    _, nearest = cKDTree(Z[keep]).query(Z, k=1)
+    sums = np.zeros((keep.size, a.shape[1]))
+    np.add.at(sums, nearest, a)
+    counts = np.bincount(nearest, minlength=keep.size).astype(float)
+    return sums / counts[:, None]  # a kept state is its own nearest: no count is 0
+
+
+def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
+    """Indices of the tuples kept by greedy Mahalanobis sparsification (see the module docstring)."""
+    from scipy.spatial import cKDTree
+
+    if not (threshold > 0 and math.isfinite(threshold)):
+        raise ValueError(f"sparsification threshold must be positive, got {threshold}")
+    n = X.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64)
+    Z = _whitened(X)
     # the kept states: kept_z[:n_tree] in one k-d tree, the ones kept since in a small second tree rebuilt per
     # chunk; the big tree is rebuilt when the recent ones reach an eighth of it (a few rebuilds in all). A
     # state is checked against both: the same answers as one tree of every kept state.
@@ -298,7 +320,8 @@ def _read_bag(job: tuple[Path, FootholdPolicy | None]) -> tuple[BagTuples | None
 
 def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test_fraction: float,
                   seed: int, use_failed_cases: bool = False, target: str = "foothold",
-                  base_rule_spec: str = "", workers: int = 1, mp_context: object = None) -> Dataset:
+                  base_rule_spec: str = "", workers: int = 1, mp_context: object = None,
+                  average_targets: bool = False) -> Dataset:
     """Read ``bags`` (damaged parts and non-bags skipped, warnings naming each), split by bag, sparsify.
 
     A bag whose optimised rollout still fell (``failed`` in ``/trainer/case``) is left out unless
@@ -307,7 +330,8 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     kernels on noise. ``target``: what ``a_train`` / ``a_test`` hold (:meth:`BagTuples.targets`);
     ``base_rule_spec``: the base rule of ``base_correction`` (a rule's name, :func:`elm_footstep.policies.card_base`).
     ``workers``: processes reading the bags (``mp_context``: their multiprocessing context); the dataset is
-    the same for any number.
+    the same for any number. ``average_targets``: each kept tuple's target is the mean over the tuples it
+    stands for (:func:`averaged_targets`) instead of its own.
     """
     from elm_footstep.policies import card_base
 
@@ -358,8 +382,9 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
     X_tr, a_tr = stack(train)
     X_te, a_te = stack(test)
     keep = sparsify(X_tr, threshold)
+    a_kept = averaged_targets(X_tr, a_tr, keep) if average_targets else a_tr[keep]
     logger.info("dataset: %d bags (%d damaged, %d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
                 "%d test tuples from %d held-out bags", len(usable), len(damaged), len(skipped), len(X_tr), keep.size, threshold,
                 len(X_te), len(test))
-    return Dataset(X_tr[keep], a_tr[keep], X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged, failed,
+    return Dataset(X_tr[keep], a_kept, X_te, a_te, train, test, len(X_tr), skipped, threshold, damaged, failed,
                    target, base_rule_spec if rule is not None else "")

@@ -130,7 +130,8 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
         bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
                          preset.target, stance_name(preset.base_rule_numbers()) if preset.target == "base_correction" else "",
-                         workers=workers or (os.cpu_count() or 1), mp_context=mp_context)
+                         workers=workers or (os.cpu_count() or 1), mp_context=mp_context,
+                         average_targets=preset.sparsify_average)
     summary["dataset_s"] = time.perf_counter() - t_data
     summary.update({f"dataset_{k}": v for k, v in data.figures().items()})
     summary["dataset_skipped"] = "; ".join(f"{p.name}: {why}" for p, why in data.skipped)

@@ -23,8 +23,8 @@ PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "mediu
                 "small_refine", "paper", "paper_tuned", "paper_tuned_half")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
-FIT_FIELDS = frozenset({"sparsify_threshold", "test_fraction", "use_failed_cases", "target", "n_sigmoid",
-                        "n_kernels", "sigmoid_gain", "eval_cases"})
+FIT_FIELDS = frozenset({"sparsify_threshold", "sparsify_average", "test_fraction", "use_failed_cases", "target",
+                        "n_sigmoid", "n_kernels", "sigmoid_gain", "eval_cases"})
 
 
 @dataclass(frozen=True)
@@ -96,6 +96,8 @@ class TrainerPreset:
     bag_compression: str = "zstd"
     # ---- dataset
     sparsify_threshold: float = 0.25  # minimum Mahalanobis distance between kept states
+    #: each kept state's target the mean of those of the states it stands for (trainer.dataset.averaged_targets)
+    sparsify_average: bool = False
     use_failed_cases: bool = False  # also imitate optimisations that fell anyway (trainer.dataset.build_dataset)
     #: what the model learns: "ip_correction" (optimised foothold minus the IP rule's on the same state;
     #: the policy adds the IP rule back, computed exactly), "base_correction" (minus the campaign's base

@@ -187,6 +187,29 @@ def test_sparsify_is_the_greedy_rule_whatever_the_chunk():
         assert sparsify(X, 0.3, chunk=chunk).tolist() == expected
 
 
+def test_averaged_targets_are_each_kept_states_neighbourhood_mean():
+    """With sparsify_average each kept tuple's target is the mean of the targets of the tuples whose
+    nearest kept state it is (brute force in whitened space here); noise around each centre averages out."""
+    from elm_footstep.trainer.dataset import averaged_targets
+
+    rng = np.random.default_rng(2)
+    centres = rng.normal(size=(15, 12)) * 10
+    truth = rng.normal(size=(15, 2))
+    X = np.repeat(centres, 40, axis=0) + 1e-3 * rng.normal(size=(600, 12))
+    a = np.repeat(truth, 40, axis=0) + 0.1 * rng.normal(size=(600, 2))  # one noisy "optimum" per tuple
+    keep = sparsify(X, threshold=0.05)
+    avg = averaged_targets(X, a, keep)
+    assert keep.size == 15 and avg.shape == (15, 2)
+    mu, L = X.mean(0), np.linalg.cholesky(np.cov(X, rowvar=False) + 1e-9 * np.eye(12))
+    Z = np.linalg.solve(L, (X - mu).T).T
+    nearest = np.argmin(((Z[:, None, :] - Z[keep][None, :, :]) ** 2).sum(-1), axis=1)
+    np.testing.assert_allclose(avg, [a[nearest == k].mean(0) for k in range(keep.size)], atol=1e-12)
+    err_avg = np.abs(avg - truth[keep // 40]).mean()
+    err_one = np.abs(a[keep] - truth[keep // 40]).mean()
+    assert err_avg < 0.5 * err_one  # 40 draws averaged: about 1/6 of one draw's error
+    assert averaged_targets(X, a, keep[:0]).shape == (0, 2)
+
+
 def test_split_holds_out_whole_bags():
     bags = [Path(f"b{i}") for i in range(10)]
     train, test = split_bags(bags, 0.2, seed=3)
@@ -252,6 +275,9 @@ def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
         t.targets("torques")
     ds = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0)
     assert [p.name for p in ds.failed_cases] == ["case_00002"]
+    avg = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, average_targets=True)
+    np.testing.assert_array_equal(avg.X_train, ds.X_train)  # the same kept states, their targets averaged
+    assert avg.a_train.shape == ds.a_train.shape and not np.array_equal(avg.a_train, ds.a_train)
     assert paths[2] not in ds.train_bags + ds.test_bags and len(ds.train_bags) + len(ds.test_bags) == 3
     assert ds.figures()["failed_case_bags"] == 1.0
     kept = build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, use_failed_cases=True,

@@ -287,14 +287,11 @@ class FootholdsPayload:
 #: snapshot's numbers it carries, in the order its :class:`TickPayload` takes them.
 TICK_MESSAGES: dict[str, tuple[Callable[..., Any], tuple[str, ...]]] = {
     "clock": (lambda snap: clock(snap.time_s), ()),
-    "odometry": (lambda snap, **frames: odometry(snap, **frames),
-                 ("base_position_world", "base_quaternion_wxyz", "base_linear_velocity_body",
-                  "base_angular_velocity_body")),
-    "joint_state": (lambda snap, **frames: joint_state(snap, **frames),
-                    ("joint_positions", "joint_velocities", "joint_torques")),
-    "imu": (lambda snap, **frames: imu(snap, **frames),
-            ("base_quaternion_wxyz", "base_angular_velocity_body", "base_linear_acceleration_body")),
-    "gait_state": (lambda snap: gait_state(snap), ("swing_phase", "stance_phase", "foot_normal_force_n")),
+    "odometry": (odometry, ("base_position_world", "base_quaternion_wxyz", "base_linear_velocity_body",
+                            "base_angular_velocity_body")),
+    "joint_state": (joint_state, ("joint_positions", "joint_velocities", "joint_torques")),
+    "imu": (imu, ("base_quaternion_wxyz", "base_angular_velocity_body", "base_linear_acceleration_body")),
+    "gait_state": (gait_state, ("swing_phase", "stance_phase", "foot_normal_force_n")),
 }
 
 
@@ -328,10 +325,15 @@ class TickPayload:
     def payload(self, snap: Any) -> bytes:
         """The serialised message of ``snap`` (ValueError for other joint or leg names than the template's,
         or a time no stamp carries)."""
+        return self.payload_stamped(snap, *stamp_parts(snap.time_s))
+
+    def payload_stamped(self, snap: Any, sec: int, nanosec: int) -> bytes:
+        """The same stamped ``(sec, nanosec)``, :func:`stamp_parts` of ``snap.time_s`` computed once by a
+        caller that writes several messages of one tick."""
         if tuple(snap.joint_names) != self._names[0] or tuple(snap.leg_names) != self._names[1]:
             raise ValueError("the snapshot's joint or leg names are not those of the template")
         values = np.concatenate([np.ravel(getattr(snap, f)) for f in self._fields]) if self._fields else ()
-        return self._template.payload(values, *stamp_parts(snap.time_s))
+        return self._template.payload(values, sec, nanosec)
 
 
 def raw_decoder(msg_class: type) -> Callable[[bytes], Any]:

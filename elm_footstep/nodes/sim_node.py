@@ -262,7 +262,8 @@ class SimBridge(Node):
             time.sleep(0.002)
 
     def _publish_state(self, snap: Any) -> None:
-        key = M.stamp_key(M.time_msg(snap.time_s))
+        sec, nsec = M.stamp_parts(snap.time_s)  # every message's stamp, computed once
+        key = sec * 1_000_000_000 + nsec  # (M.stamp_key of that stamp)
         if not self._payloads:  # the state's messages are published as bytes, refilled every tick (M.TickPayload)
             base = {"frame_id": self.p.base_frame}
             odom = {"odom_frame": self.p.odom_frame, "base_frame": self.p.base_frame}
@@ -270,13 +271,13 @@ class SimBridge(Node):
                               (("clock", {}), ("joint_state", base), ("imu", base), ("gait_state", {}),
                                ("odometry", odom))}
         payloads = self._payloads
-        self.pub_clock.publish(payloads["clock"].payload(snap))
-        self.pub_joints.publish(payloads["joint_state"].payload(snap))
-        self.pub_imu.publish(payloads["imu"].payload(snap))
+        self.pub_clock.publish(payloads["clock"].payload_stamped(snap, sec, nsec))
+        self.pub_joints.publish(payloads["joint_state"].payload_stamped(snap, sec, nsec))
+        self.pub_imu.publish(payloads["imu"].payload_stamped(snap, sec, nsec))
         # the state's two halves: gait_state first, odom last; a state is out when its last half is,
         # and its round trip is timed from there (the policy node pairs the halves in either order)
-        self.pub_gait.publish(payloads["gait_state"].payload(snap))
-        odom_bytes = payloads["odometry"].payload(snap)
+        self.pub_gait.publish(payloads["gait_state"].payload_stamped(snap, sec, nsec))
+        odom_bytes = payloads["odometry"].payload_stamped(snap, sec, nsec)
         timed = snap.time_s >= self.p.round_trip_from_s  # before: a warm-up, not timed
         with self.lock:  # entered before the publication, so that no answer can come before it
             self.live.state_published(key)  # the footholds that answer it are taken

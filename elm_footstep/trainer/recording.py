@@ -102,15 +102,17 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
     twist.linear.x, twist.linear.y, twist.angular.z = (float(v) for v in case.command)
     ticks = 0
     # each tick's messages as the bag's own encoding of messages.odometry(snap) etc., refilled in place
-    # (M.TickPayload): the templates are made at the first tick, from its snapshot, in the topics' order
-    payloads: list[tuple[str, Any]] = []
+    # (M.TickPayload, M.FootholdsPayload): the templates are made at the first tick, from its snapshot, and
+    # their topics declared in the order they are written
+    state: list[tuple[str, Any]] = []
+    feet: list[tuple[str, Any, np.ndarray]] = []
 
-    def templates(snap: TickState) -> list[tuple[str, Any]]:
-        made = [(topic, M.TickPayload(kind, snap)) for topic, kind in _STATE_TOPICS]
-        made += [(topic, M.FootholdsPayload()) for topic in (TOPIC_FOOTHOLDS, TOPIC_IP_FOOTHOLDS)]
-        for topic, payload in made:
+    def make_templates(snap: TickState) -> None:
+        state.extend((topic, M.TickPayload(kind, snap)) for topic, kind in _STATE_TOPICS)
+        feet.extend((topic, M.FootholdsPayload(), xy_of) for topic, xy_of in
+                    ((TOPIC_FOOTHOLDS, xy), (TOPIC_IP_FOOTHOLDS, xy_ip)))
+        for topic, payload, *_ in state + feet:
             bag.add_topic(topic, payload.type_name)
-        return made
 
     def write_tick(tick: int, failure: str | None) -> None:
         nonlocal ticks
@@ -119,13 +121,14 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
         for leg in range(4):
             xy[leg] = policy.foothold(st, leg)
             xy_ip[leg] = ip_rule.foothold(st, leg)
-        if not payloads:
-            payloads.extend(templates(snap))
-        stamp = _ns(snap.time_s)
-        for topic, payload in payloads[:-2]:
-            bag.write_serialized(topic, payload.payload(snap), stamp)
-        for (topic, payload), feet in zip(payloads[-2:], (xy, xy_ip)):
-            bag.write_serialized(topic, payload.payload(feet, snap.time_s), stamp)
+        if not state:
+            make_templates(snap)
+        sec, nsec = M.stamp_parts(snap.time_s)  # the messages' stamp, once a tick
+        stamp = _ns(snap.time_s)  # the bag's receive time
+        for topic, payload in state:
+            bag.write_serialized(topic, payload.payload_stamped(snap, sec, nsec), stamp)
+        for topic, payload, xy_of in feet:
+            bag.write_serialized(topic, payload.payload_stamped(xy_of, sec, nsec), stamp)
         ticks += 1
         nxt = tick + 1
         if failure is None and nxt % cmd_every == 0 and nxt < n_ticks:  # the command of the next tick

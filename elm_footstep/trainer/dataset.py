@@ -180,11 +180,15 @@ def averaged_targets(X: np.ndarray, a: np.ndarray, keep: np.ndarray) -> np.ndarr
     every tuple whose nearest kept state (Mahalanobis) it is: every tuple lies within the threshold of one,
     so this is a local average over the neighbourhood a kept state stands for, which smooths the
     optimiser's per-case noise instead of keeping one draw of it (``sparsify_average`` of a preset)."""
+    return _neighbourhood_means(_whitened(X), a, keep)
+
+
+def _neighbourhood_means(Z: np.ndarray, a: np.ndarray, keep: np.ndarray) -> np.ndarray:
+    """:func:`averaged_targets` of the whitened states ``Z``."""
     from scipy.spatial import cKDTree
 
     if keep.size == 0:
         return a[keep]
-    Z = _whitened(X)
     _, nearest = cKDTree(Z[keep]).query(Z, k=1)
     sums = np.zeros((keep.size, a.shape[1]))
     np.add.at(sums, nearest, a)
@@ -194,14 +198,18 @@ def averaged_targets(X: np.ndarray, a: np.ndarray, keep: np.ndarray) -> np.ndarr
 
 def sparsify(X: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
     """Indices of the tuples kept by greedy Mahalanobis sparsification (see the module docstring)."""
+    return _sparsify_whitened(_whitened(X) if X.shape[0] else X, threshold, chunk)
+
+
+def _sparsify_whitened(Z: np.ndarray, threshold: float, chunk: int = 2048) -> np.ndarray:
+    """:func:`sparsify` of the whitened states ``Z`` (the Mahalanobis distance is Euclidean there)."""
     from scipy.spatial import cKDTree
 
     if not (threshold > 0 and math.isfinite(threshold)):
         raise ValueError(f"sparsification threshold must be positive, got {threshold}")
-    n = X.shape[0]
+    n = Z.shape[0]
     if n == 0:
         return np.zeros(0, dtype=np.int64)
-    Z = _whitened(X)
     # the kept states: kept_z[:n_tree] in one k-d tree, the ones kept since in a small second tree rebuilt per
     # chunk; the big tree is rebuilt when the recent ones reach an eighth of it (a few rebuilds in all). A
     # state is checked against both: the same answers as one tree of every kept state.
@@ -381,8 +389,9 @@ def build_dataset(bags: Iterable[str | os.PathLike[str]], threshold: float, test
         return (np.vstack([tuples[b].X for b in names]), np.vstack([tuples[b].targets(target) for b in names]))
     X_tr, a_tr = stack(train)
     X_te, a_te = stack(test)
-    keep = sparsify(X_tr, threshold)
-    a_kept = averaged_targets(X_tr, a_tr, keep) if average_targets else a_tr[keep]
+    Z_tr = _whitened(X_tr) if len(X_tr) else X_tr  # once, for the sparsification and the averages
+    keep = _sparsify_whitened(Z_tr, threshold)
+    a_kept = _neighbourhood_means(Z_tr, a_tr, keep) if average_targets else a_tr[keep]
     logger.info("dataset: %d bags (%d damaged, %d skipped), %d training tuples -> %d after sparsification (threshold %.3g), "
                 "%d test tuples from %d held-out bags", len(usable), len(damaged), len(skipped), len(X_tr), keep.size, threshold,
                 len(X_te), len(test))

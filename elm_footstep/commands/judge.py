@@ -14,8 +14,8 @@ What is run (``--seed``: use an evaluation seed, one nothing was chosen on):
 - ``null:BASE:MODEL`` at that base (the IP rule for ``ip_correction``; not for a model of footholds,
   ``target: foothold``, which has no corrections to draw: the row says so).
 
-``--disturbance ball``, ``--directions all`` and ``--physics`` are ``evaluate``'s; the undisturbed half runs on
-the same physics.
+``--disturbance ball`` (with ``--ball-speed``), ``--directions all`` and ``--physics`` are ``evaluate``'s; the
+undisturbed half runs on the same physics.
 
 A judged policy with the velocity trim (``trim:GAIN:MODEL``, as the node runs the shipped models) has every
 other policy run with the same trim, so that the comparison is of the policies as they run; ``--trim GAIN``
@@ -54,6 +54,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "pushes, all for the ball)")
     parser.add_argument("--disturbance", choices=("push", "ball"), default="push",
                         help="push: the impulse protocol; ball: the 4 kg ball, as evaluate --disturbance (default push)")
+    parser.add_argument("--ball-speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help="with --disturbance ball: the ball's speed range, m/s, as evaluate --ball-speed (default: "
+                             "the protocol's, 4 7)")
     parser.add_argument("--physics", default="nominal",
                         help="physics set-up of the push cases and the undisturbed ones, as evaluate --physics takes "
                              "it (default nominal)")
@@ -257,8 +260,13 @@ def run(args: argparse.Namespace) -> int:
         if scale is None:
             scale = float(load_robot_spec(team.robot).protocol.get("impulse_scale", 3.0))
         args.directions = args.directions or ("all" if args.disturbance == "ball" else "half")
+        ball = {}
+        if args.ball_speed is not None:
+            if args.disturbance != "ball":
+                raise ValueError("--ball-speed is for --disturbance ball")
+            ball["ball_speed_range_mps"] = tuple(args.ball_speed)
         protocol = protocol_for(team.robot, impulse_scale=scale, directions=args.directions,
-                                disturbance=args.disturbance)
+                                disturbance=args.disturbance, **ball)
     except (ValueError, OSError) as exc:  # ModelFileError, RobotSpecError
         print(f"judge: {exc}")
         return 2
@@ -276,6 +284,8 @@ def run(args: argparse.Namespace) -> int:
         order[role] = k
     f: dict[str, Any] = {"policy": team.policy, "robot": team.robot, "seed": args.seed, "physics": args.physics,
                          "impulse_scale": scale, "directions": args.directions, "disturbance": args.disturbance,
+                         "ball_speed_low_mps": protocol.ball_speed_range_mps[0],
+                         "ball_speed_high_mps": protocol.ball_speed_range_mps[1],
                          "model": str(team.model),
                          "target": team.target, **mine.figures, **compare_baselines(mine.rows, runs)}
     for role, k in order.items():
@@ -291,7 +301,8 @@ def run(args: argparse.Namespace) -> int:
     f["wall_s"] = time.perf_counter() - t0
     names = [("the judged policy", team.policy)] + [(role, name) for role, name in roles]
     what = (f"push cases of seed {args.seed} ({team.robot}, impulses ×{scale:g}" if args.disturbance == "push" else
-            f"ball cases of seed {args.seed} ({team.robot}, the 4 kg ball")
+            f"ball cases of seed {args.seed} ({team.robot}, the 4 kg ball at "
+            f"{protocol.ball_speed_range_mps[0]:g}-{protocol.ball_speed_range_mps[1]:g} m/s")
     head = (f"# Verdict: {team.policy}\n\n{args.impulses} {what}, directions {args.directions}, physics "
             f"{args.physics}); undisturbed: `bench trot` "
             f"({args.trot_duration:g} s a case, up to {args.max_speed:g} m/s, the same physics). Policies:\n\n"

@@ -141,11 +141,13 @@ def test_a_judgement_under_the_ball(tmp_path, monkeypatch):
     monkeypatch.setattr(null_model, "POOL_PROTOCOL", ProtocolParameters(warmup_s=0.6, duration_s=0.4, impulse_scale=3))
     js = tmp_path / "ball.json"
     assert main(["judge", "--policy", str(_linear_model(tmp_path)), "--seed", "5", "--impulses", "3", "--disturbance",
-                 "ball", "--trot-duration", "1.5", "--trot-settle", "1", "--out", str(tmp_path / "o"),
-                 "--json", str(js)]) == 0
+                 "ball", "--ball-speed", "9", "12", "--trot-duration", "1.5", "--trot-settle", "1",
+                 "--out", str(tmp_path / "o"), "--json", str(js)]) == 0
     f = json.loads(js.read_text())
     assert (f["disturbance"], f["directions"], f["n"]) == ("ball", "all", 3) and "ball_hits" in f
-    assert "failures under the ball" in (tmp_path / "o" / "verdict.md").read_text()
+    assert (f["ball_speed_low_mps"], f["ball_speed_high_mps"]) == (9.0, 12.0)
+    text = (tmp_path / "o" / "verdict.md").read_text()
+    assert "failures under the ball" in text and "the 4 kg ball at 9-12 m/s" in text
 
 
 def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
@@ -157,6 +159,11 @@ def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
     assert "unknown physics set-up 'moon'" in capsys.readouterr().out
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--physics", "timestep=0.0007", "--out", str(tmp_path)]) == 2
     assert "whole number of physics steps" in capsys.readouterr().out
+    assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--ball-speed", "9", "12", "--out", str(tmp_path)]) == 2
+    assert "--ball-speed is for --disturbance ball" in capsys.readouterr().out
+    assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--disturbance", "ball", "--ball-speed", "12", "9",
+                 "--out", str(tmp_path)]) == 2
+    assert "ball_speed_range_mps must be a finite (low, high) pair" in capsys.readouterr().out
     with pytest.raises(SystemExit, match="whole number of physics steps"):  # evaluate takes the same set-ups
         main(["evaluate", "--impulses", "2", "--physics", "timestep=0.0007", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())

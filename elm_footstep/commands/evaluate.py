@@ -62,8 +62,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "thrown at the torso at a random gait phase after the warm-up, the command drawn as for "
                              f"a push (default {d.disturbance})")
     low, high = d.ball_speed_range_mps
-    parser.add_argument("--ball-speed", type=float, nargs=2, default=(low, high), metavar=("LOW", "HIGH"),
-                        help=f"ball speed range, m/s (default {low:g} {high:g})")
+    parser.add_argument("--ball-speed", type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
+                        help=f"with --disturbance ball: the ball's speed range, m/s (default: the robot's protocol; "
+                             f"StarlETH's {low:g} {high:g})")
     add_robot_argument(parser)
     parser.add_argument("--physics", default="nominal",
                         help="physics set-up: nominal, perturbed (step 1.25 ms, friction 0.65, softer "
@@ -128,10 +129,12 @@ def run(args: argparse.Namespace) -> int:
         config.physics.check_timestep(config.controller.control_period_s)
         given = {name: tuple(value) if isinstance(value, list) else value for name, value in (
             ("vx_range_mps", args.vx_range), ("wz_range_radps", args.wz_range), ("ix_range_nsec", args.ix_range),
-            ("iy_range_nsec", args.iy_range), ("impulse_scale", args.impulse_scale)) if value is not None}
+            ("iy_range_nsec", args.iy_range), ("impulse_scale", args.impulse_scale),
+            ("ball_speed_range_mps", args.ball_speed)) if value is not None}
+        if args.ball_speed is not None and args.disturbance != "ball":
+            raise ValueError("--ball-speed is for --disturbance ball")
         protocol = protocol_for(args.robot, impulse_duration_s=args.impulse_duration, duration_s=args.duration,
-                                directions=directions, disturbance=args.disturbance,
-                                ball_speed_range_mps=tuple(args.ball_speed), **given)
+                                directions=directions, disturbance=args.disturbance, **given)
     except ValueError as exc:  # RobotSpecError included
         raise SystemExit(f"evaluate: {exc}") from None
 

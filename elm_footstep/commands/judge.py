@@ -282,10 +282,9 @@ def run(args: argparse.Namespace) -> int:
         write_cases_csv(result.rows, out / f"{role}_cases.csv")
         runs.append((name, result.rows))
         order[role] = k
-    f: dict[str, Any] = {"policy": team.policy, "robot": team.robot, "seed": args.seed, "physics": args.physics,
+    f: dict[str, Any] = {**protocol.figures(),  # the protocol's parameters, as evaluate writes them
+                         "policy": team.policy, "robot": team.robot, "seed": args.seed, "physics": args.physics,
                          "impulse_scale": scale, "directions": args.directions, "disturbance": args.disturbance,
-                         "ball_speed_low_mps": protocol.ball_speed_range_mps[0],
-                         "ball_speed_high_mps": protocol.ball_speed_range_mps[1],
                          "model": str(team.model),
                          "target": team.target, **mine.figures, **compare_baselines(mine.rows, runs)}
     for role, k in order.items():

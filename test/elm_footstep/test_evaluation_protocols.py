@@ -216,6 +216,9 @@ def test_evaluate_command_throws_the_ball(tmp_path):
         assert math.hypot(r["ix"], r["iy"]) == pytest.approx(4.0 * r["ball_speed_mps"])  # its momentum at the throw
         assert r["ball_delivered_nsec"] == pytest.approx(math.hypot(r["ball_delivered_x_nsec"], r["ball_delivered_y_nsec"]))
     assert (tmp_path / "out" / "fig5.png").is_file()
+    with pytest.raises(SystemExit, match="--ball-speed is for --disturbance ball"):  # pushes have no ball speed
+        main(["evaluate", "--ball-speed", "5", "6", "--impulses", "2", "--out", str(tmp_path / "push")])
+    assert not (tmp_path / "push").exists()
 
 
 def test_the_simulation_passes_the_cases_run_seed_through_wrappers():

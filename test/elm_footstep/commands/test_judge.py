@@ -145,7 +145,7 @@ def test_a_judgement_under_the_ball(tmp_path, monkeypatch):
                  "--out", str(tmp_path / "o"), "--json", str(js)]) == 0
     f = json.loads(js.read_text())
     assert (f["disturbance"], f["directions"], f["n"]) == ("ball", "all", 3) and "ball_hits" in f
-    assert (f["ball_speed_low_mps"], f["ball_speed_high_mps"]) == (9.0, 12.0)
+    assert (f["ball_speed_range_mps_low"], f["ball_speed_range_mps_high"]) == (9.0, 12.0)  # as evaluate writes it
     text = (tmp_path / "o" / "verdict.md").read_text()
     assert "failures under the ball" in text and "the 4 kg ball at 9-12 m/s" in text
 

@@ -243,6 +243,11 @@
         n_sigmoid: 8000
         n_kernels: 500
         eval_cases: 0
+        # while undisturbed the shipped policy walks with the base rule without its fore / hind offsets (they
+        # cost walking, not pushes), handing over to the model as a push raises the velocity error from 0.35
+        # to 0.7 m/s (undisturbed walking stays below 0.31 m/s up to 1.0 m/s): docs/robots.md
+        quiet_rule: ip-stance:0.1:0:0:0.8:0.79
+        quiet_gate_mps: [0.35, 0.7]
       # the paper's setting around the plain IP rule (undisturbed, the IP rule's footholds), with optima a
       # state -> foothold map can learn: each candidate costed on the case and 3 copies with the impulse
       # +-5 % and its onset +-5 ms (robust_variants; bench optimise on 12 cases of seed 31: repeatability

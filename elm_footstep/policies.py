@@ -90,9 +90,18 @@ def _gated(args: list[str]) -> FootholdPolicy:
     if not 0 <= low < high:
         raise ValueError("0 <= LOW_MPS < HIGH_MPS")
     inner = ":".join(args[2:])
-    if inner.split(":", 1)[0].lower() == "gated":
+    if inner.split(":", 1)[0].lower() in ("gated", "gated-stance"):
         raise ValueError("a gate around a gate")
     return DisturbanceGatedPolicy(make_policy(inner), low, high)
+
+
+def _gated_stance(args: list[str]) -> FootholdPolicy:
+    # gated-stance:LOW:HIGH:OUTWARD:FRONT:HIND:GAIN_X:GAIN_Y:POLICY -- the quiet rule's five numbers, then POLICY
+    if len(args) < 8:
+        raise ValueError(f"{len(args)} arguments")
+    quiet = stance_rule(*_numbers(args[2:7], (5,)))
+    gate = _gated(args[:2] + args[7:])
+    return DisturbanceGatedPolicy(gate.base, gate.low_mps, gate.high_mps, quiet=quiet)
 
 
 def _trim(args: list[str]) -> FootholdPolicy:
@@ -181,6 +190,11 @@ FAMILIES: tuple[Family, ...] = (
            "the IP rule's to POLICY's as the velocity error the IP rule feeds back grows from LOW_MPS to HIGH_MPS "
            "(sim_bridge.DisturbanceGatedPolicy; undisturbed trotting stays below 0.23 m/s over bench trot's "
            "commands)", _gated),
+    Family("gated-stance", "gated-stance:LOW_MPS:HIGH_MPS:OUTWARD_M:FORWARD_FRONT_M:FORWARD_HIND_M:GAIN_X:GAIN_Y:POLICY",
+           "gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:config/models/go1_footholds.slfn",
+           "as gated, with the ip-stance rule of those five numbers instead of the IP rule where the robot is not "
+           "disturbed: e.g. a learned policy that steps with its base rule's fore / hind offsets only when pushed",
+           _gated_stance),
     Family("trim", "trim:GAIN:POLICY or trim:GAIN:LATERAL_GAIN:POLICY or "
            "trim:GAIN:LATERAL_GAIN:ERROR_LIMIT_MPS:LIMIT_M:POLICY", "trim:0.1:ip-base:medium_tuned",
            "any other policy with integral action on the torso's velocity error: its footholds moved forward by GAIN "
@@ -298,9 +312,46 @@ def preset_base_name(preset) -> str:
 SHIPPED_TRIM_GAIN = 0.1
 
 
-def shipped_policy_name(model_path: str | os.PathLike[str]) -> str:
-    """The policy a shipped model file runs as by default: the model with the velocity trim."""
-    return f"trim:{SHIPPED_TRIM_GAIN!r}:{model_path}"
+def gated_stance_name(low_mps: float, high_mps: float, quiet: Iterable[float], policy: str) -> str:
+    """The ``gated-stance`` name of ``policy`` handed over to from the stance rule of the numbers ``quiet``
+    (STANCE_RULE_PARAMETERS order) as the velocity error grows from ``low_mps`` to ``high_mps``."""
+    return f"gated-stance:{float(low_mps)!r}:{float(high_mps)!r}:{stance_name(quiet)[len('ip-stance:'):]}:{policy}"
+
+
+def card_quiet_gate(card: dict) -> tuple[tuple[float, float], list[float]] | None:
+    """A model card's quiet rule and gate, ((low, high) m/s, the rule's five numbers), or None where the card
+    names none: ``quiet_rule`` (an ``ip-stance`` name: the rule the robot walks with while undisturbed) and
+    ``quiet_gate_mps`` ("LOW HIGH": the velocity error over which it hands over to the model). ValueError for
+    a card whose entries cannot be read."""
+    rule = str(card.get("quiet_rule") or "").strip()
+    if not rule:
+        return None
+    head, *numbers = rule.split(":")
+    gate = str(card.get("quiet_gate_mps") or "").split()
+    try:
+        if head.lower() != "ip-stance":
+            raise ValueError(f"quiet_rule must be an ip-stance rule, got {rule!r}")
+        values = _numbers(numbers, (len(STANCE_RULE_PARAMETERS),))
+        low, high = _numbers(gate, (2,))
+        if not 0.0 <= low < high:
+            raise ValueError(f"quiet_gate_mps must be 'LOW HIGH' with 0 <= LOW < HIGH, got {card.get('quiet_gate_mps')!r}")
+    except ValueError as exc:
+        raise ValueError(f"the card's quiet rule: {exc}") from None
+    return (low, high), values
+
+
+def shipped_policy_name(model_path: str | os.PathLike[str], card: dict | None = None) -> str:
+    """The policy a shipped model file runs as by default: the model with the velocity trim and, where its
+    card names a quiet rule (:func:`card_quiet_gate`), behind that gate (``gated-stance``). ``card``: the
+    model's (default: read from the file)."""
+    if card is None:
+        card = load_model(model_path).card
+    inner = str(model_path)
+    quiet = card_quiet_gate(card)
+    if quiet is not None:
+        (low, high), numbers = quiet
+        inner = gated_stance_name(low, high, numbers, inner)
+    return f"trim:{SHIPPED_TRIM_GAIN!r}:{inner}"
 
 
 def trained_robot(policy: FootholdPolicy) -> str | None:

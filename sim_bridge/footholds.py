@@ -399,24 +399,28 @@ class StanceOffsetPolicy(FootholdPolicy):
 
 
 class DisturbanceGatedPolicy(FootholdPolicy):
-    """``policy`` where the robot is disturbed, the IP rule where it is not, blended in between:
+    """``policy`` where the robot is disturbed, a quiet rule (default: the IP rule) where it is not, blended in
+    between:
 
-        a = a_IP + g (a_policy - a_IP),   g = clip((e - low_mps) / (high_mps - low_mps), 0, 1)
+        a = a_quiet + g (a_policy - a_quiet),   g = clip((e - low_mps) / (high_mps - low_mps), 0, 1)
 
     with e = |v_ref - v*| the horizontal velocity error the IP rule feeds back (v_ref = (v_hip + v_base)/2
     of the swing leg, v* the command; heading frame; :meth:`disturbance_mps`). Undisturbed trotting keeps e
-    small (20 s runs: below 0.23 m/s over ``bench trot``'s commands, v_x up to 0.8 m/s straight and 0.3 m/s
-    turning at +-0.5 rad/s; 0.31 m/s at v_x 0.6 m/s turning at 0.5 rad/s), so with ``low_mps`` above that
-    the footholds are the IP rule's, bit for bit; a push that leaves e above
-    ``high_mps`` gets ``policy``'s. ``ip`` is the rule it falls back to (default: the onboard controller's
-    IP rule)."""
+    small (StarlETH, 20 s runs: below 0.23 m/s over ``bench trot``'s commands, v_x up to 0.8 m/s straight and
+    0.3 m/s turning at +-0.5 rad/s; 0.31 m/s at v_x 0.6 m/s turning at 0.5 rad/s; Go1: below 0.31 m/s up to
+    1.0 m/s), so with ``low_mps`` above that the footholds are the quiet rule's, bit for bit; a push that
+    leaves e above ``high_mps`` gets ``policy``'s. ``quiet`` is the rule of the undisturbed robot (default:
+    the onboard controller's IP rule; e.g. a stance rule that walks cheaper than ``policy``'s base)."""
 
     def __init__(self, policy: FootholdPolicy, low_mps: float, high_mps: float,
-                 ip: InvertedPendulumPolicy | None = None) -> None:
+                 quiet: FootholdPolicy | None = None) -> None:
         if not (math.isfinite(low_mps) and math.isfinite(high_mps) and 0.0 <= low_mps < high_mps):
             raise ValueError(f"the gate needs 0 <= low_mps < high_mps, got {low_mps!r}, {high_mps!r}")
         self.base = policy
-        self.ip = ip if ip is not None else InvertedPendulumPolicy()
+        self.quiet = quiet if quiet is not None else InvertedPendulumPolicy()
+        # the IP rule itself is asked with the inputs the gate reads anyway; any other rule as the controller asks
+        self._quiet_rule = self.quiet.rule if type(self.quiet) is InvertedPendulumPolicy else None
+        self._quiet_xy = foothold_xy_caller(self.quiet)
         self.low_mps = float(low_mps)
         self.high_mps = float(high_mps)
         self._base_xy = None
@@ -424,11 +428,11 @@ class DisturbanceGatedPolicy(FootholdPolicy):
 
     def reset(self) -> None:
         self.base.reset()
-        self.ip.reset()
+        self.quiet.reset()
 
     def start_run(self, run_seed: tuple[int, ...]) -> None:
         self.base.start_run(run_seed)
-        self.ip.start_run(run_seed)
+        self.quiet.start_run(run_seed)
 
     @staticmethod
     def disturbance_mps(state: FootholdState, leg: int) -> float:
@@ -452,8 +456,9 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         return np.array(self.foothold_xy(state, leg))
 
     def foothold_xy(self, state: FootholdState, leg: int) -> tuple[float, float]:
-        inputs = InvertedPendulumPolicy.inputs(state, leg)  # read once: the IP rule's and the gate's
-        ix, iy = self.ip.rule(state, *inputs)
+        inputs = InvertedPendulumPolicy.inputs(state, leg)  # read once: the gate's (and the IP rule's)
+        rule = self._quiet_rule
+        ix, iy = rule(state, *inputs) if rule is not None else self._quiet_xy(state, leg)
         g = self._gate(self._error(state, *inputs))
         if g <= 0.0:
             return ix, iy

@@ -27,6 +27,8 @@
     <entry key="pool_linear_sigmoid">12 linear + 8000 sigmoid</entry>
     <entry key="base_policy">the IP rule with k_fb 0.8 forward and 0.79 lateral with every foothold 0.1 m outward and 0.012 m (fore legs) and -0.035 m (hind legs) forward</entry>
     <entry key="robot">go1</entry>
+    <entry key="quiet_rule">ip-stance:0.1:0:0:0.8:0.79</entry>
+    <entry key="quiet_gate_mps">0.35 0.7</entry>
   </card>
   <inputs>
     <input name="base_vx_body_mps" unit="m/s" mean="0.2926927" scale="0.58076125"/>

@@ -68,7 +68,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default="out/demo", help="output folder (default out/demo; replaced)")
     parser.add_argument("--script", choices=sorted(SCRIPTS), default="full", help="command/disturbance script")
     parser.add_argument("--model", default="", help="the policy node's model parameter: any policy name 'evaluate --policy' takes, e.g. "
-                             "ip-base:medium_tuned, or a model file (default: the robot's shipped model with the velocity trim, trim:0.1:MODEL)")
+                             "ip-base:medium_tuned, or a model file (default: the robot's shipped model as its card runs it, "
+                             "elm_footstep.policies.shipped_policy_name: trim:0.1:MODEL, Go1's behind its quiet rule)")
     from elm_footstep.robot_option import add_robot_argument
 
     add_robot_argument(parser)

@@ -107,15 +107,38 @@ def model_part(name: str) -> Path:
 
 def trim_prefix(name: str) -> str:
     """``trim:GAIN:...:`` when ``name`` is a model file with the velocity trim (``trim`` and numbers only
-    before the model), else ''."""
+    before the model, or before a gate of the model: :func:`gate_prefix`), else ''."""
     parts = name.strip().split(":")
     if len(parts) < 3 or parts[0].lower() != "trim":
         return ""
+    n = 1
+    while n < len(parts) - 1 and _number(parts[n]):
+        n += 1
+    if n == 1 or (n < len(parts) - 1 and not gate_prefix(":".join(parts[n:]))):
+        return ""  # a trim around another wrapper (an offset, ...): the other policies run as named
+    return ":".join(parts[:n]) + ":"
+
+
+def gate_prefix(name: str) -> str:
+    """``gated:LOW:HIGH:`` or ``gated-stance:LOW:HIGH:<five numbers>:`` when ``name`` (after its trim, if any)
+    is a model file behind a disturbance gate, else ''."""
+    parts = name.strip().split(":")
+    if parts and parts[0].lower() == "trim":
+        t = trim_prefix(name)
+        return gate_prefix(name.strip()[len(t):]) if t else ""
+    counts = {"gated": 2, "gated-stance": 7}
+    n = counts.get(parts[0].lower()) if parts else None
+    if n is None or len(parts) != n + 2 or not all(_number(v) for v in parts[1:n + 1]):
+        return ""
+    return ":".join(parts[:n + 1]) + ":"
+
+
+def _number(text: str) -> bool:
     try:
-        [float(v) for v in parts[1:-1]]
+        float(text)
     except ValueError:
-        return ""  # a trim around another wrapper (an offset, a gate): the other policies run as named
-    return ":".join(parts[:-1]) + ":"
+        return False
+    return True
 
 
 def lineup(policy: str, best_rule: str | None = None, trim: float | None = None, robot: str | None = None) -> Lineup:
@@ -149,11 +172,14 @@ def lineup(policy: str, best_rule: str | None = None, trim: float | None = None,
         if prefix:
             raise ValueError(f"{policy!r} has a trim already ({prefix!r}): leave --trim out, the other policies get it")
         prefix, policy = f"trim:{trim!r}:", f"trim:{trim!r}:{policy}"
-    wrap = lambda n: prefix + n  # noqa: E731 - the judged policy's trim, on every other policy
+    # the judged policy's trim on every other policy, and its gate (a quiet rule where the robot is not
+    # disturbed) on the rules it hands over to: the best rule, its own base and the null at that base
+    gate = gate_prefix(policy)
+    wrap = lambda n: prefix + gate + n  # noqa: E731
     null = None if base is None else wrap(f"null:{base}:{path}")
     if null is not None:
         make_policy(null)
-    return Lineup(policy=policy, ip=wrap("ip"), best=wrap(best_rule),
+    return Lineup(policy=policy, ip=prefix + "ip", best=wrap(best_rule),
                   base=None if base in (None, "ip", best_rule) else wrap(base), null=null, model=path, target=target,
                   robot=robot)
 

@@ -3,7 +3,8 @@
 Runs the foothold policy named by parameter ``model``: an SLFN model file, or any policy name that
 ``elm-footstep evaluate --policy`` accepts (``ip`` = the inverted-pendulum rule, ``ip-base:PRESET``,
 ``ip-stance:...``, ``ip-random:SIGMA_M``, ...) through the same interface; empty = the robot's shipped model
-with the velocity trim (``trim:0.1:MODEL``, ``elm_footstep.policies.shipped_policy_name``) when the package has one. It answers every state of the sim bridge (``odom`` + ``gait_state`` with
+as its card runs it when the package has one (``elm_footstep.policies.shipped_policy_name``: the velocity trim,
+``trim:0.1:MODEL``, and where the card names a quiet rule, as Go1's does, behind that gate: ``gated-stance``). It answers every state of the sim bridge (``odom`` + ``gait_state`` with
 the same stamp, and the latest ``cmd_vel``) with a ``footholds`` PoseArray stamped like that state
 (leg order LF, RF, LH, RH; positions relative to each hip in the heading frame, see
 ``elm_footstep.messages``) and ``footholds/markers``. The state
@@ -32,7 +33,8 @@ from elm_footstep.nodes.common import AT_LEAST_0, AT_LEAST_1, EXECUTOR_PARAM, No
 PARAMS = (
     Param("model", "", "foothold policy: an SLFN model file (.xml or .slfn) or a policy name of 'elm-footstep "
                        "evaluate --policy' ('ip' = the inverted-pendulum rule, ip-base:PRESET, ip-stance:..., "
-                       "ip-random:SIGMA_M, ...); empty = the shipped model with the velocity trim (trim:0.1:MODEL) if any, else the IP rule"),
+                       "ip-random:SIGMA_M, ...); empty = the shipped model as its card runs it (the velocity trim, trim:0.1:MODEL; Go1's behind its quiet rule, "
+                       "gated-stance) if any, else the IP rule"),
     Param("robot", "", "the robot whose states arrive: a shipped one (starleth, go1) or a robot folder's path ('' = "
                        "the model card's robot; StarlETH for a rule)"),
     Param("cmd_vel_stamped", False, "subscribe cmd_vel as geometry_msgs/TwistStamped instead of Twist"),
@@ -205,8 +207,9 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
         shipped = shipped_model(_robot_name(robot))
         if shipped is None:
             return InvertedPendulumPolicy(), "the inverted-pendulum rule (no model ships for this robot)"
-        name = shipped_policy_name(shipped)
     try:
+        if shipped is not None:
+            name = shipped_policy_name(shipped)
         policy = make_policy(name)
     except ModelFileError as exc:
         raise StartupError(f"parameter 'model': cannot load the foothold model: {exc}") from None
@@ -215,7 +218,8 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
     except OSError as exc:  # a name the file system refuses to look up (too long, ...)
         raise StartupError(f"parameter 'model': {name!r}: {exc.strerror or exc}") from None
     if shipped is not None:
-        return policy, f"SLFN model {shipped} with the velocity trim ({name})"
+        gate = " and its card's quiet rule while undisturbed" if ":gated-stance:" in name else ""
+        return policy, f"SLFN model {shipped} with the velocity trim{gate} ({name})"
     if isinstance(policy, SLFNFootholdPolicy):
         return policy, f"SLFN model {name}"
     if name.lower() == "ip":

@@ -143,7 +143,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     card = {"campaign": f"{root} (preset {preset.name}, seed {seed}, {camp.n_cases} cases)"
                         + "".join(f" + bags of {Path(d)}" for d in extra_campaigns),
             "command": command, "pool_linear_sigmoid": f"12 linear + {preset.n_sigmoid} sigmoid",
-            "base_policy": base, "robot": preset.robot}
+            "base_policy": base, "robot": preset.robot, **preset.quiet_card()}
     fit = fit_model(data, preset, root, seed, card_extra=card)
     summary.update({"fit_s": fit.fit_s, "test_rmse_mm": fit.test_rmse_mm, "test_mean_error_mm": fit.test_mean_error_mm,
                     "train_rmse_mm": fit.train_rmse_mm, "model_kernels": fit.n_kernels,

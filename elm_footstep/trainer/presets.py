@@ -24,7 +24,7 @@ PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "mediu
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "sparsify_average", "test_fraction", "use_failed_cases", "target",
-                        "n_sigmoid", "n_kernels", "sigmoid_gain", "eval_cases"})
+                        "n_sigmoid", "n_kernels", "sigmoid_gain", "eval_cases", "quiet_rule", "quiet_gate_mps"})
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,11 @@ class TrainerPreset:
     #: it back -- the fore / hind forward offsets are no function of the 12 features, fore and hind legs
     #: sharing one model, so they cannot be learned) or "foothold" (the paper's direct mapping)
     target: str = "ip_correction"
+    #: the rule the model's robot walks with while undisturbed, written into the model card (an ip-stance
+    #: name; "" = none): the shipped policy then hands over from it to the model as the velocity error the
+    #: IP rule feeds back grows over quiet_gate_mps (elm_footstep.policies.shipped_policy_name, gated-stance)
+    quiet_rule: str = ""
+    quiet_gate_mps: tuple[float, float] = (0.35, 0.7)
     test_fraction: float = 0.2  # whole bags held out for the test set
     # ---- OP-ELM
     n_sigmoid: int = 30000
@@ -164,8 +169,21 @@ class TrainerPreset:
 
         if self.target not in TARGETS:
             raise ValueError(f"preset {self.name!r}: target must be one of {', '.join(TARGETS)}, got {self.target!r}")
+        from elm_footstep.policies import card_quiet_gate
+
+        try:
+            card_quiet_gate(self.quiet_card())
+        except ValueError as exc:
+            raise ValueError(f"preset {self.name!r}: {exc}") from None
         if self.bag_compression not in ("none", "zstd", "lz4"):
             raise ValueError(f"preset {self.name!r}: bag_compression must be none, zstd or lz4")
+
+    def quiet_card(self) -> dict[str, str]:
+        """The model card's quiet-rule entries of this preset (none without a quiet_rule)."""
+        if not self.quiet_rule:
+            return {}
+        low, high = self.quiet_gate_mps
+        return {"quiet_rule": self.quiet_rule, "quiet_gate_mps": f"{float(low)!r} {float(high)!r}"}
 
     def base_rule_numbers(self) -> tuple[float, ...]:
         """The base as the numbers of :func:`sim_bridge.stance_rule` (STANCE_RULE_PARAMETERS order);

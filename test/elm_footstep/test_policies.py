@@ -63,8 +63,46 @@ def test_gated_wraps_any_policy():
         make_policy("gated:0.3:0.6:gated:0.1:0.2:ip")
 
 
+def test_gated_stance_hands_over_from_a_stance_rule(trotting):
+    from sim_bridge import DisturbanceGatedPolicy
+
+    pol = make_policy("gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:ip-base:go1")
+    assert isinstance(pol, DisturbanceGatedPolicy) and (pol.low_mps, pol.high_mps) == (0.35, 0.7)
+    quiet = make_policy("ip-stance:0.1:0:0:0.8:0.79")
+    assert isinstance(pol.quiet, StanceOffsetPolicy)
+    for leg in range(4):  # trotting at 0.4 m/s: no disturbance, the quiet rule's footholds
+        assert pol.foothold_xy(trotting, leg) == quiet.foothold_xy(trotting, leg)
+    with pytest.raises(ValueError, match="a gate around a gate"):
+        make_policy("gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:gated:0.1:0.2:ip")
+
+
+def test_a_shipped_models_policy_is_its_card_s(tmp_path):
+    """The model with the velocity trim, behind its card's quiet-rule gate where the card names one."""
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.policies import card_quiet_gate, gated_stance_name, shipped_policy_name
+
+    starleth, go1 = shipped_model("starleth"), shipped_model("go1")
+    assert shipped_policy_name(starleth) == f"trim:0.1:{starleth}"
+    assert shipped_policy_name(go1) == f"trim:0.1:gated-stance:0.35:0.7:0.1:0.0:0.0:0.8:0.79:{go1}"
+    assert load_preset("go1").quiet_card() == {"quiet_rule": "ip-stance:0.1:0:0:0.8:0.79", "quiet_gate_mps": "0.35 0.7"}
+    name = gated_stance_name(0.3, 0.6, (0.05, 0.01, -0.02, 1.0, 0.9), "ip")
+    pol = make_policy(name)
+    assert name == "gated-stance:0.3:0.6:0.05:0.01:-0.02:1.0:0.9:ip" and pol.quiet.forward_hind_m == -0.02
+    assert card_quiet_gate({"quiet_rule": ""}) is None
+    for card, says in (({"quiet_rule": "ip"}, "must be an ip-stance rule"),
+                       ({"quiet_rule": "ip-stance:0.1:0:0:0.8"}, "4 arguments"),
+                       ({"quiet_rule": "ip-stance:0.1:0:0:0.8:0.79"}, "0 arguments"),
+                       ({"quiet_rule": "ip-stance:0.1:0:0:0.8:0.79", "quiet_gate_mps": "0.7 0.35"}, "LOW < HIGH")):
+        with pytest.raises(ValueError, match=says):
+            card_quiet_gate(card)
+    with pytest.raises(ValueError, match="preset 'go1': the card's quiet rule"):
+        replace(load_preset("go1"), quiet_gate_mps=(0.5, 0.5))
+
+
 @pytest.mark.parametrize("bad, says", [
     ("gated:0.3:ip", "2 arguments"), ("gated:0.6:0.3:ip", "LOW_MPS < HIGH_MPS"),
+    ("gated-stance:0.3:0.6:0.1:0:0:0.8:ip", "7 arguments"), ("gated-stance:0.3:0.6:0.1:0:0:0.8:x:ip", "could not"),
+    ("gated-stance:0.6:0.3:0.1:0:0:0.8:0.8:ip", "LOW_MPS < HIGH_MPS"),
     ("", "a foothold policy name is needed"), ("ip:1.1", "use ip or ip:GAIN:CLAMP_M"),
     ("ip:1.1:0", "clamp must be > 0"), ("ip-stance:0.1:0:0:1", "4 arguments"),
     ("ip-stance:0.9:0:0:1:1", "outward_m"), ("ip-random:x", "could not convert"),

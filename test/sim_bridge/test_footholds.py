@@ -233,6 +233,25 @@ def test_disturbance_gated_policy_blends_from_the_ip_rule_to_its_policy():
     assert Simulation(policy=wide).run(case).cost != plain.cost  # the policy inside does differ
 
 
+def test_a_gate_with_another_quiet_rule_hands_over_from_it():
+    """``quiet``: the rule below the gate, exactly (a stance rule here, asked as the controller asks it);
+    the undisturbed trot is that rule's rollout bit for bit."""
+    from sim_bridge import Case, DisturbanceGatedPolicy, Simulation, StanceOffsetPolicy
+    from sim_bridge.footholds import stance_rule
+
+    st = make_state()  # e = 0.2 m/s for leg 0
+    quiet, wide = stance_rule(0.05, 0.0, 0.0, 0.8, 0.8), StanceOffsetPolicy(0.1, forward_front_m=0.03)
+    for leg in range(4):
+        assert DisturbanceGatedPolicy(wide, 0.25, 0.5, quiet=quiet).foothold_xy(st, leg) == quiet.foothold_xy(st, leg)
+    assert DisturbanceGatedPolicy(wide, 0.0, 0.15, quiet=quiet).foothold_xy(st, 0) == wide.foothold_xy(st, 0)
+    half = DisturbanceGatedPolicy(wide, 0.1, 0.3, quiet=quiet)  # g = 0.5
+    np.testing.assert_allclose(half.foothold(st, 0), 0.5 * (quiet.foothold(st, 0) + wide.foothold(st, 0)), atol=1e-12)
+    case = Case(command=(0.4, 0.0, 0.2), warmup_s=1.0, duration_s=1.5)
+    gated = Simulation(policy=DisturbanceGatedPolicy(wide, 0.35, 0.7, quiet=quiet)).run(case)
+    alone = Simulation(policy=stance_rule(0.05, 0.0, 0.0, 0.8, 0.8)).run(case)
+    assert (gated.cost, gated.failed) == (alone.cost, alone.failed)
+
+
 @pytest.mark.parametrize("policy_of", [
     lambda c: InvertedPendulumPolicy(clamp_m=c),
     lambda c: __import__("sim_bridge.footholds").footholds.StanceOffsetPolicy(0.0, clamp_m=c,

@@ -9,7 +9,7 @@ import pytest
 
 from elm_footstep import null_model
 from elm_footstep.cli import main
-from elm_footstep.commands.judge import lineup, trim_prefix, verdict
+from elm_footstep.commands.judge import gate_prefix, lineup, trim_prefix, verdict
 from elm_footstep.opelm import load_model
 from elm_footstep.protocol import ProtocolParameters
 
@@ -70,6 +70,24 @@ def test_trim_prefix():
     assert trim_prefix("trim:0.1:0:0.1:0.05:m.slfn") == "trim:0.1:0:0.1:0.05:"
     assert trim_prefix("m.slfn") == trim_prefix("offset:0.05:0:0:m.slfn") == ""
     assert trim_prefix("trim:0.1:offset:0.05:0:0:m.slfn") == ""  # a trim around another wrapper
+    gated = "trim:0.1:gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:m.slfn"  # ... except a gate
+    assert (trim_prefix(gated), gate_prefix(gated)) == ("trim:0.1:", "gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:")
+    assert gate_prefix("gated:0.3:0.6:m.slfn") == "gated:0.3:0.6:" and trim_prefix("gated:0.3:0.6:m.slfn") == ""
+    assert gate_prefix("m.slfn") == gate_prefix("trim:0.1:m.slfn") == gate_prefix("gated:0.3:0.6:ip:m.slfn") == ""
+
+
+def test_a_gated_model_is_judged_against_rules_behind_the_same_gate():
+    """Go1's shipped policy: the best rule and the null run behind its gate, the IP rule with its trim only."""
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.policies import shipped_policy_name
+
+    go1 = shipped_model("go1")
+    name = shipped_policy_name(go1)
+    best = load_model(GO1).card["base_rule"]
+    team = lineup(name)
+    gate = "trim:0.1:gated-stance:0.35:0.7:0.1:0.0:0.0:0.8:0.79:"
+    assert team.policy == name and team.ip == "trim:0.1:ip" and team.best == gate + best
+    assert team.null == f"{gate}null:{best}:{go1}" and team.robot == "go1"
 
 
 def _figures(ratio_ip=0.2, b_c_ip=(50, 5), p_ip=1e-6, ratio_best=0.6, b_c_best=(20, 5), p_best=0.003,

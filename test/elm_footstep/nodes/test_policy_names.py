@@ -43,8 +43,11 @@ def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_
     Go1's legs; a model of one robot is refused for another; an unknown robot is named."""
     from elm_footstep.nodes.policy import resolve_robot
 
-    policy, what = resolve_policy("", "go1")
-    assert policy.base.robot == "go1" and what.startswith(f"SLFN model {shipped_model('go1')} with the velocity trim")
+    policy, what = resolve_policy("", "go1")  # as its card runs it: trimmed, behind its quiet rule's gate
+    from sim_bridge import DisturbanceGatedPolicy
+
+    assert isinstance(policy.base, DisturbanceGatedPolicy) and policy.base.base.robot == "go1"
+    assert what.startswith(f"SLFN model {shipped_model('go1')} with the velocity trim and its card's quiet rule")
     assert resolve_robot("", policy).legs == ["FR", "FL", "RR", "RL"]
     with pytest.raises(StartupError, match="trained on 'go1'"):
         resolve_robot("starleth", policy)

@@ -25,7 +25,7 @@ from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy
                                   StanceOffsetPolicy, VelocityTrimPolicy, stance_rule)
 
 from .opelm import ModelFileError, load_model
-from .policy import SLFNFootholdPolicy
+from .policy import SLFNFootholdPolicy, card_quiet_gate
 
 #: File suffixes of SLFN model files (``elm_footstep.opelm.modelfile``).
 MODEL_SUFFIXES = (".xml", ".slfn", ".bin")
@@ -316,28 +316,6 @@ def gated_stance_name(low_mps: float, high_mps: float, quiet: Iterable[float], p
     """The ``gated-stance`` name of ``policy`` handed over to from the stance rule of the numbers ``quiet``
     (STANCE_RULE_PARAMETERS order) as the velocity error grows from ``low_mps`` to ``high_mps``."""
     return f"gated-stance:{float(low_mps)!r}:{float(high_mps)!r}:{stance_name(quiet)[len('ip-stance:'):]}:{policy}"
-
-
-def card_quiet_gate(card: dict) -> tuple[tuple[float, float], list[float]] | None:
-    """A model card's quiet rule and gate, ((low, high) m/s, the rule's five numbers), or None where the card
-    names none: ``quiet_rule`` (an ``ip-stance`` name: the rule the robot walks with while undisturbed) and
-    ``quiet_gate_mps`` ("LOW HIGH": the velocity error over which it hands over to the model). ValueError for
-    a card whose entries cannot be read."""
-    rule = str(card.get("quiet_rule") or "").strip()
-    if not rule:
-        return None
-    head, *numbers = rule.split(":")
-    gate = str(card.get("quiet_gate_mps") or "").split()
-    try:
-        if head.lower() != "ip-stance":
-            raise ValueError(f"quiet_rule must be an ip-stance rule, got {rule!r}")
-        values = _numbers(numbers, (len(STANCE_RULE_PARAMETERS),))
-        low, high = _numbers(gate, (2,))
-        if not 0.0 <= low < high:
-            raise ValueError(f"quiet_gate_mps must be 'LOW HIGH' with 0 <= LOW < HIGH, got {card.get('quiet_gate_mps')!r}")
-    except ValueError as exc:
-        raise ValueError(f"the card's quiet rule: {exc}") from None
-    return (low, high), values
 
 
 def shipped_policy_name(model_path: str | os.PathLike[str], card: dict | None = None) -> str:

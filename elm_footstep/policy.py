@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sim_bridge.footholds import N_FEATURES, FootholdPolicy, FootholdState
+from sim_bridge.footholds import N_FEATURES, STANCE_RULE_PARAMETERS, FootholdPolicy, FootholdState
 
 from .features import MIRROR_SIGN, mirror_action, mirror_features, mirror_rows
 from .opelm import SLFN
@@ -23,6 +23,37 @@ TARGETS = {
     "base_correction": "the correction added to the foothold of the card's base_rule (a tuned IP rule and "
                        "stance) on the same state (heading frame, m; left-leg frame)",
 }
+
+
+def _finite(texts, count: int) -> list[float]:
+    if len(texts) != count:
+        raise ValueError(f"{len(texts)} arguments")
+    values = [float(v) for v in texts]  # ValueError for a word
+    if not all(np.isfinite(values)):
+        raise ValueError("not finite")
+    return values
+
+
+def card_quiet_gate(card: dict) -> tuple[tuple[float, float], list[float]] | None:
+    """A model card's quiet rule and gate, ((low, high) m/s, the rule's five numbers), or None where the card
+    names none: ``quiet_rule`` (an ``ip-stance`` name: the rule the robot walks with while undisturbed) and
+    ``quiet_gate_mps`` ("LOW HIGH": the velocity error over which it hands over to the model). ValueError for
+    a card whose entries cannot be read."""
+    rule = str(card.get("quiet_rule") or "").strip()
+    if not rule:
+        return None
+    head, *numbers = rule.split(":")
+    gate = str(card.get("quiet_gate_mps") or "").split()
+    try:
+        if head.lower() != "ip-stance":
+            raise ValueError(f"quiet_rule must be an ip-stance rule, got {rule!r}")
+        values = _finite(numbers, len(STANCE_RULE_PARAMETERS))
+        low, high = _finite(gate, 2)
+        if not 0.0 <= low < high:
+            raise ValueError(f"quiet_gate_mps must be 'LOW HIGH' with 0 <= LOW < HIGH, got {card.get('quiet_gate_mps')!r}")
+    except ValueError as exc:
+        raise ValueError(f"the card's quiet rule: {exc}") from None
+    return (low, high), values
 
 
 class SLFNFootholdPolicy(FootholdPolicy):

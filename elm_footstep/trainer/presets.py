@@ -169,7 +169,7 @@ class TrainerPreset:
 
         if self.target not in TARGETS:
             raise ValueError(f"preset {self.name!r}: target must be one of {', '.join(TARGETS)}, got {self.target!r}")
-        from elm_footstep.policies import card_quiet_gate
+        from elm_footstep.policy import card_quiet_gate
 
         try:
             card_quiet_gate(self.quiet_card())

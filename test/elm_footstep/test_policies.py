@@ -79,7 +79,7 @@ def test_gated_stance_hands_over_from_a_stance_rule(trotting):
 def test_a_shipped_models_policy_is_its_card_s(tmp_path):
     """The model with the velocity trim, behind its card's quiet-rule gate where the card names one."""
     from elm_footstep.nodes.policy import shipped_model
-    from elm_footstep.policies import card_quiet_gate, gated_stance_name, shipped_policy_name
+    from elm_footstep.policies import card_quiet_gate, gated_stance_name, shipped_policy_name  # noqa: F401 - re-exported
 
     starleth, go1 = shipped_model("starleth"), shipped_model("go1")
     assert shipped_policy_name(starleth) == f"trim:0.1:{starleth}"

@@ -25,7 +25,7 @@ from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy
                                   StanceOffsetPolicy, VelocityTrimPolicy, stance_rule)
 
 from .opelm import ModelFileError, load_model
-from .policy import SLFNFootholdPolicy, card_quiet_gate
+from .policy import SLFNFootholdPolicy, card_quiet_gate, name_numbers
 
 #: File suffixes of SLFN model files (``elm_footstep.opelm.modelfile``).
 MODEL_SUFFIXES = (".xml", ".slfn", ".bin")
@@ -45,13 +45,7 @@ class Family:
     build: Callable[[list[str]], FootholdPolicy]  # from the arguments after the family name
 
 
-def _numbers(args: Sequence[str], counts: Iterable[int]) -> list[float]:
-    if len(args) not in tuple(counts):
-        raise ValueError(f"{len(args)} arguments")
-    values = [float(a) for a in args]  # ValueError for a word
-    if not all(math.isfinite(v) for v in values):
-        raise ValueError("not finite")
-    return values
+_numbers = name_numbers  # one reader of a name's numbers, beside the card's
 
 
 def _ip(args: list[str]) -> FootholdPolicy:

@@ -7,6 +7,9 @@ serves the simulated controller (evaluation, trainer) and the policy node (state
 """
 from __future__ import annotations
 
+import math
+from typing import Iterable, Sequence
+
 import numpy as np
 
 from sim_bridge.footholds import N_FEATURES, STANCE_RULE_PARAMETERS, FootholdPolicy, FootholdState
@@ -25,11 +28,13 @@ TARGETS = {
 }
 
 
-def _finite(texts, count: int) -> list[float]:
-    if len(texts) != count:
-        raise ValueError(f"{len(texts)} arguments")
-    values = [float(v) for v in texts]  # ValueError for a word
-    if not all(np.isfinite(values)):
+def name_numbers(args: Sequence[str], counts: Iterable[int]) -> list[float]:
+    """The numbers of a policy name's arguments (``elm_footstep.policies`` reads its names with it);
+    ValueError for another count of them, a word or a number that is not finite."""
+    if len(args) not in tuple(counts):
+        raise ValueError(f"{len(args)} arguments")
+    values = [float(a) for a in args]  # ValueError for a word
+    if not all(math.isfinite(v) for v in values):
         raise ValueError("not finite")
     return values
 
@@ -47,8 +52,8 @@ def card_quiet_gate(card: dict) -> tuple[tuple[float, float], list[float]] | Non
     try:
         if head.lower() != "ip-stance":
             raise ValueError(f"quiet_rule must be an ip-stance rule, got {rule!r}")
-        values = _finite(numbers, len(STANCE_RULE_PARAMETERS))
-        low, high = _finite(gate, 2)
+        values = name_numbers(numbers, (len(STANCE_RULE_PARAMETERS),))
+        low, high = name_numbers(gate, (2,))
         if not 0.0 <= low < high:
             raise ValueError(f"quiet_gate_mps must be 'LOW HIGH' with 0 <= LOW < HIGH, got {card.get('quiet_gate_mps')!r}")
     except ValueError as exc:

@@ -18,8 +18,9 @@ trajectory (see the tests).
 Policies the engine runs are the ones made of these parts (:func:`program_of`): the IP rule (any gains
 and clamp), a stance offset around it or around a learned policy, a learned policy (an object with
 ``engine_stages()``, e.g. ``elm_footstep.policy.SLFNFootholdPolicy``), per-swing corrections
-(``CorrectedPolicy``), random corrections (``RandomCorrectionIPPolicy``) and, around any of these, the
-velocity trim (``VelocityTrimPolicy``, its integral per member). Others (the estimated-state
+(``CorrectedPolicy``), random corrections (``RandomCorrectionIPPolicy``), a gate from a quiet rule (an
+IP rule with or without a stance offset) to any of these (``DisturbanceGatedPolicy``) and, around any of
+these, the velocity trim (``VelocityTrimPolicy``, its integral per member). Others (the estimated-state
 IP rule, external footholds) raise :class:`UnsupportedPolicy`: run them with ``Simulation``.
 """
 from __future__ import annotations
@@ -40,8 +41,8 @@ from .blas import numpy_cblas
 from .controller import EVENT_NAMES, com_target_offset
 from .cost import TERMS
 from .disturbances import IMPULSE_METHOD
-from .footholds import (CorrectedPolicy, FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,
-                        StanceOffsetPolicy, VelocityTrimPolicy)
+from .footholds import (CorrectedPolicy, DisturbanceGatedPolicy, FootholdPolicy, InvertedPendulumPolicy,
+                        RandomCorrectionIPPolicy, StanceOffsetPolicy, VelocityTrimPolicy)
 from .force_distribution import _VSMALL, ContactForceDistribution
 from .robot import Robot, load_model
 from .simulation import _BAD_WARNINGS, Case, RolloutResult, SimConfig
@@ -76,7 +77,7 @@ class Program:
 
 
 #: the order the kernels apply the parts of a program in
-_ORDER = ("ip", "offset1", "learned", "offset2", "corrections", "random", "trim")
+_ORDER = ("ip", "offset1", "learned", "offset2", "corrections", "random", "gate", "trim")
 
 
 def stages_of(policy: FootholdPolicy) -> list[tuple]:
@@ -97,6 +98,12 @@ def stages_of(policy: FootholdPolicy) -> list[tuple]:
         def draws(run_seed: tuple, n: int, sigma: float = policy.sigma_m, seed: int = policy.seed) -> np.ndarray:
             return np.array([sigma * np.random.default_rng((seed, e)).standard_normal(2) for e in range(n)])
         return stages_of(policy.ip) + [("random", draws, policy.clamp_m, False)]
+    if type(policy) is DisturbanceGatedPolicy:
+        quiet = stages_of(policy.quiet)
+        if quiet[0][0] != "ip" or len(quiet) > 2 or (len(quiet) == 2 and quiet[1][0] != "offset"):
+            raise UnsupportedPolicy("the rollout engine runs a gate only with an IP rule (with or without a stance "
+                                    "offset) as its quiet rule")
+        return stages_of(policy.base) + [("gate", policy.low_mps, policy.high_mps, quiet)]
     if type(policy) is VelocityTrimPolicy:
         return stages_of(policy.base) + [("trim", policy.gain, policy.lateral_gain, policy.error_limit_mps,
                                           policy.limit_m)]
@@ -105,7 +112,8 @@ def stages_of(policy: FootholdPolicy) -> list[tuple]:
 
 def program_of(policy: FootholdPolicy) -> Program:
     """The :class:`Program` of ``policy`` (UnsupportedPolicy when its parts do not fit the kernels' order:
-    IP rule, stance offset, learned map, stance offset, corrections, random corrections)."""
+    IP rule, stance offset, learned map, stance offset, corrections, random corrections, the gate to a quiet
+    rule, the velocity trim)."""
     prog = Program()
     row = prog.row
     done = -1
@@ -139,6 +147,12 @@ def program_of(policy: FootholdPolicy) -> Program:
         elif kind == "random":  # ("random", draws(run_seed, n) -> (n, 2), clamp, mirrored for the right legs)
             prog.draws = stage[1]
             row[K.P_RANDOM], row[K.P_RANDOM_CLAMP], row[K.P_RANDOM_MIRROR] = 1.0, float(stage[2]), float(bool(stage[3]))
+        elif kind == "gate":  # ("gate", low, high, the quiet rule's stages: ip, then an offset or nothing)
+            _, low, high, quiet = stage
+            row[K.P_GATE], row[K.P_GATE_LOW], row[K.P_GATE_HIGH] = 1.0, float(low), float(high)
+            row[K.P_Q_GX], row[K.P_Q_GY], row[K.P_Q_CLAMP_IP] = quiet[0][1:4]
+            if len(quiet) == 2:
+                row[K.P_Q_S], row[K.P_Q_OUT], row[K.P_Q_FF], row[K.P_Q_FH], row[K.P_Q_S_CLAMP] = 1.0, *quiet[1][1:5]
         elif kind == "trim":  # ("trim", gain, lateral gain, error limit, limit)
             row[K.P_TRIM], row[K.P_TRIM_GAIN], row[K.P_TRIM_GAIN_Y], row[K.P_TRIM_ERROR], row[K.P_TRIM_LIMIT] = (
                 1.0, *map(float, stage[1:5]))
@@ -305,7 +319,7 @@ class RolloutEngine:
                 ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8), ("imp_r", (n, 9), f8),
                 ("tick", (n,), i8), ("window_tick", (n,), i8), ("n_ticks", (n,), i8), ("cost_raw", (n, 8), f8),
                 ("failure", (n,), i8), ("failure_tick", (n,), i8), ("first_window_event", (n,), i8),
-                ("wall", (n,), f8), ("trim", (n, 3), f8)):
+                ("wall", (n,), f8), ("trim", (n, 3), f8), ("gate", (n, 4, 3), f8)):
             s[name] = z(shape, dtype=dtype)
 
     def _grow_tables(self, n_corrections: int, n_random: int) -> None:
@@ -509,7 +523,7 @@ class RolloutEngine:
             s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"], s["next_event"],
             s["swing_event"], s["meas_r"], s["meas_base"], s["meas_att"], s["meas_hip"], s["meas_hipv"],
             s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"], s["twist"],
-            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"], s["trim"])
+            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"], s["trim"], s["gate"])
         self._post_args = (
             c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"], f["subtree_com"],
             idx["base_body"], s["gduty"], s["in_stance"], s["stance_ph"], s["swing_ph"], s["prev_stance"],
@@ -517,7 +531,7 @@ class RolloutEngine:
             s["swing_event"], s["have_prev"], s["q_des_prev"], s["meas_r"], s["meas_base"], s["meas_att"],
             s["meas_hip"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"],
             s["query"], s["q_y"], s["q_pos"], s["foothold"], s["support"], s["tau"], s["ffd"], s["qp_h"], s["qp_g"],
-            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas, s["trim"])
+            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas, s["trim"], s["gate"])
         self._finish_args = (c, s["meas_r"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["support"],
                              s["qp_n"], s["qp_legs"], s["ffd"], s["tau"], s["slipping"], s["foot_prev"], s["events"],
                              s["act_torque"], f["ctrl"], s["ticks"], s["mode"])

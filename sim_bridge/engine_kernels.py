@@ -59,7 +59,10 @@ P_S2, P_S2_OUT, P_S2_FF, P_S2_FH, P_S2_CLAMP = 11, 12, 13, 14, 15
 P_CORR, P_RANDOM, P_RANDOM_CLAMP, P_RANDOM_MIRROR = 16, 17, 18, 19
 P_LEARNED_MIRROR = 20  # the learned map works in the left legs' frame: mirror the right legs' features and y
 P_TRIM, P_TRIM_GAIN, P_TRIM_GAIN_Y, P_TRIM_ERROR, P_TRIM_LIMIT = 21, 22, 23, 24, 25  # VelocityTrimPolicy, outermost
-P_SIZE = 26
+# DisturbanceGatedPolicy (inside the trim): the gate's band and its quiet rule (an IP rule, stance offset or not)
+P_GATE, P_GATE_LOW, P_GATE_HIGH, P_Q_GX, P_Q_GY, P_Q_CLAMP_IP = 26, 27, 28, 29, 30, 31
+P_Q_S, P_Q_OUT, P_Q_FF, P_Q_FH, P_Q_S_CLAMP = 32, 33, 34, 35, 36
+P_SIZE = 37
 #: per-member state of the velocity trim (``trim`` arrays, n x 3): the time of its last advance (NaN: not
 #: started), the integrals of the clipped velocity error (heading frame x, y)
 T_LAST, T_IX, T_IY = 0, 1, 2
@@ -108,9 +111,10 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
         ticks, gphase, gcycle, gduty, gadapt, in_stance, stance_ph, swing_ph, cmd_target, cmd_current,
         prev_stance, liftoff_off, target, early, late, grounded_prev, mode, events, next_event, swing_event,
         meas_r, meas_base, meas_att, meas_hip, meas_hipv, meas_foot, meas_q, meas_qd, meas_bias, grounded,
-        command, twist, query, foothold, support, mirror_signs, q_x, q_pos, trim):
+        command, twist, query, foothold, support, mirror_signs, q_x, q_pos, trim, gate):
     """Measure, command and gait, the leg state machine up to the foothold queries, the footholds of the
-    rule-based part of every member's program, and for the members with a learned part the queried
+    rule-based part of every member's program (and, behind a gate, the quiet rule's foothold and the gate
+    in ``gate[i, leg]``: x, y, g), and for the members with a learned part the queried
     legs' 12 features (the paper's X, mirrored for the right legs where the map wants it), packed into
     ``q_x`` (row ``q_pos[i, leg]``; the caller evaluates the map between :func:`pre` and :func:`post`),
     and the velocity trim's integral advanced at the tick's first query (VelocityTrimPolicy.advance).
@@ -264,6 +268,19 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
                                  p[P_S1_FH], p[P_S1_CLAMP])
             foothold[i, leg, 0] = ax
             foothold[i, leg, 1] = ay
+            if p[P_GATE] != 0.0:  # DisturbanceGatedPolicy: its quiet rule's foothold and g (the blend in post)
+                ex = vhx - cvx
+                ey = vhy - cvy
+                gg = (math.sqrt(ex * ex + ey * ey) - p[P_GATE_LOW]) / (p[P_GATE_HIGH] - p[P_GATE_LOW])
+                gg = min(max(gg, 0.0), 1.0)
+                qx = _clamp(cvx * half_stance + p[P_Q_GX] * (vhx - cvx) * t_pend, p[P_Q_CLAMP_IP])
+                qy = _clamp(cvy * half_stance + p[P_Q_GY] * (vhy - cvy) * t_pend, p[P_Q_CLAMP_IP])
+                if p[P_Q_S] != 0.0:
+                    qx, qy = _offset(qx, qy, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_Q_OUT],
+                                     p[P_Q_FF], p[P_Q_FH], p[P_Q_S_CLAMP])
+                gate[i, leg, 0] = qx
+                gate[i, leg, 1] = qy
+                gate[i, leg, 2] = gg
             if p[P_LEARNED] != 0.0:  # the paper's 12 features (FootholdState.features)
                 x = q_x[nq]
                 x[0] = vbx; x[1] = vby; x[2] = vbz; x[3] = wbx; x[4] = wby; x[5] = wbz
@@ -326,7 +343,8 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
          gduty, in_stance, stance_ph, swing_ph, prev_stance, liftoff_off, target, early, late,
          grounded_prev, mode, events, swing_event, have_prev, q_des_prev,
          meas_r, meas_base, meas_att, meas_hip, meas_foot, meas_q, meas_qd, meas_bias, grounded, command,
-         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv, trim):
+         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv, trim,
+         gate):
     """The rest of the program (the learned map's output from ``q_y``, offsets, corrections, random), swing
     targets, position-mode legs (IK + PD), virtual model control and the force distribution's
     unconstrained solve; ``qp_todo[i]`` marks members whose QP needs the active-set solver (the caller's
@@ -374,6 +392,16 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                         ry = -ry  # drawn in the left legs' frame
                     ax = _clamp(ax + rx, p[P_RANDOM_CLAMP])
                     ay = _clamp(ay + ry, p[P_RANDOM_CLAMP])
+            if p[P_GATE] != 0.0:  # DisturbanceGatedPolicy: the quiet rule's foothold, blended towards the policy's
+                gg = gate[i, leg, 2]
+                qx = gate[i, leg, 0]
+                qy = gate[i, leg, 1]
+                if gg <= 0.0:
+                    ax = qx
+                    ay = qy
+                else:
+                    ax = qx + gg * (ax - qx)
+                    ay = qy + gg * (ay - qy)
             if p[P_TRIM] != 0.0:  # VelocityTrimPolicy: + the trim (its integral advanced in pre)
                 lim = p[P_TRIM_LIMIT]
                 ax = ax + _clamp(p[P_TRIM_GAIN] * trim[i, T_IX], lim)

@@ -15,7 +15,7 @@ import pytest
 from elm_footstep.policies import make_policy
 from elm_footstep.protocol import ProtocolParameters, sample_cases
 from repo_paths import REPO
-from sim_bridge import (BallThrow, Case, CorrectedPolicy, EstimatedStateIPPolicy, ExternalPolicy, Impulse,
+from sim_bridge import (BallThrow, Case, CorrectedPolicy, DisturbanceGatedPolicy, EstimatedStateIPPolicy, ExternalPolicy, Impulse,
                         InvertedPendulumPolicy, PhysicsVariant, SimConfig, Simulation)
 from sim_bridge.engine import RolloutEngine, UnsupportedPolicy, program_of, supports
 from sim_bridge.force_distribution import ContactForceDistribution
@@ -50,7 +50,8 @@ def serial() -> Simulation:
 
 POLICIES = ["ip", "ip:1.4:0.3", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED),
             f"offset:0.05:0.01:-0.02:{SHIPPED}", "trim:0.1:ip-stance:0.18:0.015:-0.025:0.9:0.85",
-            f"trim:0.5:0.3:0.3:0.02:{SHIPPED}"]
+            f"trim:0.5:0.3:0.3:0.02:{SHIPPED}", f"gated:0.3:0.6:{SHIPPED}",
+            f"trim:0.1:gated-stance:0.05:0.2:0.18:0.015:-0.025:0.9:0.85:null:ip-base:medium_tuned:{SHIPPED}"]
 
 
 @pytest.mark.parametrize("name", POLICIES)
@@ -60,6 +61,22 @@ def test_engine_rollouts_are_the_serial_ones(engine, serial, name):
     serial.policy = make_policy(name)
     for case, got in zip(cases, results):
         _same(got, serial.run(case))
+
+
+def test_a_gate_in_the_engine_blends_its_quiet_rule_and_its_policy(engine, serial):
+    """A gate whose band undisturbed trotting crosses: its rollouts are neither its quiet rule's nor its
+    policy's (the blend is exercised, not one side of it), and still the serial path's; a gate that never
+    opens gives the quiet rule's rollouts exactly."""
+    quiet, inner = "ip-stance:0.18:0.015:-0.025:0.9:0.85", f"null:ip-base:medium_tuned:{SHIPPED}"
+    cases = _cases(3, seed=5)
+    gated, alone_q, alone_p, closed = (engine.run([(c, make_policy(n)) for c in cases]) for n in (
+        f"gated-stance:0.05:0.3:0.18:0.015:-0.025:0.9:0.85:{inner}", quiet, inner,
+        f"gated-stance:50:60:0.18:0.015:-0.025:0.9:0.85:{inner}"))
+    assert all(g.cost != q.cost and g.cost != p.cost for g, q, p in zip(gated, alone_q, alone_p))
+    for a, b in zip(closed, alone_q):
+        _same(a, b)
+    serial.policy = make_policy(f"gated-stance:0.05:0.3:0.18:0.015:-0.025:0.9:0.85:{inner}")
+    _same(gated[0], serial.run(cases[0]))
 
 
 def test_corrections_perturbed_physics_a_fall_and_a_start_phase(serial):
@@ -108,7 +125,9 @@ def test_members_leave_and_jobs_of_other_lengths_take_their_places(engine):
 def test_what_the_engine_cannot_run_is_refused_and_the_worker_runs_it_serially():
     from elm_footstep.worker import RolloutWorker
 
-    for policy in (EstimatedStateIPPolicy(), ExternalPolicy()):
+    for policy in (EstimatedStateIPPolicy(), ExternalPolicy(),
+                   DisturbanceGatedPolicy(InvertedPendulumPolicy(), 0.3, 0.6, quiet=EstimatedStateIPPolicy()),
+                   DisturbanceGatedPolicy(make_policy("trim:0.1:ip"), 0.3, 0.6)):
         assert not supports(policy)
         with pytest.raises(UnsupportedPolicy, match="cannot run"):
             program_of(policy)
@@ -164,7 +183,8 @@ def test_the_engine_logs_what_the_serial_path_logs(serial):
 
 
 @pytest.mark.parametrize("name", ["ip", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED),
-                                  "trim:0.2:0.2:ip"])
+                                  "trim:0.2:0.2:ip", "trim:0.1:gated-stance:0.1:0.4:0.1:0:0:0.8:0.79:"
+                                                     "config/models/go1_footholds.slfn"])
 def test_another_robot_runs_the_same_in_the_engine(name):
     """Go1 (its own leg order FR, FL, RR, RL: right legs 0 and 2; the hip flexion joint beside the
     abduction axis; its CoM balanced, ``balance_com``) in the engine is Go1 on the serial path, bit for

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | go1 | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -248,6 +248,37 @@
         # to 0.7 m/s (undisturbed walking stays below 0.31 m/s up to 1.0 m/s): docs/robots.md
         quiet_rule: ip-stance:0.1:0:0:0.8:0.79
         quiet_gate_mps: [0.35, 0.7]
+      # go1 with every rollout of the campaign behind that quiet rule and gate, as the shipped policy runs the
+      # model (optimise_behind_gate): the corrections are optimised, and recorded, where the gate hands over
+      go1_gated:
+        robot: go1
+        base_outward_m: 0.10
+        base_forward_m: [0.012, -0.035]
+        base_gain: [0.8, 0.79]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          duration_s: 5.0
+        sigma_cold_m: 0.03
+        sigma_warm_m: 0.015
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+        quiet_rule: ip-stance:0.1:0:0:0.8:0.79
+        quiet_gate_mps: [0.35, 0.7]
+        optimise_behind_gate: true
       # the paper's setting around the plain IP rule (undisturbed, the IP rule's footholds), with optima a
       # state -> foothold map can learn: each candidate costed on the case and 3 copies with the impulse
       # +-5 % and its onset +-5 ms (robust_variants; bench optimise on 12 cases of seed 31: repeatability

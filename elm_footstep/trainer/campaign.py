@@ -39,13 +39,13 @@ from typing import Any, Callable, Generator, Iterable, Sequence
 
 import numpy as np
 
-from sim_bridge import Case, CorrectedPolicy, FootholdPolicy, Impulse, Simulation
+from sim_bridge import Case, CorrectedPolicy, DisturbanceGatedPolicy, FootholdPolicy, Impulse, Simulation
 from sim_bridge.gait import GaitPattern
 
-from ..policies import preset_base_name
+from ..policies import make_policy, preset_base_name
 from ..protocol import sample_cases, sample_undisturbed_cases
 from ..worker import current as current_worker
-from .presets import FIT_FIELDS, TrainerPreset
+from .presets import TrainerPreset, campaign_part
 
 logger = logging.getLogger(__name__)
 
@@ -172,6 +172,17 @@ def base_policy(preset: TrainerPreset) -> FootholdPolicy:
     learned policy, whose states are the ones that policy visits: one DAgger-style round), built once per
     worker process."""
     return preset_worker(preset).policy(preset_base_name(preset))
+
+
+def behind_gate(preset: TrainerPreset) -> Callable[[FootholdPolicy], FootholdPolicy]:
+    """What a rollout of the campaign runs for a policy: the policy itself, or with ``optimise_behind_gate``
+    the policy behind the preset's quiet rule and gate (:class:`sim_bridge.DisturbanceGatedPolicy`, as
+    :func:`elm_footstep.policies.shipped_policy_name` runs the model)."""
+    if not preset.optimise_behind_gate:
+        return lambda policy: policy
+    low, high = preset.quiet_gate_mps
+    quiet = make_policy(preset.quiet_rule)  # a stance rule: no state of its own, shared by the gates
+    return lambda policy: DisturbanceGatedPolicy(policy, low, high, quiet=quiet)
 
 
 def preset_worker(preset: TrainerPreset) -> Any:
@@ -394,6 +405,7 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
     p = task.preset
     sim = worker.simulation()  # records the bag
     base_pol = base_policy(p)  # the IP rule unless the preset names another base
+    gated = behind_gate(p)  # what the rollouts run (the policy, or the policy behind the quiet gate)
     case = task.case
     opt_case = replace(case, duration_s=p.opt_duration_s)
     rollouts = 0
@@ -406,7 +418,7 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         return results
 
     variants = robust_variants(opt_case, p)
-    bases = counted((yield [(v, base_pol) for v in variants]))
+    bases = counted((yield [(v, gated(base_pol)) for v in variants]))
     base = bases[0]
     base_cost = float(np.mean([r.cost for r in bases]))  # the objective at x = 0
     first_event = max(0, base.first_window_swing_event - p.events_before_impact)
@@ -419,7 +431,7 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         try:
             xs = next(inner)
             while True:
-                results = counted((yield [(v, CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event))
+                results = counted((yield [(v, gated(CorrectedPolicy(base_pol, x.reshape(-1, 2), first_event)))
                                           for x in xs for v in variants]))
                 xs = inner.send([float(np.mean([r.cost for r in results[i * k:(i + 1) * k]]))
                                  + p.correction_penalty * float(x @ x) for i, x in enumerate(xs)])
@@ -439,7 +451,7 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
     policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
     full_window = p.opt_duration_s < p.protocol.duration_s
     if full_window or np.any(best_x != 0):
-        finals = counted((yield ([(case, base_pol)] if full_window else []) + [(case, policy)]))
+        finals = counted((yield ([(case, gated(base_pol))] if full_window else []) + [(case, gated(policy))]))
         full_ip = finals[0] if full_window else base
         final = finals[-1]
     else:
@@ -463,15 +475,16 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         evaluations=len(history), evals_to_95=evals_to_fraction(history), rollouts=rollouts,
         wall_s=0.0, rollout_s=rollout_s, history=[float(h) for h in history])
     if task.record_bag:
-        result.ticks_recorded = _write_case(task, result, sim, policy, t0)
+        result.ticks_recorded = _write_case(task, result, sim, policy, t0, gated(policy))
     else:
         result.wall_s = time.perf_counter() - t0
     return result
 
 
 def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: CorrectedPolicy,
-                t_start: float) -> int:
-    """The bag (written under .work/, renamed into bags/: the commit) and results/case.json."""
+                t_start: float, run_policy: FootholdPolicy | None = None) -> int:
+    """The bag (written under .work/, renamed into bags/: the commit) and results/case.json: the rollout of
+    ``run_policy`` (default ``policy``), the footholds ``policy``'s."""
     from elm_footstep.bags import BagWriter
 
     from .recording import ROBOT_KEY, record_rollout, write_solution
@@ -485,7 +498,8 @@ def _write_case(task: CaseTask, result: CaseResult, sim: Simulation, policy: Cor
     with BagWriter(work, compression=task.preset.bag_compression,
                    custom_data={"elm_footstep.trainer.case": str(task.index),
                                 ROBOT_KEY: sim.config.robot}) as bag:
-        rec = record_rollout(sim, task.case, policy, bag, cmd_vel_rate_hz=task.preset.cmd_vel_rate_hz)
+        rec = record_rollout(sim, task.case, policy, bag, cmd_vel_rate_hz=task.preset.cmd_vel_rate_hz,
+                             run_policy=run_policy)
         summary = {k: v for k, v in result.__dict__.items() if k not in ("corrections", "history")}
         summary["ticks_recorded"] = rec.ticks
         summary["window_start_s"] = task.case.window_start_s
@@ -598,9 +612,9 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path} is not readable ({exc}); move the directory away to start afresh") from None
     # the dataset and fit fields may differ: the same bags are refitted
-    old_campaign = {k: v for k, v in (old.get("preset") or {}).items() if k not in FIT_FIELDS}
-    # a field added since the manifest was written holds its default there
-    old_campaign = {**{k: v for k, v in TrainerPreset().campaign_dict().items() if k != "name"}, **old_campaign}
+    # (a field added since the manifest was written holds its default there)
+    defaults = {k: v for k, v in TrainerPreset().as_dict().items() if k != "name"}
+    old_campaign = campaign_part({**defaults, **(old.get("preset") or {})})
     if old_campaign != preset.campaign_dict() or old.get("seed") != seed:
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")

@@ -19,12 +19,22 @@ from sim_bridge import InvertedPendulumPolicy
 
 from ..protocol import ProtocolParameters
 
-PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "go1", "medium_robust",
-                "small_refine", "paper", "paper_tuned", "paper_tuned_half")
+PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "go1", "go1_gated",
+                "medium_robust", "small_refine", "paper", "paper_tuned", "paper_tuned_half")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "sparsify_average", "test_fraction", "use_failed_cases", "target",
                         "n_sigmoid", "n_kernels", "sigmoid_gain", "eval_cases", "quiet_rule", "quiet_gate_mps"})
+
+
+def campaign_part(values: Mapping[str, Any]) -> dict[str, Any]:
+    """The campaign-defining entries of a preset's ``as_dict`` (or a manifest's copy of one): all but
+    FIT_FIELDS, the quiet rule and its gate kept where ``optimise_behind_gate`` is true, that flag itself
+    left out where it is false (so that a campaign from before the flag existed resumes)."""
+    gated = bool(values.get("optimise_behind_gate"))
+    return {k: v for k, v in values.items()
+            if (k not in FIT_FIELDS or (gated and k in ("quiet_rule", "quiet_gate_mps")))
+            and (gated or k != "optimise_behind_gate")}
 
 
 @dataclass(frozen=True)
@@ -110,6 +120,11 @@ class TrainerPreset:
     #: IP rule feeds back grows over quiet_gate_mps (elm_footstep.policies.shipped_policy_name, gated-stance)
     quiet_rule: str = ""
     quiet_gate_mps: tuple[float, float] = (0.35, 0.7)
+    #: the campaign's rollouts behind that gate (the policy as it runs: the quiet rule while undisturbed,
+    #: the base + the case's corrections as a push raises the error); its bags record the policy inside the
+    #: gate (base + corrections), which the model learns. Needs quiet_rule; then quiet_rule and
+    #: quiet_gate_mps define the campaign too (``campaign_dict``)
+    optimise_behind_gate: bool = False
     test_fraction: float = 0.2  # whole bags held out for the test set
     # ---- OP-ELM
     n_sigmoid: int = 30000
@@ -175,6 +190,8 @@ class TrainerPreset:
             card_quiet_gate(self.quiet_card())
         except ValueError as exc:
             raise ValueError(f"preset {self.name!r}: {exc}") from None
+        if self.optimise_behind_gate and not self.quiet_rule:
+            raise ValueError(f"preset {self.name!r}: optimise_behind_gate needs a quiet_rule (the gate's quiet rule)")
         if self.bag_compression not in ("none", "zstd", "lz4"):
             raise ValueError(f"preset {self.name!r}: bag_compression must be none, zstd or lz4")
 
@@ -197,8 +214,10 @@ class TrainerPreset:
         return 2 * self.n_events
 
     def campaign_dict(self) -> dict[str, Any]:
-        """The fields that define the campaign (cases and their optimisation): all but FIT_FIELDS."""
-        return {k: v for k, v in self.as_dict().items() if k not in FIT_FIELDS}
+        """The fields that define the campaign (cases and their optimisation): all but FIT_FIELDS (the quiet
+        rule and its gate do, too, when the campaign optimises behind them; ``optimise_behind_gate`` is left
+        out where it is false, so campaigns from before it resume)."""
+        return campaign_part(self.as_dict())
 
     def as_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {}

@@ -79,12 +79,15 @@ def _ns(t_s: float) -> int:
 
 
 def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any,
-                   cmd_vel_rate_hz: float = 20.0) -> RecordedRollout:
+                   cmd_vel_rate_hz: float = 20.0, run_policy: FootholdPolicy | None = None) -> RecordedRollout:
     """Run ``case`` with ``policy`` on ``sim`` and write every tick's online messages into ``bag``.
 
     ``bag`` is an open :class:`elm_footstep.bags.BagWriter`. The rollout is ``Simulation.run`` itself
     (its ``on_tick`` hook writes the messages), so the trajectory is the one the optimiser costed. The
     command is written at ``cmd_vel_rate_hz``, each message before the tick it applies to.
+    ``run_policy``: the policy that steps the robot, where it is not ``policy`` (a campaign behind a gate:
+    the gated policy walks, ``policy``'s footholds on the states it visits are recorded, as what the model
+    behind that gate is to learn); ``controller_footholds`` are then ``run_policy``'s.
     """
     from geometry_msgs.msg import Twist
 
@@ -136,7 +139,7 @@ def record_rollout(sim: Simulation, case: Case, policy: FootholdPolicy, bag: Any
 
     n_ticks = int(round(case.end_s / dt))
     bag.write(TOPIC_CMD, twist, 0)
-    sim.policy = policy
+    sim.policy = policy if run_policy is None else run_policy
     try:
         result = sim.run(case, record_footholds=True, record_every_ticks=1, on_tick=write_tick)
     finally:

@@ -184,3 +184,48 @@ def test_robust_objective_and_mean_solution(tmp_path):
     assert mean.best_cost_opt <= mean.ip_cost_opt
     with pytest.raises(ValueError, match="solution"):
         replace(preset, solution="median")
+
+
+def test_a_campaign_behind_the_gate_costs_the_gated_rollouts_and_records_the_policy_inside(tmp_path):
+    """optimise_behind_gate: every rollout of a case runs the base (or the base + a candidate's corrections)
+    behind the preset's quiet rule and gate, as the shipped policy runs the model; the bag records the policy
+    inside the gate on the states the gated robot visits (what the model is to learn), so its footholds are
+    the IP rule's + the case's corrections, never the quiet rule's 6 cm outward. The flag needs a quiet rule
+    and, set, makes the quiet rule part of the campaign."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from elm_footstep.bags import BagReader
+    from elm_footstep.trainer import bag_tuples, load_preset
+    from elm_footstep.trainer.campaign import MANIFEST, CaseTask, _check_manifest, sample_campaign, solve_case
+    from elm_footstep.trainer.recording import TOPIC_FOOTHOLDS, TOPIC_IP_FOOTHOLDS
+    from elm_footstep.worker import current
+
+    tiny = replace(load_preset("tiny"), n_cases=1, max_evals=4, popsize=3)
+    preset = replace(tiny, quiet_rule="ip-stance:0.06:0:0:1.0:1.0", quiet_gate_mps=(0.05, 0.3),
+                     optimise_behind_gate=True)
+    case = sample_campaign(preset, seed=6)[0].case
+    res = solve_case(CaseTask(str(tmp_path), 0, case, preset, 6, None, record_bag=True))
+    opt_case = replace(case, duration_s=preset.opt_duration_s)
+    gated, plain = current().run_many([(opt_case, "gated-stance:0.05:0.3:0.06:0:0:1.0:1.0:ip"), (opt_case, "ip")])
+    assert res.ip_cost_opt == gated.cost != plain.cost
+    feet: dict[str, list] = {TOPIC_FOOTHOLDS: [], TOPIC_IP_FOOTHOLDS: []}
+    for m in BagReader(tmp_path / "bags" / "case_00000").messages(list(feet)):
+        feet[m.topic].append([[p.position.x, p.position.y] for p in m.message.poses])
+    corr = (np.array(feet[TOPIC_FOOTHOLDS]) - np.array(feet[TOPIC_IP_FOOTHOLDS])).reshape(-1, 2)
+    assert len(corr) > 1000
+    moved = np.abs(corr).max(axis=1) > 0.0
+    found = {tuple(np.round(v, 9)) for v in corr[moved]}  # (the IP rule's + a correction, less the IP rule's)
+    assert found and found <= {tuple(np.round(v, 9)) for v in np.array(res.corrections)}
+    assert len(bag_tuples(tmp_path / "bags" / "case_00000").X) > 0  # a bag the dataset reads
+    with pytest.raises(ValueError, match="needs a quiet_rule"):
+        replace(tiny, optimise_behind_gate=True)
+    (tmp_path / MANIFEST).write_text(json.dumps({"preset": preset.as_dict(), "seed": 6}))
+    _check_manifest(tmp_path, preset, 6)
+    with pytest.raises(ValueError, match="another campaign"):
+        _check_manifest(tmp_path, replace(preset, quiet_gate_mps=(0.1, 0.3)), 6)
+    with pytest.raises(ValueError, match="another campaign"):
+        _check_manifest(tmp_path, replace(preset, optimise_behind_gate=False), 6)
+    (tmp_path / MANIFEST).write_text(json.dumps({"preset": tiny.as_dict(), "seed": 6}))
+    _check_manifest(tmp_path, replace(tiny, quiet_rule="ip-stance:0.06:0:0:1.0:1.0"), 6)  # a fit field then

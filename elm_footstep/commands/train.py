@@ -54,6 +54,7 @@ class ProgressBar:
 
 
 def run(args: argparse.Namespace) -> int:
+    from elm_footstep.policies import shipped_policy_name
     from elm_footstep.trainer import load_preset, train
     from elm_footstep.trainer.campaign import SchedulerTLS, scheduler_security
 
@@ -104,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
                      f"{s['eval_learned_failure_rate']:.2f}; mean cost of successes IP "
                      f"{s['eval_ip_mean_cost_success']:.1f}, learned {s['eval_learned_mean_cost_success']:.1f}")
     lines.append(f"total     {time.perf_counter() - t0:.1f} s; summary in {args.out}/summary.json")
-    lines.append(f"judge it  elm-footstep judge --policy trim:0.1:{s['model_binary']} --seed SEED"
-                 " (an evaluation seed: one no choice was made on)")
+    lines.append(f"judge it  elm-footstep judge --policy {shipped_policy_name(s['model_binary'])} --seed SEED"
+                 " (as the policy node runs it; an evaluation seed: one no choice was made on)")
     print("\n".join(lines))
     return 0

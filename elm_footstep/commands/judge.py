@@ -4,7 +4,8 @@ around the same base), with McNemar's exact test on the paired cases; and on und
 the IP rule (``bench trot``'s figures: standing still, speed tracking, eq. (9) cost). A policy that wins
 pushes by walking worse is not better, so both halves are in one verdict.
 
-What is run (``--seed``: use an evaluation seed, one nothing was chosen on):
+What is run (``--seed``: use an evaluation seed, one nothing was chosen on; several seeds are judged as one
+paired set of their cases, ``--impulses`` of each):
 
 - ``--policy``: a model file, or a name whose last ``:`` part is one (``trim:0.1:MODEL``, ``offset:...:MODEL``);
 - ``ip``: the IP rule;
@@ -44,9 +45,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", required=True,
                         help="the learned policy: a model file (.xml / .slfn) or a policy name whose last ':' part is "
                              "one, e.g. trim:0.1:config/models/starleth_footholds.slfn")
-    parser.add_argument("--seed", type=int, required=True,
-                        help="seed of the push cases: an evaluation seed, one nothing was tuned or chosen on")
-    parser.add_argument("--impulses", type=int, default=1000, help="push cases (default 1000)")
+    parser.add_argument("--seed", type=int, nargs="+", required=True,
+                        help="seed of the push cases: an evaluation seed, one nothing was tuned or chosen on; several "
+                             "seeds judge --impulses cases of each, pooled (McNemar on all the paired cases, the "
+                             "cases.csv files with a seed column)")
+    parser.add_argument("--impulses", type=int, default=1000, help="push cases (of each seed; default 1000)")
     parser.add_argument("--impulse-scale", type=float, default=None,
                         help="impulse scale (default: the robot's calibrated one, robot.yaml's protocol; 3 on StarlETH)")
     parser.add_argument("--directions", choices=("half", "all"), default=None,
@@ -261,7 +264,7 @@ def _walking(policy: str, robot: str, args: Any) -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     import time
 
-    from elm_footstep.evaluation import compare_baselines, evaluate, write_cases_csv
+    from elm_footstep.evaluation import compare_baselines, evaluate, summarise, write_cases_csv
     from elm_footstep.protocol import protocol_for
     from elm_footstep.report import format_table, write_json
     from elm_footstep.robot_option import robot_sim_config
@@ -270,6 +273,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.impulses < 1:
         print("judge: --impulses must be >= 1")
+        return 2
+    seeds = list(args.seed)
+    if len(set(seeds)) != len(seeds):
+        print(f"judge: --seed names a seed twice ({' '.join(map(str, seeds))}): its cases would be counted twice")
         return 2
     if not 0.0 <= args.trot_settle < args.trot_duration:
         print("judge: --trot-settle must lie in [0, --trot-duration)")
@@ -300,19 +307,30 @@ def run(args: argparse.Namespace) -> int:
                                                       if n is not None]
     t0 = time.perf_counter()
     out = Path(args.out)
-    mine = evaluate(team.policy, args.impulses, args.seed, protocol, config=config, workers=args.workers)
-    write_cases_csv(mine.rows, out / "cases.csv")
+
+    def cases_of(name: str) -> list[dict[str, Any]]:
+        """The policy's rows on every seed's cases, one after the other (paired row for row with any other
+        policy's; with several seeds each row says its seed)."""
+        rows: list[dict[str, Any]] = []
+        for seed in seeds:
+            part = evaluate(name, args.impulses, seed, protocol, config=config, workers=args.workers).rows
+            rows += [{"seed": seed, **r} for r in part] if len(seeds) > 1 else part
+        return rows
+
+    mine = cases_of(team.policy)
+    write_cases_csv(mine, out / "cases.csv")
     runs, order = [], {}
     for k, (role, name) in enumerate(roles, start=1):
-        result = evaluate(name, args.impulses, args.seed, protocol, config=config, workers=args.workers)
-        write_cases_csv(result.rows, out / f"{role}_cases.csv")
-        runs.append((name, result.rows))
+        rows = cases_of(name)
+        write_cases_csv(rows, out / f"{role}_cases.csv")
+        runs.append((name, rows))
         order[role] = k
     f: dict[str, Any] = {**protocol.figures(),  # the protocol's parameters, as evaluate writes them
-                         "policy": team.policy, "robot": team.robot, "seed": args.seed, "physics": args.physics,
+                         "policy": team.policy, "robot": team.robot, "seed": seeds[0] if len(seeds) == 1 else " ".join(map(str, seeds)),
+                         "physics": args.physics,
                          "impulse_scale": scale, "directions": args.directions, "disturbance": args.disturbance,
                          "model": str(team.model),
-                         "target": team.target, **mine.figures, **compare_baselines(mine.rows, runs)}
+                         "target": team.target, **summarise(mine), **compare_baselines(mine, runs)}
     for role, k in order.items():
         f[f"role_{role}"] = f"baseline{k}"
     walk = _walking(team.policy, team.robot, args)
@@ -325,8 +343,10 @@ def run(args: argparse.Namespace) -> int:
     f["criteria"], f["passed"] = len(judged), passed
     f["wall_s"] = time.perf_counter() - t0
     names = [("the judged policy", team.policy)] + [(role, name) for role, name in roles]
-    what = (f"push cases of seed {args.seed} ({team.robot}, impulses ×{scale:g}" if args.disturbance == "push" else
-            f"ball cases of seed {args.seed} ({team.robot}, the 4 kg ball at "
+    of = (f"seed {seeds[0]}" if len(seeds) == 1 else
+          f"each of seeds {', '.join(map(str, seeds))} ({args.impulses * len(seeds)} in all, compared as one paired set)")
+    what = (f"push cases of {of} ({team.robot}, impulses ×{scale:g}" if args.disturbance == "push" else
+            f"ball cases of {of} ({team.robot}, the 4 kg ball at "
             f"{protocol.ball_speed_range_mps[0]:g}-{protocol.ball_speed_range_mps[1]:g} m/s")
     head = (f"# Verdict: {team.policy}\n\n{args.impulses} {what}, directions {args.directions}, physics "
             f"{args.physics}); undisturbed: `bench trot` "

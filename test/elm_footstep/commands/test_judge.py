@@ -153,6 +153,38 @@ def test_a_tiny_judgement_writes_its_verdict_and_every_policys_cases(tmp_path, m
         assert len((out / f"{name}.csv").read_text().splitlines()) == 7  # a header and the 6 cases
 
 
+def test_several_seeds_are_judged_as_one_paired_set(tmp_path, monkeypatch):
+    """--seed A B: --impulses cases of each seed, every policy's rows one seed after the other (each row
+    saying its seed), the McNemar counts over all of them; each seed's rows are evaluate's on that seed."""
+    import csv
+
+    from elm_footstep.evaluation import evaluate
+    from elm_footstep.protocol import protocol_for
+
+    monkeypatch.setenv("ELM_FOOTSTEP_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(null_model, "POOL_CASES", 2)
+    monkeypatch.setattr(null_model, "POOL_PROTOCOL", ProtocolParameters(warmup_s=0.6, duration_s=0.4, impulse_scale=3))
+    out, js = tmp_path / "judge", tmp_path / "judge.json"
+    assert main(["judge", "--policy", str(_linear_model(tmp_path)), "--seed", "5", "6", "--impulses", "3",
+                 "--impulse-scale", "6", "--trot-duration", "1.5", "--trot-settle", "1", "--out", str(out),
+                 "--json", str(js)]) == 0
+    f = json.loads(js.read_text())
+    assert f["seed"] == "5 6" and f["n"] == 6
+    assert "3 push cases of each of seeds 5, 6 (6 in all" in (out / "verdict.md").read_text()
+    mine = list(csv.DictReader((out / "cases.csv").open()))
+    ip = list(csv.DictReader((out / "ip_cases.csv").open()))
+    assert [r["seed"] for r in mine] == [r["seed"] for r in ip] == ["5"] * 3 + ["6"] * 3
+    k = int(f["role_ip"][len("baseline"):])
+    only_ip = sum(a["failed"] == "False" and b["failed"] == "True" for a, b in zip(mine, ip))
+    only_mine = sum(a["failed"] == "True" and b["failed"] == "False" for a, b in zip(mine, ip))
+    assert (f[f"baseline{k}_mcnemar_only_baseline_failed"], f[f"baseline{k}_mcnemar_only_policy_failed"]) == (
+        only_ip, only_mine)
+    alone = evaluate(f[f"baseline{k}_policy"], 3, 6, protocol_for(None, impulse_scale=6.0, directions="half")).rows
+    assert [(str(r["index"]), str(r["failed"]), repr(r["cost"])) for r in alone] == [
+        (r["index"], r["failed"], r["cost"]) for r in ip[3:]]
+    assert sum(r["failed"] == "True" for r in ip) > 0  # (impulses x6: the IP rule falls in some)
+
+
 def test_a_judgement_under_the_ball(tmp_path, monkeypatch):
     monkeypatch.setenv("ELM_FOOTSTEP_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(null_model, "POOL_CASES", 2)
@@ -172,6 +204,8 @@ def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
     assert main(["judge", "--policy", "ip", "--seed", "1", "--out", str(tmp_path)]) == 2
     assert "must be a model file" in capsys.readouterr().out
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--impulses", "0"]) == 2
+    assert main(["judge", "--policy", SHIPPED, "--seed", "7", "8", "7", "--out", str(tmp_path)]) == 2
+    assert "names a seed twice" in capsys.readouterr().out
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--trot-settle", "5", "--trot-duration", "2"]) == 2
     assert main(["judge", "--policy", SHIPPED, "--seed", "1", "--physics", "moon", "--out", str(tmp_path)]) == 2
     assert "unknown physics set-up 'moon'" in capsys.readouterr().out

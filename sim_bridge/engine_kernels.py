@@ -345,7 +345,7 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
          meas_r, meas_base, meas_att, meas_hip, meas_foot, meas_q, meas_qd, meas_bias, grounded, command,
          query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv, trim,
          gate):
-    """The rest of the program (the learned map's output from ``q_y``, offsets, corrections, random), swing
+    """The rest of the program (the learned map's output from ``q_y``, offsets, corrections, random, the gate), swing
     targets, position-mode legs (IK + PD), virtual model control and the force distribution's
     unconstrained solve; ``qp_todo[i]`` marks members whose QP needs the active-set solver (the caller's
     quadprog), ``qp_h`` / ``qp_g`` hold their problem."""

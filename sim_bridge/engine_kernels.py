@@ -259,10 +259,7 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
             h = max(meas_hip[i, leg, 2] - c[C_TERRAIN], 0.0)
             t_pend = math.sqrt(h / c[C_G])
             half_stance = 0.5 * stance_dur
-            ax = cvx * half_stance + p[P_GX] * (vhx - cvx) * t_pend
-            ay = cvy * half_stance + p[P_GY] * (vhy - cvy) * t_pend
-            ax = _clamp(ax, p[P_CLAMP_IP])
-            ay = _clamp(ay, p[P_CLAMP_IP])
+            ax, ay = _ip_rule(cvx, cvy, vhx, vhy, half_stance, t_pend, p[P_GX], p[P_GY], p[P_CLAMP_IP])
             if p[P_S1] != 0.0:
                 ax, ay = _offset(ax, ay, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_S1_OUT], p[P_S1_FF],
                                  p[P_S1_FH], p[P_S1_CLAMP])
@@ -273,8 +270,7 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
                 ey = vhy - cvy
                 gg = (math.sqrt(ex * ex + ey * ey) - p[P_GATE_LOW]) / (p[P_GATE_HIGH] - p[P_GATE_LOW])
                 gg = min(max(gg, 0.0), 1.0)
-                qx = _clamp(cvx * half_stance + p[P_Q_GX] * (vhx - cvx) * t_pend, p[P_Q_CLAMP_IP])
-                qy = _clamp(cvy * half_stance + p[P_Q_GY] * (vhy - cvy) * t_pend, p[P_Q_CLAMP_IP])
+                qx, qy = _ip_rule(cvx, cvy, vhx, vhy, half_stance, t_pend, p[P_Q_GX], p[P_Q_GY], p[P_Q_CLAMP_IP])
                 if p[P_Q_S] != 0.0:
                     qx, qy = _offset(qx, qy, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_Q_OUT],
                                      p[P_Q_FF], p[P_Q_FH], p[P_Q_S_CLAMP])
@@ -322,6 +318,14 @@ def _trim_axis(integral, error, error_limit, dt, gain, limit):
     v = integral + (ne if ne > error else (e if e < error else error)) * dt
     cap = limit / gain
     return -cap if -cap > v else (cap if cap < v else v)
+
+
+@njit(cache=True)
+def _ip_rule(cvx, cvy, vhx, vhy, half_stance, t_pend, gain_x, gain_y, clamp):
+    """InvertedPendulumPolicy.rule with feedback gains ``gain_x`` / ``gain_y`` (command cvx, cvy and v_ref
+    vhx, vhy in the heading frame): the foothold, each axis clamped to +-``clamp``."""
+    return (_clamp(cvx * half_stance + gain_x * (vhx - cvx) * t_pend, clamp),
+            _clamp(cvy * half_stance + gain_y * (vhy - cvy) * t_pend, clamp))
 
 
 @njit(cache=True)

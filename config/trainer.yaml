@@ -211,6 +211,41 @@
         n_sigmoid: 8000
         n_kernels: 500
         eval_cases: 0
+      # medium_tuned with optima that repeat better: each candidate costed on the case and 3 copies (impulse
+      # +-10 %, onset +-10 ms) and only the two swings under way at the push corrected (the later vectors'
+      # optima were noise: bench optimise's repeatability_ratio_vector3/4 0.8-1.0); on the same cases at the
+      # same seed as medium_tuned, up to 100 candidates a case. bench optimise (12 cases of seed 31):
+      # repeatability 0.57 against medium_tuned's 0.78, neighbour consistency 0.18 against 0.07
+      # (docs/results.md, 2026-12-18)
+      medium_tuned_robust:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        robust_variants: 4
+        robust_impulse_frac: 0.1
+        robust_time_s: 0.01
+        n_events: 2
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 100
+        patience_generations: 8
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
       # Unitree Go1 (config/robots/go1): medium_tuned's campaign around Go1's own tuned base rule, on Go1's
       # push protocol (its robot.yaml: the paper's impulses x the mass ratio 0.49, x 2.5 calibrated on seed 41,
       # docs/robots.md). The base: `elm-footstep tune-base --robot go1 --cases 128 --seed 42 --generations 9

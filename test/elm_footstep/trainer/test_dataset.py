@@ -256,6 +256,25 @@ def test_presets_load_and_bad_ones_are_refused(tmp_path):
         TrainerPreset.from_mapping("x", {"protocol": {"impulse_scael": 3.0}})
 
 
+def test_the_comparison_presets_run_the_shipped_campaigns_cases():
+    """medium_tuned_budget and medium_tuned_robust differ from medium_tuned (the shipped model's preset) in
+    how a case is optimised only: at the same seed they draw the same cases around the same base rule, so
+    their optima and models compare case for case (docs/results.md)."""
+    from elm_footstep.policies import preset_base_name
+    from elm_footstep.trainer.campaign import sample_campaign
+
+    shipped = load_preset("medium_tuned")
+    cases = [c.case for c in sample_campaign(shipped, 5)]
+    for name in ("medium_tuned_budget", "medium_tuned_robust"):
+        other = load_preset(name)
+        assert preset_base_name(other) == preset_base_name(shipped) and other.target == shipped.target
+        assert other.correction_penalty == shipped.correction_penalty
+        assert [c.case for c in sample_campaign(other, 5)] == cases
+    robust = load_preset("medium_tuned_robust")
+    assert (robust.robust_variants, robust.robust_impulse_frac, robust.robust_time_s) == (4, 0.1, 0.01)
+    assert (robust.n_events, robust.events_before_impact, robust.max_evals) == (2, 2, 100)
+
+
 def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):
     paths = []
     for k in range(4):

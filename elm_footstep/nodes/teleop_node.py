@@ -10,6 +10,7 @@ import sys
 
 import rclpy
 from geometry_msgs.msg import Twist, TwistStamped
+from rclpy.duration import Duration
 from rclpy.node import Node
 
 from elm_footstep.nodes.common import StartupError, declare_parameters, wall_timer
@@ -81,3 +82,6 @@ class Teleop(Node):
         if rclpy.ok():
             self.current = Command()
             self.send(self.current)
+            # the stop command is the last thing this node says: wait (up to 1 s) until every reliable
+            # subscriber has it, so that quitting right after does not drop it under load
+            self.pub.wait_for_all_acked(Duration(seconds=1.0))

@@ -21,6 +21,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "judge": ("elm_footstep.commands.judge", "a learned policy against the IP rule, the best rule and its null model (McNemar), and on undisturbed walking: one verdict"),
     "render": ("elm_footstep.commands.render", "render a disturbed rollout (push + ball) to MP4, PNG and plots"),
     "tune-base": ("elm_footstep.commands.tune_base", "search the base foothold rule (stance offsets, IP gains) over a population of pushes"),
+    "tune-gain": ("elm_footstep.commands.tune_gain", "choose the gain of a correction model's outputs (its card's correction_gain) on pushes of a tuning seed"),
     "train": ("elm_footstep.commands.train", "offline trainer: disturbed trajectory optimisations -> bags -> OP-ELM foothold model"),
     "figures": ("elm_footstep.commands.figures", "the paper's Fig. 3 (training data, IP rule, learned map) and Fig. 2 (one push) for a campaign"),
 }

@@ -61,6 +61,30 @@ def card_quiet_gate(card: dict) -> tuple[tuple[float, float], list[float]] | Non
     return (low, high), values
 
 
+#: The largest ``correction_gain`` a card may name (a gain that large multiplies a 10 cm correction to 1 m).
+MAX_CORRECTION_GAIN = 10.0
+
+
+def card_correction_gain(card: dict) -> float:
+    """A model card's ``correction_gain``: the factor the policy multiplies the model's outputs by before
+    adding them to its base (chosen on a tuning seed by ``elm-footstep tune-gain``); 1.0 where the card names
+    none. ValueError for an entry that is not a number in (0, MAX_CORRECTION_GAIN], or one on a model of
+    footholds (``target: foothold``: no correction to scale)."""
+    text = str(card.get("correction_gain") or "").strip()
+    if not text:
+        return 1.0
+    try:
+        gain = float(text)
+    except ValueError:
+        raise ValueError(f"the card's correction_gain must be a number, got {text!r}") from None
+    if not (math.isfinite(gain) and 0.0 < gain <= MAX_CORRECTION_GAIN):
+        raise ValueError(f"the card's correction_gain must be in (0, {MAX_CORRECTION_GAIN:g}], got {text!r}")
+    if card.get("target", "foothold") == "foothold" and gain != 1.0:
+        raise ValueError("the card's correction_gain is for a model of corrections (target ip_correction or "
+                         "base_correction); this one outputs footholds")
+    return gain
+
+
 class SLFNFootholdPolicy(FootholdPolicy):
     """Footholds from an SLFN of 12 inputs (the paper's features) and 2 outputs (heading frame, m).
 
@@ -69,7 +93,8 @@ class SLFNFootholdPolicy(FootholdPolicy):
     ``ip_correction`` (the correction to the IP rule's foothold on the same state, which this policy
     computes exactly and adds) or ``base_correction`` (the same for the rule the card's ``base_rule``
     names). ``base`` is the policy the outputs are added to (None for ``foothold``);
-    :func:`elm_footstep.policies.load_policy` reads a model file and its card's base.
+    :func:`elm_footstep.policies.load_policy` reads a model file and its card's base. A correction model's
+    card may name a ``correction_gain`` (:func:`card_correction_gain`): its outputs are multiplied by it.
     """
 
     #: The largest foothold component the training data can hold: the IP rule's clamp (0.25 m) plus the
@@ -88,7 +113,10 @@ class SLFNFootholdPolicy(FootholdPolicy):
             raise ValueError(f"a model of target {target!r} needs " + ("no base policy" if target == "foothold" else
                              "the policy its outputs are added to (elm_footstep.policies.load_policy reads it from "
                              "the card)"))
-        self.model = model
+        #: the factor the model's corrections are applied with (the card's ``correction_gain``; 1.0 without one)
+        self.correction_gain = card_correction_gain(model.card)
+        #: the network as the policy evaluates it: the file's, its outputs times the correction gain
+        self.model = model if self.correction_gain == 1.0 else model.with_output_gain(self.correction_gain)
         self.target = target
         #: the robot the model was trained on (its card's ``robot``; cards before robot folders: StarlETH)
         self.robot = str(model.card.get("robot", "starleth"))

@@ -217,14 +217,28 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
         raise StartupError(f"parameter 'model': {exc}") from None
     except OSError as exc:  # a name the file system refuses to look up (too long, ...)
         raise StartupError(f"parameter 'model': {name!r}: {exc.strerror or exc}") from None
+    gain = _correction_gain(policy)
+    gained = f", its corrections x{gain:g} (its card's correction_gain)" if gain != 1.0 else ""
     if shipped is not None:
         gate = " and its card's quiet rule while undisturbed" if ":gated-stance:" in name else ""
-        return policy, f"SLFN model {shipped} with the velocity trim{gate} ({name})"
+        return policy, f"SLFN model {shipped} with the velocity trim{gate}{gained} ({name})"
     if isinstance(policy, SLFNFootholdPolicy):
-        return policy, f"SLFN model {name}"
+        return policy, f"SLFN model {name}{gained}"
     if name.lower() == "ip":
         return policy, "the inverted-pendulum rule"
-    return policy, f"{name} ({type(policy).__name__})"
+    return policy, f"{name} ({type(policy).__name__}){gained}"
+
+
+def _correction_gain(policy: Any) -> float:
+    """The correction gain of the learned model inside ``policy`` (through its wrappers' ``base``); 1.0 for none."""
+    for _ in range(16):
+        if policy is None:
+            break
+        gain = getattr(policy, "correction_gain", None)
+        if gain is not None:
+            return float(gain)
+        policy = getattr(policy, "base", None)
+    return 1.0
 
 
 SPEC = NodeSpec(

@@ -130,6 +130,19 @@ class SLFN:
             + 2 * self.n_inputs + 2 * self.n_outputs
         )
 
+    def with_output_gain(self, gain: float) -> "SLFN":
+        """The same network with every output multiplied by ``gain`` (> 0): ``output_mean`` and
+        ``output_scale`` scaled, everything else shared. What a correction model runs as behind its
+        card's ``correction_gain`` (:class:`elm_footstep.policy.SLFNFootholdPolicy`)."""
+        gain = float(gain)
+        if not (np.isfinite(gain) and gain > 0):
+            raise ValueError(f"an output gain must be a finite number > 0, got {gain!r}")
+        mean, scale = self.output_mean, self.output_scale
+        return SLFN(self.kernels, self.output_weight, self.output_bias, self.input_mean, self.input_scale,
+                    (mean * gain).astype(mean.dtype), (scale * gain).astype(scale.dtype),
+                    list(self.input_names), list(self.input_units), list(self.output_names),
+                    list(self.output_units), dict(self.card))
+
     # ------------------------------------------------------------- evaluation
     def _build_eval(self) -> None:
         ks = self.kernels

@@ -82,7 +82,7 @@ def test_a_shipped_models_policy_is_its_card_s(tmp_path):
     from elm_footstep.policies import card_quiet_gate, gated_stance_name, shipped_policy_name  # noqa: F401 - re-exported
 
     starleth, go1 = shipped_model("starleth"), shipped_model("go1")
-    assert shipped_policy_name(starleth) == f"trim:0.1:{starleth}"
+    assert shipped_policy_name(starleth) == f"trim:0.1:gated-stance:0.35:0.7:0.18:0.015:-0.025:0.9:0.85:{starleth}"
     assert shipped_policy_name(go1) == f"trim:0.1:gated-stance:0.35:0.7:0.1:0.0:0.0:0.8:0.79:{go1}"
     assert load_preset("go1").quiet_card() == {"quiet_rule": "ip-stance:0.1:0:0:0.8:0.79", "quiet_gate_mps": "0.35 0.7"}
     name = gated_stance_name(0.3, 0.6, (0.05, 0.01, -0.02, 1.0, 0.9), "ip")
@@ -146,3 +146,56 @@ def test_a_model_file_name_gives_the_learned_policy_with_its_cards_base(trotting
     # leg 0 (LF) is not mirrored: the foothold is the model's output plus the card's base rule
     want = np.clip(pol.model.predict_one(trotting.features(0)) + base.foothold(trotting, 0), -0.4, 0.4)
     np.testing.assert_allclose(pol.foothold(trotting, 0), want, atol=1e-9)
+
+
+def _gained_copy(path, tmp_path, gain: str, **card):
+    from dataclasses import replace as replace_model
+
+    from elm_footstep.opelm import load_model, save_model
+
+    model = load_model(path)
+    return save_model(replace_model(model, card={**model.card, "correction_gain": gain, **card}),
+                      tmp_path / f"gain_{gain}.slfn")
+
+
+def test_a_cards_correction_gain_scales_the_learned_correction_alone(trotting, tmp_path):
+    """correction_gain G: the footholds are the card's base rule plus G times the file's network, leg by leg
+    and in the four-leg path; the base rule is not scaled."""
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.opelm import load_model
+
+    path = shipped_model()
+    file_model = load_model(path)
+    base = make_policy(file_model.card["base_rule"])
+    pol = make_policy(str(_gained_copy(path, tmp_path, "2.5")))
+    assert pol.correction_gain == 2.5
+    four = pol.footholds(trotting)
+    for leg in (0, 1, 2, 3):
+        a = pol.foothold(trotting, leg)
+        np.testing.assert_allclose(four[leg], a, atol=1e-6)
+    x = trotting.features(0)  # leg 0 (LF) is not mirrored
+    correction = file_model.predict_one(x)
+    assert np.abs(correction).max() > 1e-4  # a correction to scale
+    want = np.clip(2.5 * correction + base.foothold(trotting, 0), -0.4, 0.4)
+    np.testing.assert_allclose(pol.foothold(trotting, 0), want, atol=1e-6)
+
+
+@pytest.mark.parametrize("gain, says", [("two", "must be a number"), ("nan", r"must be in \(0, 10\]"),
+                                        ("0", r"must be in \(0, 10\]"), ("-1", r"must be in \(0, 10\]"),
+                                        ("11", r"must be in \(0, 10\]")])
+def test_a_bad_correction_gain_names_the_file_and_the_entry(tmp_path, gain, says):
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.opelm import ModelFileError
+
+    path = _gained_copy(shipped_model(), tmp_path, gain)
+    with pytest.raises(ModelFileError, match=f"gain_{gain}.slfn.*correction_gain {says}"):
+        make_policy(str(path))
+
+
+def test_a_model_of_footholds_takes_no_correction_gain(tmp_path):
+    from elm_footstep.nodes.policy import shipped_model
+    from elm_footstep.opelm import ModelFileError
+
+    path = _gained_copy(shipped_model(), tmp_path, "2", target="foothold")
+    with pytest.raises(ModelFileError, match="correction_gain is for a model of corrections"):
+        make_policy(str(path))

@@ -201,3 +201,22 @@ def test_another_robot_runs_the_same_in_the_engine(name):
         _same(got, serial.run(case))
     assert serial.robot.legs == ("FR", "FL", "RR", "RL")
     assert name != "ip" or not any(r.failed for r in results)  # (3 cm random steps may topple the small robot)
+
+
+def test_a_gained_correction_model_runs_the_same_in_the_engine(engine, serial, tmp_path):
+    """A card's correction_gain (elm_footstep.policy.card_correction_gain) reaches the engine's learned
+    stage: its rollouts are the serial path's, and not the ungained model's."""
+    from dataclasses import replace
+
+    from elm_footstep.opelm import load_model, save_model
+
+    model = load_model(SHIPPED)
+    gained = save_model(replace(model, card={**model.card, "correction_gain": "3.0"}), tmp_path / "gained.slfn")
+    plain = save_model(replace(model, card={**model.card, "correction_gain": "1.0"}), tmp_path / "plain.slfn")
+    cases = _cases(3, seed=2)
+    got = engine.run([(c, make_policy(str(gained))) for c in cases])
+    ungained = engine.run([(c, make_policy(str(plain))) for c in cases])
+    assert all(g.cost != u.cost for g, u in zip(got, ungained))
+    serial.policy = make_policy(str(gained))
+    for case, g in zip(cases, got):
+        _same(g, serial.run(case))

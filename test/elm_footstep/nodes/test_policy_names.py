@@ -31,11 +31,14 @@ def test_ip_empty_and_model_paths_resolve_as_before():
     assert resolve_policy("ip")[1] == "the inverted-pendulum rule"
     path = shipped_model()
     if path is not None:  # empty: the shipped model with the velocity trim; a model file: that file alone
-        policy, what = resolve_policy("")
-        assert what == f"SLFN model {path} with the velocity trim (trim:0.1:{path})"
+        policy, what = resolve_policy("")  # behind its card's quiet rule, its corrections times its card's gain
+        gate = "gated-stance:0.35:0.7:0.18:0.015:-0.025:0.9:0.85"
+        assert what == (f"SLFN model {path} with the velocity trim and its card's quiet rule while undisturbed, its "
+                        f"corrections x2 (its card's correction_gain) (trim:0.1:{gate}:{path})")
         assert type(policy).__name__ == "VelocityTrimPolicy" and policy.gain == 0.1
-        assert type(policy.base).__name__ == "SLFNFootholdPolicy"
-        assert resolve_policy(str(path))[1] == f"SLFN model {path}"
+        assert type(policy.base).__name__ == "DisturbanceGatedPolicy"
+        assert type(policy.base.base).__name__ == "SLFNFootholdPolicy" and policy.base.base.correction_gain == 2.0
+        assert resolve_policy(str(path))[1] == f"SLFN model {path}, its corrections x2 (its card's correction_gain)"
 
 
 def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_model():
@@ -52,7 +55,7 @@ def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_
     with pytest.raises(StartupError, match="trained on 'go1'"):
         resolve_robot("starleth", policy)
     starleth, _ = resolve_policy("", "")
-    assert starleth.base.robot == "starleth" and resolve_robot("", starleth).legs == ["LF", "RF", "LH", "RH"]
+    assert starleth.base.base.robot == "starleth" and resolve_robot("", starleth).legs == ["LF", "RF", "LH", "RH"]
     assert resolve_robot("go1", make_policy("ip")).spec.name == "go1"  # a rule runs on any robot
     with pytest.raises(StartupError, match="trained on 'go1'"):  # through any wrapper
         resolve_robot("starleth", make_policy(f"trim:0.1:offset:0.01:0:0:{shipped_model('go1')}"))

@@ -2,6 +2,7 @@
 damaged bags skipped by name, sparsification, warm starts and presets."""
 from __future__ import annotations
 
+import dataclasses
 import logging
 from pathlib import Path
 
@@ -273,6 +274,20 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
     robust = load_preset("medium_tuned_robust")
     assert (robust.robust_variants, robust.robust_impulse_frac, robust.robust_time_s) == (4, 0.1, 0.01)
     assert (robust.n_events, robust.events_before_impact, robust.max_evals) == (2, 2, 100)
+    # medium_tuned_all: the same cases with every impulse turned to a direction of its own
+    every = load_preset("medium_tuned_all")
+    assert every.protocol.directions == "all" and shipped.protocol.directions == "half"
+    assert dataclasses.replace(every.protocol, directions="half") == shipped.protocol
+    assert dataclasses.replace(every, name=shipped.name, protocol=shipped.protocol) == shipped
+    turned = [c.case for c in sample_campaign(every, 5)]
+    assert len(turned) == len(cases)
+    for a, b in zip(turned, cases):
+        assert (a.command, a.initial_cycle_phase, a.run_seed) == (b.command, b.initial_cycle_phase, b.run_seed)
+        assert a.impulse.time_s == b.impulse.time_s
+        assert np.hypot(a.impulse.ix_nsec, a.impulse.iy_nsec) == pytest.approx(np.hypot(b.impulse.ix_nsec,
+                                                                                        b.impulse.iy_nsec))
+    assert all(b.impulse.iy_nsec >= 0.0 for b in cases)  # the paper's half-plane, the other half by the mirror
+    assert sum(a.impulse.iy_nsec < 0.0 for a in turned) > len(turned) // 4
 
 
 def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):

@@ -325,16 +325,21 @@ def shipped_policy_name(model_path: str | os.PathLike[str], card: dict | None = 
     return f"trim:{SHIPPED_TRIM_GAIN!r}:{inner}"
 
 
-def trained_robot(policy: FootholdPolicy) -> str | None:
-    """The robot a policy's learned model was trained on (its card's), looking through wrappers (a
-    ``base``), or None for a policy without a learned model."""
-    seen = 0
-    while policy is not None and seen < 16:
-        robot = getattr(policy, "robot", None)
-        if robot:
-            return str(robot)
-        policy, seen = getattr(policy, "base", None), seen + 1
+def learned_policy(policy: FootholdPolicy | None) -> SLFNFootholdPolicy | None:
+    """The learned model's policy inside ``policy``, looking through wrappers (a ``base``, up to 16 deep), or
+    None for a policy without a learned model."""
+    for _ in range(16):
+        if policy is None or isinstance(policy, SLFNFootholdPolicy):
+            return policy
+        policy = getattr(policy, "base", None)
     return None
+
+
+def trained_robot(policy: FootholdPolicy) -> str | None:
+    """The robot a policy's learned model was trained on (its card's), or None for a policy without a
+    learned model (:func:`learned_policy`)."""
+    learned = learned_policy(policy)
+    return learned.robot if learned is not None else None
 
 
 def help_text() -> str:

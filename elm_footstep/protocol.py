@@ -141,6 +141,19 @@ def protocol_for(robot: Any = None, **overrides: Any) -> ProtocolParameters:
     return replace(base, **overrides) if overrides else base
 
 
+#: The calibrated impulse scale where a robot's ``robot.yaml`` names none (StarlETH's: the paper's impulses x3).
+CALIBRATED_IMPULSE_SCALE = 3.0
+
+
+def calibrated_impulse_scale(robot: Any = None) -> float:
+    """The impulse scale a robot's pushes are judged and tuned at (``judge``, ``tune-base``, ``tune-gain``): its
+    ``robot.yaml``'s ``protocol: impulse_scale``, else :data:`CALIBRATED_IMPULSE_SCALE`. (``evaluate`` and
+    :func:`protocol_for` keep the paper's scale 1 where the robot names none.)"""
+    from sim_bridge.robots import load_robot_spec
+
+    return float(load_robot_spec(robot).protocol.get("impulse_scale", CALIBRATED_IMPULSE_SCALE))
+
+
 def _between(u: float, low_high: tuple[float, float]) -> float:
     return low_high[0] + u * (low_high[1] - low_high[0])
 

@@ -265,11 +265,10 @@ def run(args: argparse.Namespace) -> int:
     import time
 
     from elm_footstep.evaluation import compare_baselines, evaluate, summarise, write_cases_csv
-    from elm_footstep.protocol import protocol_for
+    from elm_footstep.protocol import calibrated_impulse_scale, protocol_for
     from elm_footstep.report import format_table, write_json
     from elm_footstep.robot_option import robot_sim_config
     from sim_bridge import PhysicsVariant
-    from sim_bridge.robots import load_robot_spec
 
     if args.impulses < 1:
         print("judge: --impulses must be >= 1")
@@ -291,7 +290,7 @@ def run(args: argparse.Namespace) -> int:
         config.physics.check_timestep(config.controller.control_period_s)
         scale = args.impulse_scale
         if scale is None:
-            scale = float(load_robot_spec(team.robot).protocol.get("impulse_scale", 3.0))
+            scale = calibrated_impulse_scale(team.robot)
         args.directions = args.directions or ("all" if args.disturbance == "ball" else "half")
         ball = {}
         if args.ball_speed is not None:

@@ -42,12 +42,12 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.trainer.basesearch import PARAMETERS, preset_lines, search, validate
 
     from elm_footstep.robot_option import RobotSpecError, robot_sim_config
-    from sim_bridge.robots import load_robot_spec
+    from elm_footstep.protocol import calibrated_impulse_scale
 
     try:
         robot = robot_sim_config(args.robot).robot
         if args.impulse_scale is None:
-            args.impulse_scale = float(load_robot_spec(robot).protocol.get("impulse_scale", 3.0))
+            args.impulse_scale = calibrated_impulse_scale(robot)
     except RobotSpecError as exc:
         print(f"elm-footstep tune-base: --robot: {exc}", file=sys.stderr)
         return 2

@@ -40,11 +40,10 @@ def run(args: argparse.Namespace) -> int:
     from elm_footstep.opelm import ModelFileError, load_model
     from elm_footstep.policies import shipped_policy_name
     from elm_footstep.policy import card_quiet_gate
-    from elm_footstep.protocol import protocol_for
+    from elm_footstep.protocol import calibrated_impulse_scale, protocol_for
     from elm_footstep.report import format_table, write_json
     from elm_footstep.robot_option import RobotSpecError, robot_sim_config
     from elm_footstep.trainer.gainsearch import candidate, check_gains, scan, tuning_note, write_chosen
-    from sim_bridge.robots import load_robot_spec
 
     def fail(message: str) -> int:
         print(f"elm-footstep tune-gain: {message}", file=sys.stderr)
@@ -61,9 +60,7 @@ def run(args: argparse.Namespace) -> int:
         candidate(model, gains[0], new_gate)  # a gate or card that does not read, before anything is written
         robot = str(model.card.get("robot", "starleth"))
         config = robot_sim_config(robot)
-        scale = args.impulse_scale
-        if scale is None:
-            scale = float(load_robot_spec(robot).protocol.get("impulse_scale", 3.0))
+        scale = calibrated_impulse_scale(robot) if args.impulse_scale is None else args.impulse_scale
         protocol = protocol_for(robot, impulse_scale=scale)
     except (ModelFileError, RobotSpecError, ValueError) as exc:
         return fail(str(exc))

@@ -198,7 +198,7 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
     from sim_bridge.footholds import InvertedPendulumPolicy
 
     from elm_footstep.opelm import ModelFileError
-    from elm_footstep.policies import make_policy, shipped_policy_name
+    from elm_footstep.policies import learned_policy, make_policy, shipped_policy_name
     from elm_footstep.policy import SLFNFootholdPolicy
 
     name = spec.strip()
@@ -217,7 +217,8 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
         raise StartupError(f"parameter 'model': {exc}") from None
     except OSError as exc:  # a name the file system refuses to look up (too long, ...)
         raise StartupError(f"parameter 'model': {name!r}: {exc.strerror or exc}") from None
-    gain = _correction_gain(policy)
+    learned = learned_policy(policy)
+    gain = learned.correction_gain if learned is not None else 1.0
     gained = f", its corrections x{gain:g} (its card's correction_gain)" if gain != 1.0 else ""
     if shipped is not None:
         gate = " and its card's quiet rule while undisturbed" if ":gated-stance:" in name else ""
@@ -227,18 +228,6 @@ def resolve_policy(spec: str, robot: str = "") -> tuple[Any, str]:
     if name.lower() == "ip":
         return policy, "the inverted-pendulum rule"
     return policy, f"{name} ({type(policy).__name__}){gained}"
-
-
-def _correction_gain(policy: Any) -> float:
-    """The correction gain of the learned model inside ``policy`` (through its wrappers' ``base``); 1.0 for none."""
-    for _ in range(16):
-        if policy is None:
-            break
-        gain = getattr(policy, "correction_gain", None)
-        if gain is not None:
-            return float(gain)
-        policy = getattr(policy, "base", None)
-    return 1.0
 
 
 SPEC = NodeSpec(

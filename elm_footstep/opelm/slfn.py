@@ -14,7 +14,7 @@ stay the documented ones.
 from __future__ import annotations
 
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numba import njit
@@ -138,10 +138,8 @@ class SLFN:
         if not (np.isfinite(gain) and gain > 0):
             raise ValueError(f"an output gain must be a finite number > 0, got {gain!r}")
         mean, scale = self.output_mean, self.output_scale
-        return SLFN(self.kernels, self.output_weight, self.output_bias, self.input_mean, self.input_scale,
-                    (mean * gain).astype(mean.dtype), (scale * gain).astype(scale.dtype),
-                    list(self.input_names), list(self.input_units), list(self.output_names),
-                    list(self.output_units), dict(self.card))
+        return replace(self, output_mean=(mean * gain).astype(mean.dtype),
+                       output_scale=(scale * gain).astype(scale.dtype), card=dict(self.card))
 
     # ------------------------------------------------------------- evaluation
     def _build_eval(self) -> None:

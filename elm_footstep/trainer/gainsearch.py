@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -81,9 +81,7 @@ def candidate(model: SLFN, gain: float, quiet_gate: tuple[float, float] | None =
         card["quiet_gate_mps"] = f"{low!r} {high!r}"
         card_quiet_gate(card)  # ValueError for a gate that does not read
     card_correction_gain(card)  # ValueError for a gain out of range, or a model of footholds
-    return SLFN(model.kernels, model.output_weight, model.output_bias, model.input_mean, model.input_scale,
-                model.output_mean, model.output_scale, list(model.input_names), list(model.input_units),
-                list(model.output_names), list(model.output_units), card)
+    return replace(model, card=card)
 
 
 def check_gains(gains: Sequence[float]) -> list[float]:

@@ -277,6 +277,36 @@
         n_sigmoid: 8000
         n_kernels: 500
         eval_cases: 0
+      # medium_tuned around the narrower stance that stays inside the nominal walking bounds (outward 10 cm,
+      # the same fore / hind offsets and gains: 1.02 x standing, 1.05 x walking against the IP rule, 14.8 % of
+      # tuning seed 23's pushes against the best rule's 10.8 %; docs/results.md, "The stance against the
+      # walking bounds"): can learned corrections on a base that walks as cheaply as the IP rule beat the best rule?
+      medium_narrow:
+        base_outward_m: 0.10
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
       # Unitree Go1 (config/robots/go1): medium_tuned's campaign around Go1's own tuned base rule, on Go1's
       # push protocol (its robot.yaml: the paper's impulses x the mass ratio 0.49, x 2.5 calibrated on seed 41,
       # docs/robots.md). The base: `elm-footstep tune-base --robot go1 --cases 128 --seed 42 --generations 9

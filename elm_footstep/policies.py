@@ -17,7 +17,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Iterable, Sequence
+from typing import Callable, Iterable
 
 from sim_bridge.footholds import (STANCE_RULE_PARAMETERS, DisturbanceGatedPolicy, EstimatedStateIPPolicy,
                                   FootholdPolicy, InvertedPendulumPolicy, RandomCorrectionIPPolicy,

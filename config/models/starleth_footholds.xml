@@ -27,10 +27,10 @@
     <entry key="pool_linear_sigmoid">12 linear + 8000 sigmoid</entry>
     <entry key="base_policy">the IP rule with k_fb 0.9 forward and 0.85 lateral with every foothold 0.18 m outward and 0.015 m (fore legs) and -0.025 m (hind legs) forward</entry>
     <entry key="correction_gain">2.0</entry>
-    <entry key="quiet_rule">ip-stance:0.18:0.015:-0.025:0.9:0.85</entry>
-    <entry key="quiet_gate_mps">0.35 0.7</entry>
-    <entry key="correction_gain_tuning">chosen by elm-footstep tune-gain on 500 pushes of tuning seed 23 (impulses x3, behind the gate 0.35-0.7 m/s): the first gain unless others fail fewer at McNemar p &lt; 0.05, of those the fewest failures (ties: the gain nearest 1); failures by gain: 1: 40, 1.5: 31, 2: 27, 2.5: 27, 3: 29</entry>
-    <entry key="tune_gain_command">elm-footstep tune-gain runs/tuned5/model.slfn --out runs/tuned5_gain --gains 1 1.5 2 2.5 3 --impulses 500 --seed 23 --impulse-scale 3 --quiet-gate 0.35 0.7</entry>
+    <entry key="quiet_rule">ip-stance:0.14:0.01:-0.015:0.9:0.85</entry>
+    <entry key="quiet_gate_mps">0.25 0.35</entry>
+    <entry key="correction_gain_tuning">chosen by elm-footstep tune-gain on 500 pushes of tuning seed 23 (impulses x3, behind the gate 0.25-0.35 m/s from the quiet rule ip-stance:0.14:0.01:-0.015:0.9:0.85): the first gain unless others fail fewer at McNemar p &lt; 0.05, of those the fewest failures (ties: the gain nearest 1); failures by gain: 1: 45, 1.5: 39, 2: 33, 2.5: 45, 3: 44</entry>
+    <entry key="tune_gain_command">elm-footstep tune-gain runs/tuned5/model.slfn --out runs/tuned5_quiet --gains 1 1.5 2 2.5 3 --impulses 500 --seed 23 --impulse-scale 3 --quiet-gate 0.25 0.35 --quiet-rule ip-stance:0.14:0.01:-0.015:0.9:0.85</entry>
   </card>
   <inputs>
     <input name="base_vx_body_mps" unit="m/s" mean="0.31611317" scale="0.7933559"/>

@@ -10,7 +10,9 @@ paired set of their cases, ``--impulses`` of each):
 - ``--policy``: a model file, or a name whose last ``:`` part is one (``trim:0.1:MODEL``, ``offset:...:MODEL``);
 - ``ip``: the IP rule;
 - the best rule (``--best-rule``; default: the base rule of the robot's shipped model, the rule ``tune-base``
-  found, e.g. StarlETH's ``ip-base:medium_tuned``);
+  found, e.g. StarlETH's ``ip-base:medium_tuned``), behind the judged policy's gate where it has one (the rule
+  walks where undisturbed as the policy does) and, where that gate's quiet rule is another rule, also as it is
+  (``best_alone``: the harder one to beat on pushes; both are judged);
 - the model's own base (its card's ``base_rule``), where it is neither the best rule nor the IP rule;
 - ``null:BASE:MODEL`` at that base (the IP rule for ``ip_correction``; not for a model of footholds,
   ``target: foothold``, which has no corrections to draw: the row says so).
@@ -95,6 +97,9 @@ class Lineup:
     model: Path
     target: str
     robot: str  # as given (a shipped robot's name or a folder), else the model card's
+    # the best rule as tuned, without the judged policy's gate, where the gate's quiet rule is another rule
+    # (None: no gate, or the gate hands over from the best rule itself, so ``best`` is that rule)
+    best_alone: str | None = None
 
 
 def model_part(name: str) -> Path:
@@ -182,9 +187,33 @@ def lineup(policy: str, best_rule: str | None = None, trim: float | None = None,
     null = None if base is None else wrap(f"null:{base}:{path}")
     if null is not None:
         make_policy(null)
+    alone = None if not gate or _same_stance(gate, best_rule) else prefix + best_rule
     return Lineup(policy=policy, ip=prefix + "ip", best=wrap(best_rule),
                   base=None if base in (None, "ip", best_rule) else wrap(base), null=null, model=path, target=target,
-                  robot=robot)
+                  robot=robot, best_alone=alone)
+
+
+def _same_stance(gate: str, rule: str) -> bool:
+    """Whether a ``gated-stance`` gate's quiet rule is ``rule`` (an ``ip-stance`` or ``ip-base`` name), so that the
+    rule behind the gate walks as the rule alone (False for a ``gated`` gate, whose quiet rule is the IP rule,
+    unless ``rule`` is the IP rule's numbers)."""
+    import math
+
+    from elm_footstep.policies import IP_STANCE, preset_base_name
+    from elm_footstep.trainer.presets import load_preset
+
+    parts = gate.rstrip(":").split(":")
+    quiet = [float(v) for v in parts[3:]] if parts[0].lower() == "gated-stance" else list(IP_STANCE)
+    name = rule.strip()
+    if name.split(":", 1)[0].lower() == "ip-base":
+        name = preset_base_name(load_preset(name.split(":", 1)[1]))
+    if name.lower() == "ip":
+        numbers = list(IP_STANCE)
+    elif name.split(":", 1)[0].lower() == "ip-stance":
+        numbers = [float(v) for v in name.split(":")[1:]]
+    else:
+        return False
+    return len(numbers) == len(quiet) and all(math.isclose(a, b, abs_tol=1e-12) for a, b in zip(numbers, quiet))
 
 
 def _criterion(key: str, name: str, figure: str, target: str, ok: bool | None) -> tuple[str, str, str, str, str]:
@@ -219,6 +248,12 @@ def verdict(f: dict[str, Any], order: dict[str, int], walk: dict[str, Any], args
     ratio = f[f"baseline{k}_failure_rate_ratio"]
     rows.append(_criterion("vs_best", "failures vs the best rule", _paired(f, k), f"≤ {args.target_best_ratio:g} ×, p < {ALPHA:g}",
                            ratio <= args.target_best_ratio and _better(f, k)))
+    if "best_alone" in order:  # the best rule as tuned walks dearer than behind the gate and is the harder to beat
+        k = order["best_alone"]
+        ratio = f[f"baseline{k}_failure_rate_ratio"]
+        rows.append(_criterion("vs_best_alone", "failures vs the best rule without the gate", _paired(f, k),
+                               f"≤ {args.target_best_ratio:g} ×, p < {ALPHA:g}",
+                               ratio <= args.target_best_ratio and _better(f, k)))
     if "base" in order:
         rows.append(_criterion("", "failures vs its own base rule", _paired(f, order["base"]), "(shown)", None))
     if "null" in order:
@@ -227,7 +262,9 @@ def verdict(f: dict[str, Any], order: dict[str, int], walk: dict[str, Any], args
     else:
         rows.append(_criterion("", "failures vs the null at its base", "not run: a map of footholds has no corrections "
                                "to draw", f"fewer, p < {ALPHA:g}", None))
-    for role, what in (("ip", "the IP rule"), ("best", "the best rule")):
+    for role, what in (("ip", "the IP rule"), ("best", "the best rule"), ("best_alone", "the best rule without the gate")):
+        if role not in order:
+            continue
         k = order[role]
         rows.append(_criterion("", f"cost of successes vs {what}",
                                f"{f[f'baseline{k}_cost_ratio']:.2f} × (over the cases all survived: "
@@ -302,7 +339,8 @@ def run(args: argparse.Namespace) -> int:
     except (ValueError, OSError) as exc:  # ModelFileError, RobotSpecError
         print(f"judge: {exc}")
         return 2
-    roles = [("ip", team.ip), ("best", team.best)] + [(r, n) for r, n in (("base", team.base), ("null", team.null))
+    roles = [("ip", team.ip), ("best", team.best)] + [(r, n) for r, n in (("best_alone", team.best_alone),
+                                                                         ("base", team.base), ("null", team.null))
                                                       if n is not None]
     t0 = time.perf_counter()
     out = Path(args.out)

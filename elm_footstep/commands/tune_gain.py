@@ -29,6 +29,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "blended in up to HIGH_MPS (written to the card as quiet_rule and quiet_gate_mps; "
                              "undisturbed StarlETH trotting stays below 0.23 m/s). Default: the card's quiet rule and "
                              "gate as they are, if it names them")
+    parser.add_argument("--quiet-rule", default=None, metavar="IP_STANCE_RULE",
+                        help="with --quiet-gate: the rule the robot walks with while undisturbed, an ip-stance name "
+                             "(written to the card as quiet_rule), e.g. ip-stance:0.14:0.01:-0.015:0.9:0.85, a "
+                             "narrower stance than the base rule that walks inside the nominal bounds; default: the "
+                             "card's base rule")
     parser.add_argument("--workers", type=int, default=0, help="processes (default: all cores)")
     parser.add_argument("--json", help="write the scan and the choice to this JSON file")
 
@@ -57,7 +62,9 @@ def run(args: argparse.Namespace) -> int:
         card_gate = card_quiet_gate(model.card)  # kept as they are without --quiet-gate
         gate = new_gate or (card_gate[0] if card_gate else None)
         gains = check_gains(args.gains)
-        candidate(model, gains[0], new_gate)  # a gate or card that does not read, before anything is written
+        # a gate, quiet rule or card that does not read, before anything is written
+        first = candidate(model, gains[0], new_gate, args.quiet_rule)
+        quiet_rule = str(first.card["quiet_rule"]) if gate else None
         robot = str(model.card.get("robot", "starleth"))
         config = robot_sim_config(robot)
         scale = calibrated_impulse_scale(robot) if args.impulse_scale is None else args.impulse_scale
@@ -72,13 +79,14 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         result = scan(model, gains, args.out, args.impulses, args.seed, protocol, config=config, quiet_gate=new_gate,
-                      workers=args.workers or None, progress=show)
+                      workers=args.workers or None, progress=show, quiet_rule=args.quiet_rule)
     except ValueError as exc:
         return fail(str(exc))
-    note = tuning_note(result.rows, args.impulses, args.seed, scale, gate)
+    note = tuning_note(result.rows, args.impulses, args.seed, scale, gate, quiet_rule)
     command = (f"elm-footstep tune-gain {args.model} --out {args.out} --gains {' '.join(f'{g:g}' for g in gains)} "
                f"--impulses {args.impulses} --seed {args.seed} --impulse-scale {scale:g}"
-               + (f" --quiet-gate {new_gate[0]:g} {new_gate[1]:g}" if new_gate else ""))
+               + (f" --quiet-gate {new_gate[0]:g} {new_gate[1]:g}" if new_gate else "")
+               + (f" --quiet-rule {args.quiet_rule.strip()}" if args.quiet_rule else ""))
     written = write_chosen(result, args.out, note, command)
     first = result.rows[0]["gain"]
     header = ("gain", "failures", "failure rate", "cost of successes", "mean cost (all)", f"McNemar vs gain {first:g}")
@@ -87,12 +95,13 @@ def run(args: argparse.Namespace) -> int:
               "—" if "mcnemar_p" not in r else
               f"{r['only_first_failed']} / {r['only_this_failed']} (p = {r['mcnemar_p']:.2g})") for r in result.rows]
     print(f"{args.model} on {args.impulses} pushes of seed {args.seed} (impulses x{scale:g}"
-          + (f", behind the gate {gate[0]:g}-{gate[1]:g} m/s)" if gate else ")") + ":")
+          + (f", behind the gate {gate[0]:g}-{gate[1]:g} m/s from {quiet_rule})" if gate else ")") + ":")
     print(format_table(lines, header))
     print(f"chosen: correction_gain {result.chosen['gain']:g}; wrote {', '.join(map(str, written))} "
           f"({time.perf_counter() - t0:.0f} s); the policy node runs it as {shipped_policy_name(written[0])}")
     figures = {"model": str(args.model), "seed": args.seed, "impulses": args.impulses, "impulse_scale": scale,
                "quiet_gate_low_mps": gate[0] if gate else None, "quiet_gate_high_mps": gate[1] if gate else None,
+               "quiet_rule": quiet_rule,
                "chosen_gain": result.chosen["gain"], "wall_s": time.perf_counter() - t0}
     for r in result.rows:
         figures.update({f"gain_{r['gain']:g}_{k}": v for k, v in r.items() if k != "gain"})

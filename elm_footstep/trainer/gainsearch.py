@@ -9,8 +9,9 @@ here as any population-level setting is (the base rule by ``tune-base``): on cas
 on an evaluation seed.
 
 Each candidate is a copy of the model whose card names its gain (and, with ``quiet_gate``, the gate that
-hands over from the base rule alone, where the robot is not disturbed, to base plus gained corrections:
-the card's ``quiet_rule`` / ``quiet_gate_mps``), run as the policy node would run it
+hands over from a quiet rule, where the robot is not disturbed, to base plus gained corrections: the card's
+``quiet_rule`` / ``quiet_gate_mps``; the quiet rule is the base rule unless another stance is named, e.g. a
+narrower one that walks as cheaply as the IP rule), run as the policy node would run it
 (:func:`elm_footstep.policies.shipped_policy_name`: the velocity trim, the gate), every candidate on the
 same cases. The choice: the first gain (1 by default) unless others fail fewer of the cases than it at McNemar
 p < 0.05; of those, the fewest failures, ties to the gain nearest 1 (the smallest departure from the fitted map),
@@ -67,19 +68,27 @@ def quiet_rule_of(card: dict) -> str:
     return rule
 
 
-def candidate(model: SLFN, gain: float, quiet_gate: tuple[float, float] | None = None) -> SLFN:
-    """The model with a card naming ``gain`` (and, with ``quiet_gate``, the gate from its base rule): the
-    file's network, unscaled (the policy applies the card's gain)."""
+def candidate(model: SLFN, gain: float, quiet_gate: tuple[float, float] | None = None,
+              quiet_rule: str | None = None) -> SLFN:
+    """The model with a card naming ``gain`` (and, with ``quiet_gate``, the gate from ``quiet_rule``, an
+    ``ip-stance`` name; default the model's base rule): the file's network, unscaled (the policy applies the
+    card's gain)."""
     card = dict(model.card)
     target = card.get("target", "foothold")
     if target not in ("ip_correction", "base_correction"):
         raise ValueError(f"the model outputs {target!r}, not corrections: it has no correction gain to choose")
     card["correction_gain"] = repr(float(gain))
+    if quiet_rule is not None and quiet_gate is None:
+        raise ValueError("a quiet rule needs the gate it hands over through (--quiet-gate LOW HIGH)")
     if quiet_gate is not None:
         low, high = (float(v) for v in quiet_gate)
-        card["quiet_rule"] = quiet_rule_of(card)
+        if quiet_rule is None:
+            card["quiet_rule"] = quiet_rule_of(card)
+        else:
+            quiet_rule_of(card)  # a model of footholds, or a base rule a gate cannot name, is refused all the same
+            card["quiet_rule"] = quiet_rule.strip()
         card["quiet_gate_mps"] = f"{low!r} {high!r}"
-        card_quiet_gate(card)  # ValueError for a gate that does not read
+        card_quiet_gate(card)  # ValueError for a gate or a quiet rule that does not read
     card_correction_gain(card)  # ValueError for a gain out of range, or a model of footholds
     return replace(model, card=card)
 
@@ -100,9 +109,11 @@ def check_gains(gains: Sequence[float]) -> list[float]:
 
 def scan(model: SLFN, gains: Sequence[float], out_dir: str | os.PathLike[str], impulses: int, seed: int,
          protocol: ProtocolParameters, config: SimConfig | None = None, quiet_gate: tuple[float, float] | None = None,
-         workers: int | None = None, progress: Callable[[dict[str, Any]], None] | None = None) -> GainScan:
-    """Every gain's candidate written to ``out_dir/gain_G.slfn`` and run on the same ``impulses`` cases of
-    ``seed``; the rows (gain, policy, failures, rates, costs, McNemar against the first gain) and the choice."""
+         workers: int | None = None, progress: Callable[[dict[str, Any]], None] | None = None,
+         quiet_rule: str | None = None) -> GainScan:
+    """Every gain's candidate (:func:`candidate`) written to ``out_dir/gain_G.slfn`` and run on the same
+    ``impulses`` cases of ``seed``; the rows (gain, policy, failures, rates, costs, McNemar against the first
+    gain) and the choice."""
     gains = check_gains(gains)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -110,7 +121,7 @@ def scan(model: SLFN, gains: Sequence[float], out_dir: str | os.PathLike[str], i
     models: dict[float, SLFN] = {}
     first: list[dict[str, Any]] | None = None
     for g in gains:
-        m = candidate(model, g, quiet_gate)
+        m = candidate(model, g, quiet_gate, quiet_rule)
         path = save_model(m, out / f"gain_{g:g}.slfn")
         spec = shipped_policy_name(path, m.card)
         result = evaluate(spec, impulses, seed, protocol, config=config, workers=workers)
@@ -143,10 +154,12 @@ def choose(rows: Sequence[dict[str, Any]], alpha: float = CHOICE_ALPHA) -> dict[
 
 
 def tuning_note(rows: Sequence[dict[str, Any]], impulses: int, seed: int, impulse_scale: float,
-                quiet_gate: tuple[float, float] | None) -> str:
+                quiet_gate: tuple[float, float] | None, quiet_rule: str | None = None) -> str:
     """The card's ``correction_gain_tuning``: where the gain was chosen and what each candidate did."""
     scanned = ", ".join(f"{r['gain']:g}: {r['failures']}" for r in rows)
     gate = f", behind the gate {quiet_gate[0]:g}-{quiet_gate[1]:g} m/s" if quiet_gate else ""
+    if quiet_gate and quiet_rule:
+        gate += f" from the quiet rule {quiet_rule}"
     return (f"chosen by elm-footstep tune-gain on {impulses} pushes of tuning seed {seed} (impulses x{impulse_scale:g}"
             f"{gate}): the first gain unless others fail fewer at McNemar p < {CHOICE_ALPHA:g}, of those the fewest "
             f"failures (ties: the gain nearest 1); failures by gain: {scanned}")

@@ -82,7 +82,7 @@ def test_a_shipped_models_policy_is_its_card_s(tmp_path):
     from elm_footstep.policies import card_quiet_gate, gated_stance_name, shipped_policy_name  # noqa: F401 - re-exported
 
     starleth, go1 = shipped_model("starleth"), shipped_model("go1")
-    assert shipped_policy_name(starleth) == f"trim:0.1:gated-stance:0.35:0.7:0.18:0.015:-0.025:0.9:0.85:{starleth}"
+    assert shipped_policy_name(starleth) == f"trim:0.1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:{starleth}"
     assert shipped_policy_name(go1) == f"trim:0.1:gated-stance:0.35:0.7:0.1:0.0:0.0:0.8:0.79:{go1}"
     assert load_preset("go1").quiet_card() == {"quiet_rule": "ip-stance:0.1:0:0:0.8:0.79", "quiet_gate_mps": "0.35 0.7"}
     name = gated_stance_name(0.3, 0.6, (0.05, 0.01, -0.02, 1.0, 0.9), "ip")

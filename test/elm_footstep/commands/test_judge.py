@@ -88,6 +88,22 @@ def test_a_gated_model_is_judged_against_rules_behind_the_same_gate():
     gate = "trim:0.1:gated-stance:0.35:0.7:0.1:0.0:0.0:0.8:0.79:"
     assert team.policy == name and team.ip == "trim:0.1:ip" and team.best == gate + best
     assert team.null == f"{gate}null:{best}:{go1}" and team.robot == "go1"
+    # its quiet rule is not its best rule: the best rule is also run as tuned, without the gate
+    assert team.best_alone == "trim:0.1:" + best
+
+
+def test_the_best_rule_is_run_without_the_gate_too_where_the_gate_hands_over_from_another_rule(tmp_path):
+    best = load_model(SHIPPED).card["base_rule"]  # ip-stance:0.18:0.015:-0.025:0.9:0.85
+    same = lineup(f"trim:0.1:gated-stance:0.3:0.6:0.18:0.015:-0.025:0.9:0.85:{SHIPPED}")
+    assert same.best_alone is None  # the gate hands over from the best rule itself: gated, it walks as it is
+    assert lineup(f"trim:0.1:gated-stance:0.3:0.6:0.18:0.015:-0.025:0.9:0.85:{SHIPPED}",
+                  best_rule="ip-base:medium_tuned").best_alone is None  # the same rule by its preset's name
+    narrow = lineup(f"trim:0.1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:{SHIPPED}")
+    assert narrow.best == f"trim:0.1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:{best}"
+    assert narrow.best_alone == f"trim:0.1:{best}"
+    assert lineup(f"gated:0.3:0.6:{SHIPPED}").best_alone == best  # a plain gate's quiet rule is the IP rule
+    assert lineup(f"gated:0.3:0.6:{SHIPPED}", best_rule="ip").best_alone is None
+    assert lineup(f"trim:0.1:{SHIPPED}").best_alone is None  # no gate
 
 
 def _figures(ratio_ip=0.2, b_c_ip=(50, 5), p_ip=1e-6, ratio_best=0.6, b_c_best=(20, 5), p_best=0.003,
@@ -219,3 +235,18 @@ def test_unusable_arguments_exit_2_before_any_run(tmp_path, capsys):
     with pytest.raises(SystemExit, match="whole number of physics steps"):  # evaluate takes the same set-ups
         main(["evaluate", "--impulses", "2", "--physics", "timestep=0.0007", "--out", str(tmp_path)])
     assert not any(tmp_path.iterdir())
+
+
+def test_where_the_best_rule_is_run_without_the_gate_too_both_are_judged():
+    f = _figures()
+    f.update({"baseline4_failure_rate_ratio": 0.8, "baseline4_failure_rate": 0.0625,
+              "baseline4_mcnemar_only_baseline_failed": 30, "baseline4_mcnemar_only_policy_failed": 18,
+              "baseline4_mcnemar_p": 0.1, "baseline4_cost_ratio": 0.9, "baseline4_cost_ratio_all_survived": 0.9})
+    order = {**ORDER, "best_alone": 4}
+    rows = verdict(f, order, WALK, ARGS)
+    met = _met(rows)
+    assert met["vs_best"] and not met["vs_best_alone"]  # 0.8 x and p = 0.1: not met
+    assert any(r[1] == "cost of successes vs the best rule without the gate" for r in rows)
+    f.update({"baseline4_failure_rate_ratio": 0.6, "baseline4_mcnemar_p": 0.001})
+    assert _met(verdict(f, order, WALK, ARGS))["vs_best_alone"]
+    assert "vs_best_alone" not in _met(verdict(_figures(), ORDER, WALK, ARGS))

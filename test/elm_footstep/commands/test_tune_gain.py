@@ -59,6 +59,10 @@ def test_the_choice_keeps_the_first_gain_unless_another_fails_fewer_at_p_005():
 @pytest.mark.parametrize("extra, says", [
     (["--gains", "0"], r"a gain must be in \(0, 10\]"), (["--gains", "nan"], r"a gain must be in \(0, 10\]"),
     (["--impulses", "0"], "--impulses must be >= 1"), (["--quiet-gate", "0.7", "0.3"], "LOW < HIGH"),
+    (["--quiet-rule", "ip-stance:0.14:0.01:-0.015:0.9:0.85"], r"needs the gate it hands over through \(--quiet-gate"),
+    (["--quiet-gate", "0.3", "0.6", "--quiet-rule", "ip:1.1:0.25"], "quiet_rule must be an ip-stance rule"),
+    (["--quiet-gate", "0.3", "0.6", "--quiet-rule", "ip-stance:0.14:0.01:-0.015:0.9"], "quiet rule"),
+    (["--quiet-gate", "0.3", "0.6", "--quiet-rule", "ip-stance:0.14:0.01:nan:0.9:0.85"], "quiet rule"),
 ])
 def test_bad_arguments_are_refused_before_any_run(tmp_path, capsys, extra, says):
     import re
@@ -89,3 +93,22 @@ def test_without_quiet_gate_the_cards_own_quiet_rule_and_gate_are_kept(tmp_path)
     assert chosen["quiet_rule"] != chosen["base_rule"] and chosen["correction_gain"] == "1.5"
     assert "behind the gate 0.35-0.7 m/s" in chosen["correction_gain_tuning"]
     assert "--quiet-gate" not in chosen["tune_gain_command"] and "--impulse-scale 2.5" in chosen["tune_gain_command"]
+
+
+def test_a_quiet_rule_other_than_the_base_rule_is_written_to_the_card_and_run(tmp_path):
+    """--quiet-rule: the robot walks with that stance while undisturbed; the corrections keep their base rule."""
+    out, js = tmp_path / "quiet", tmp_path / "quiet.json"
+    rule = "ip-stance:0.14:0.01:-0.015:0.9:0.85"
+    assert main(["tune-gain", str(SHIPPED), "--out", str(out), "--gains", "2", "--impulses", "2", "--seed", "4",
+                 "--quiet-gate", "0.25", "0.35", "--quiet-rule", rule, "--workers", "1", "--json", str(js)]) == 0
+    f = json.loads(js.read_text())
+    assert f["quiet_rule"] == rule
+    assert f["gain_2_policy"] == f"trim:0.1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:{out}/gain_2.slfn"
+    card = load_model(out / "model.slfn").card
+    assert (card["quiet_rule"], card["quiet_gate_mps"]) == (rule, "0.25 0.35")
+    assert card["base_rule"] == load_model(SHIPPED).card["base_rule"] != rule
+    assert f"from the quiet rule {rule}" in card["correction_gain_tuning"]
+    assert card["tune_gain_command"].endswith(f"--quiet-gate 0.25 0.35 --quiet-rule {rule}")
+    gated = make_policy(shipped_policy_name(out / "model.slfn"))
+    inner = gated.base  # the trim's
+    assert inner.quiet.outward_m == 0.14 and inner.quiet.forward_hind_m == -0.015

@@ -32,7 +32,7 @@ def test_ip_empty_and_model_paths_resolve_as_before():
     path = shipped_model()
     if path is not None:  # empty: the shipped model with the velocity trim; a model file: that file alone
         policy, what = resolve_policy("")  # behind its card's quiet rule, its corrections times its card's gain
-        gate = "gated-stance:0.35:0.7:0.18:0.015:-0.025:0.9:0.85"
+        gate = "gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85"
         assert what == (f"SLFN model {path} with the velocity trim and its card's quiet rule while undisturbed, its "
                         f"corrections x2 (its card's correction_gain) (trim:0.1:{gate}:{path})")
         assert type(policy).__name__ == "VelocityTrimPolicy" and policy.gain == 0.1

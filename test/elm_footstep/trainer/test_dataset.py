@@ -288,6 +288,11 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
                                                                                         b.impulse.iy_nsec))
     assert all(b.impulse.iy_nsec >= 0.0 for b in cases)  # the paper's half-plane, the other half by the mirror
     assert sum(a.impulse.iy_nsec < 0.0 for a in turned) > len(turned) // 4
+    # medium_narrow: the same cases and optimiser around the 10 cm stance that walks inside the nominal bounds
+    narrow = load_preset("medium_narrow")
+    assert preset_base_name(narrow) == "ip-stance:0.1:0.015:-0.025:0.9:0.85"
+    assert dataclasses.replace(narrow, name=shipped.name, base_outward_m=shipped.base_outward_m) == shipped
+    assert [c.case for c in sample_campaign(narrow, 5)] == cases
 
 
 def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):

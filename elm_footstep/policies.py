@@ -83,7 +83,7 @@ def _gated(args: list[str]) -> FootholdPolicy:
     if not 0 <= low < high:
         raise ValueError("0 <= LOW_MPS < HIGH_MPS")
     inner = ":".join(args[2:])
-    if inner.split(":", 1)[0].lower() in ("gated", "gated-stance"):
+    if inner.split(":", 1)[0].lower() in ("gated", "gated-stance", "hold"):
         raise ValueError("a gate around a gate")
     return DisturbanceGatedPolicy(make_policy(inner), low, high)
 
@@ -95,6 +95,20 @@ def _gated_stance(args: list[str]) -> FootholdPolicy:
     quiet = stance_rule(*_numbers(args[2:7], (5,)))
     gate = _gated(args[:2] + args[7:])
     return DisturbanceGatedPolicy(gate.base, gate.low_mps, gate.high_mps, quiet=quiet)
+
+
+def _hold(args: list[str]) -> FootholdPolicy:
+    # hold:SECONDS:GATE -- GATE a gated or gated-stance name, its gate kept open SECONDS after it was fully open
+    if len(args) < 2:
+        raise ValueError(f"{len(args)} arguments")
+    (hold,) = _numbers(args[:1], (1,))
+    if not hold >= 0.0:
+        raise ValueError("SECONDS >= 0")
+    inner = ":".join(args[1:])
+    if inner.split(":", 1)[0].lower() not in ("gated", "gated-stance"):
+        raise ValueError("POLICY must be a gated or gated-stance name")
+    gate = make_policy(inner)
+    return DisturbanceGatedPolicy(gate.base, gate.low_mps, gate.high_mps, quiet=gate.quiet, hold_s=hold)
 
 
 def _trim(args: list[str]) -> FootholdPolicy:
@@ -188,6 +202,10 @@ FAMILIES: tuple[Family, ...] = (
            "as gated, with the ip-stance rule of those five numbers instead of the IP rule where the robot is not "
            "disturbed: e.g. a learned policy that steps with its base rule's fore / hind offsets only when pushed",
            _gated_stance),
+    Family("hold", "hold:SECONDS:POLICY", "hold:1:gated:0.3:0.6:ip-base:medium_tuned",
+           "a gated or gated-stance POLICY whose gate stays fully open for SECONDS after a foothold at which it "
+           "was: a recovery goes on with the disturbed rule instead of blending back to the quiet one as the "
+           "velocity error falls (DisturbanceGatedPolicy.hold_s)", _hold),
     Family("trim", "trim:GAIN:POLICY or trim:GAIN:LATERAL_GAIN:POLICY or "
            "trim:GAIN:LATERAL_GAIN:ERROR_LIMIT_MPS:LIMIT_M:POLICY", "trim:0.1:ip-base:medium_tuned",
            "any other policy with integral action on the torso's velocity error: its footholds moved forward by GAIN "

@@ -103,7 +103,7 @@ def stages_of(policy: FootholdPolicy) -> list[tuple]:
         if quiet[0][0] != "ip" or len(quiet) > 2 or (len(quiet) == 2 and quiet[1][0] != "offset"):
             raise UnsupportedPolicy("the rollout engine runs a gate only with an IP rule (with or without a stance "
                                     "offset) as its quiet rule")
-        return stages_of(policy.base) + [("gate", policy.low_mps, policy.high_mps, quiet)]
+        return stages_of(policy.base) + [("gate", policy.low_mps, policy.high_mps, quiet, policy.hold_s)]
     if type(policy) is VelocityTrimPolicy:
         return stages_of(policy.base) + [("trim", policy.gain, policy.lateral_gain, policy.error_limit_mps,
                                           policy.limit_m)]
@@ -147,9 +147,10 @@ def program_of(policy: FootholdPolicy) -> Program:
         elif kind == "random":  # ("random", draws(run_seed, n) -> (n, 2), clamp, mirrored for the right legs)
             prog.draws = stage[1]
             row[K.P_RANDOM], row[K.P_RANDOM_CLAMP], row[K.P_RANDOM_MIRROR] = 1.0, float(stage[2]), float(bool(stage[3]))
-        elif kind == "gate":  # ("gate", low, high, the quiet rule's stages: ip, then an offset or nothing)
-            _, low, high, quiet = stage
+        elif kind == "gate":  # ("gate", low, high, the quiet rule's stages: ip, then an offset or nothing, hold)
+            _, low, high, quiet, hold = stage
             row[K.P_GATE], row[K.P_GATE_LOW], row[K.P_GATE_HIGH] = 1.0, float(low), float(high)
+            row[K.P_GATE_HOLD] = float(hold)
             row[K.P_Q_GX], row[K.P_Q_GY], row[K.P_Q_CLAMP_IP] = quiet[0][1:4]
             if len(quiet) == 2:
                 row[K.P_Q_S], row[K.P_Q_OUT], row[K.P_Q_FF], row[K.P_Q_FH], row[K.P_Q_S_CLAMP] = 1.0, *quiet[1][1:5]
@@ -319,7 +320,7 @@ class RolloutEngine:
                 ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8), ("imp_r", (n, 9), f8),
                 ("tick", (n,), i8), ("window_tick", (n,), i8), ("n_ticks", (n,), i8), ("cost_raw", (n, 8), f8),
                 ("failure", (n,), i8), ("failure_tick", (n,), i8), ("first_window_event", (n,), i8),
-                ("wall", (n,), f8), ("trim", (n, 3), f8), ("gate", (n, 4, 3), f8)):
+                ("wall", (n,), f8), ("trim", (n, 4), f8), ("gate", (n, 4, 3), f8)):
             s[name] = z(shape, dtype=dtype)
 
     def _grow_tables(self, n_corrections: int, n_random: int) -> None:
@@ -362,7 +363,7 @@ class RolloutEngine:
                 s[name][i] = False
             s["mode"][i] = K.SUPPORT
             s["swing_event"][i] = -1
-            s["trim"][i] = (math.nan, 0.0, 0.0)  # VelocityTrimPolicy.reset_trim
+            s["trim"][i] = (math.nan, 0.0, 0.0, math.nan)  # VelocityTrimPolicy.reset_trim, the gate's hold
             s["meas_r"][i] = s["imp_r"][i] = f["xmat"][i, self._idx["base_body"]]  # what a first impulse sees
             feet = f["site_xpos"][i][self._idx["foot_site"]]
             s["target"][i] = feet

@@ -62,10 +62,12 @@ P_TRIM, P_TRIM_GAIN, P_TRIM_GAIN_Y, P_TRIM_ERROR, P_TRIM_LIMIT = 21, 22, 23, 24,
 # DisturbanceGatedPolicy (inside the trim): the gate's band and its quiet rule (an IP rule, stance offset or not)
 P_GATE, P_GATE_LOW, P_GATE_HIGH, P_Q_GX, P_Q_GY, P_Q_CLAMP_IP = 26, 27, 28, 29, 30, 31
 P_Q_S, P_Q_OUT, P_Q_FF, P_Q_FH, P_Q_S_CLAMP = 32, 33, 34, 35, 36
-P_SIZE = 37
-#: per-member state of the velocity trim (``trim`` arrays, n x 3): the time of its last advance (NaN: not
-#: started), the integrals of the clipped velocity error (heading frame x, y)
-T_LAST, T_IX, T_IY = 0, 1, 2
+P_GATE_HOLD = 37  # DisturbanceGatedPolicy.hold_s (0: no hold)
+P_SIZE = 38
+#: per-member state of the policy (``trim`` arrays, n x 4): the velocity trim's time of its last advance (NaN:
+#: not started) and integrals of the clipped velocity error (heading frame x, y); the gate's time of the last
+#: query at which it was fully open (NaN: none; DisturbanceGatedPolicy._held)
+T_LAST, T_IX, T_IY, T_GATE_FULL = 0, 1, 2, 3
 
 # ---- failure codes (engine.FAILURE_REASONS)
 F_NONE, F_DIVERGED, F_TORSO, F_LOW, F_TILT = 0, 1, 2, 3, 4
@@ -270,6 +272,16 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
                 ey = vhy - cvy
                 gg = (math.sqrt(ex * ex + ey * ey) - p[P_GATE_LOW]) / (p[P_GATE_HIGH] - p[P_GATE_LOW])
                 gg = min(max(gg, 0.0), 1.0)
+                if p[P_GATE_HOLD] > 0.0:  # DisturbanceGatedPolicy._held
+                    t = time[i]
+                    if gg >= 1.0:
+                        trim[i, T_GATE_FULL] = t
+                    else:
+                        full = trim[i, T_GATE_FULL]
+                        if full <= t <= full + p[P_GATE_HOLD]:
+                            gg = 1.0
+                        elif t < full:
+                            trim[i, T_GATE_FULL] = math.nan
                 qx, qy = _ip_rule(cvx, cvy, vhx, vhy, half_stance, t_pend, p[P_Q_GX], p[P_Q_GY], p[P_Q_CLAMP_IP])
                 if p[P_Q_S] != 0.0:
                     qx, qy = _offset(qx, qy, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_Q_OUT],

@@ -410,12 +410,21 @@ class DisturbanceGatedPolicy(FootholdPolicy):
     0.3 m/s turning at +-0.5 rad/s; 0.31 m/s at v_x 0.6 m/s turning at 0.5 rad/s; Go1: below 0.31 m/s up to
     1.0 m/s), so with ``low_mps`` above that the footholds are the quiet rule's, bit for bit; a push that
     leaves e above ``high_mps`` gets ``policy``'s. ``quiet`` is the rule of the undisturbed robot (default:
-    the onboard controller's IP rule; e.g. a stance rule that walks cheaper than ``policy``'s base)."""
+    the onboard controller's IP rule; e.g. a stance rule that walks cheaper than ``policy``'s base).
+
+    ``hold_s`` (default 0: none) keeps the gate open: for ``hold_s`` seconds after a query at which g reached 1,
+    g is 1 whatever e is, so a recovery that has brought e back under ``high_mps`` goes on stepping with
+    ``policy`` instead of blending back to the quiet rule half-way. The time of that last full query is the
+    policy's per-run state (``reset`` clears it; an earlier ``time_s`` than it starts it again); it is read
+    from the queries the policy is asked, so the controller (swing legs, every tick) and the policy node
+    (every state it receives) each hold from their own queries."""
 
     def __init__(self, policy: FootholdPolicy, low_mps: float, high_mps: float,
-                 quiet: FootholdPolicy | None = None) -> None:
+                 quiet: FootholdPolicy | None = None, hold_s: float = 0.0) -> None:
         if not (math.isfinite(low_mps) and math.isfinite(high_mps) and 0.0 <= low_mps < high_mps):
             raise ValueError(f"the gate needs 0 <= low_mps < high_mps, got {low_mps!r}, {high_mps!r}")
+        if not (math.isfinite(hold_s) and hold_s >= 0.0):
+            raise ValueError(f"the gate's hold_s must be finite and >= 0, got {hold_s!r}")
         self.base = policy
         self.quiet = quiet if quiet is not None else InvertedPendulumPolicy()
         # the IP rule itself is asked with the inputs the gate reads anyway; any other rule as the controller asks
@@ -423,12 +432,15 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         self._quiet_xy = foothold_xy_caller(self.quiet)
         self.low_mps = float(low_mps)
         self.high_mps = float(high_mps)
+        self.hold_s = float(hold_s)
+        self._full_s = math.nan  # time of the last query at which g reached 1 (NaN: none this run)
         self._base_xy = None
         self._base_xy_of = None
 
     def reset(self) -> None:
         self.base.reset()
         self.quiet.reset()
+        self._full_s = math.nan
 
     def start_run(self, run_seed: tuple[int, ...]) -> None:
         self.base.start_run(run_seed)
@@ -449,8 +461,20 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         return min(max((e - self.low_mps) / (self.high_mps - self.low_mps), 0.0), 1.0)
 
     def gate(self, state: FootholdState, leg: int) -> float:
-        """g of the class's formula, 0..1."""
+        """g of the class's formula, 0..1 (without the hold: a query that changes nothing)."""
         return self._gate(self.disturbance_mps(state, leg))
+
+    def _held(self, g: float, t: float) -> float:
+        """g after the hold at time ``t``, the hold's state advanced (``engine_kernels`` does the same)."""
+        if g >= 1.0:
+            self._full_s = t
+            return g
+        full = self._full_s
+        if full <= t <= full + self.hold_s:  # False while NaN
+            return 1.0
+        if t < full:  # an earlier time than the hold's: a new run
+            self._full_s = math.nan
+        return g
 
     def foothold(self, state: FootholdState, leg: int) -> np.ndarray:
         return np.array(self.foothold_xy(state, leg))
@@ -460,6 +484,8 @@ class DisturbanceGatedPolicy(FootholdPolicy):
         rule = self._quiet_rule
         ix, iy = rule(state, *inputs) if rule is not None else self._quiet_xy(state, leg)
         g = self._gate(self._error(state, *inputs))
+        if self.hold_s > 0.0:
+            g = self._held(g, state.time_s)
         if g <= 0.0:
             return ix, iy
         ax, ay = _base_caller(self)(state, leg)

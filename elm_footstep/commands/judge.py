@@ -128,12 +128,15 @@ def trim_prefix(name: str) -> str:
 
 
 def gate_prefix(name: str) -> str:
-    """``gated:LOW:HIGH:`` or ``gated-stance:LOW:HIGH:<five numbers>:`` when ``name`` (after its trim, if any)
-    is a model file behind a disturbance gate, else ''."""
+    """``gated:LOW:HIGH:`` or ``gated-stance:LOW:HIGH:<five numbers>:`` (with its ``hold:SECONDS:`` before it,
+    if any) when ``name`` (after its trim, if any) is a model file behind a disturbance gate, else ''."""
     parts = name.strip().split(":")
     if parts and parts[0].lower() == "trim":
         t = trim_prefix(name)
         return gate_prefix(name.strip()[len(t):]) if t else ""
+    if parts and parts[0].lower() == "hold":
+        inner = gate_prefix(":".join(parts[2:])) if len(parts) > 2 and _number(parts[1]) else ""
+        return ":".join(parts[:2]) + ":" + inner if inner else ""
     counts = {"gated": 2, "gated-stance": 7}
     n = counts.get(parts[0].lower()) if parts else None
     if n is None or len(parts) != n + 2 or not all(_number(v) for v in parts[1:n + 1]):
@@ -203,6 +206,8 @@ def _same_stance(gate: str, rule: str) -> bool:
     from elm_footstep.trainer.presets import load_preset
 
     parts = gate.rstrip(":").split(":")
+    if parts[0].lower() == "hold":
+        parts = parts[2:]
     quiet = [float(v) for v in parts[3:]] if parts[0].lower() == "gated-stance" else list(IP_STANCE)
     name = rule.strip()
     if name.split(":", 1)[0].lower() == "ip-base":

@@ -76,6 +76,19 @@ def test_gated_stance_hands_over_from_a_stance_rule(trotting):
         make_policy("gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:gated:0.1:0.2:ip")
 
 
+def test_hold_keeps_a_gate_open():
+    from sim_bridge import DisturbanceGatedPolicy
+
+    pol = make_policy("trim:0.1:hold:0.8:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:ip-base:medium_tuned")
+    gate = pol.base
+    assert isinstance(gate, DisturbanceGatedPolicy) and (gate.low_mps, gate.high_mps, gate.hold_s) == (0.25, 0.35, 0.8)
+    assert isinstance(gate.quiet, StanceOffsetPolicy) and gate.quiet.outward_m == 0.14
+    assert make_policy("hold:0:gated:0.3:0.6:ip").hold_s == 0.0
+    assert make_policy("gated:0.3:0.6:ip").hold_s == 0.0
+    with pytest.raises(ValueError, match="a gate around a gate"):
+        make_policy("gated:0.3:0.6:hold:1:gated:0.1:0.2:ip")
+
+
 def test_a_shipped_models_policy_is_its_card_s(tmp_path):
     """The model with the velocity trim, behind its card's quiet-rule gate where the card names one."""
     from elm_footstep.nodes.policy import shipped_model
@@ -103,6 +116,8 @@ def test_a_shipped_models_policy_is_its_card_s(tmp_path):
     ("gated:0.3:ip", "2 arguments"), ("gated:0.6:0.3:ip", "LOW_MPS < HIGH_MPS"),
     ("gated-stance:0.3:0.6:0.1:0:0:0.8:ip", "7 arguments"), ("gated-stance:0.3:0.6:0.1:0:0:0.8:x:ip", "could not"),
     ("gated-stance:0.6:0.3:0.1:0:0:0.8:0.8:ip", "LOW_MPS < HIGH_MPS"),
+    ("hold:1", "1 arguments"), ("hold:-1:gated:0.3:0.6:ip", "SECONDS >= 0"), ("hold:nan:gated:0.3:0.6:ip", "not finite"),
+    ("hold:1:ip-base:medium_tuned", "must be a gated or gated-stance name"), ("hold:1:gated:0.6:0.3:ip", "LOW_MPS"),
     ("", "a foothold policy name is needed"), ("ip:1.1", "use ip or ip:GAIN:CLAMP_M"),
     ("ip:1.1:0", "clamp must be > 0"), ("ip-stance:0.1:0:0:1", "4 arguments"),
     ("ip-stance:0.9:0:0:1:1", "outward_m"), ("ip-random:x", "could not convert"),

@@ -51,7 +51,8 @@ def serial() -> Simulation:
 POLICIES = ["ip", "ip:1.4:0.3", "ip-stance:0.18:0.015:-0.025:0.9:0.85", "ip-random:0.03", str(SHIPPED),
             f"offset:0.05:0.01:-0.02:{SHIPPED}", "trim:0.1:ip-stance:0.18:0.015:-0.025:0.9:0.85",
             f"trim:0.5:0.3:0.3:0.02:{SHIPPED}", f"gated:0.3:0.6:{SHIPPED}",
-            f"trim:0.1:gated-stance:0.05:0.2:0.18:0.015:-0.025:0.9:0.85:null:ip-base:medium_tuned:{SHIPPED}"]
+            f"trim:0.1:gated-stance:0.05:0.2:0.18:0.015:-0.025:0.9:0.85:null:ip-base:medium_tuned:{SHIPPED}",
+            f"trim:0.1:hold:0.4:gated-stance:0.1:0.3:0.14:0.01:-0.015:0.9:0.85:{SHIPPED}"]
 
 
 @pytest.mark.parametrize("name", POLICIES)
@@ -77,6 +78,22 @@ def test_a_gate_in_the_engine_blends_its_quiet_rule_and_its_policy(engine, seria
         _same(a, b)
     serial.policy = make_policy(f"gated-stance:0.05:0.3:0.18:0.015:-0.025:0.9:0.85:{inner}")
     _same(gated[0], serial.run(cases[0]))
+
+
+def test_a_held_gate_steps_with_its_policy_after_the_error_falls(engine, serial):
+    """A gate held open after it opened fully: other rollouts than the same gate's without the hold (the hold
+    acts), the serial path's (the engine's hold is the class's), and a hold that never starts (a gate that
+    never opens) changes nothing."""
+    inner = f"gated-stance:0.1:0.2:0.14:0.01:-0.015:0.9:0.85:null:ip-base:medium_tuned:{SHIPPED}"
+    cases = _cases(3, seed=5)
+    held, plain = (engine.run([(c, make_policy(n)) for c in cases]) for n in (f"hold:0.5:{inner}", inner))
+    assert any(h.cost != p.cost for h, p in zip(held, plain))
+    serial.policy = make_policy(f"hold:0.5:{inner}")
+    for case, got in zip(cases, held):
+        _same(got, serial.run(case))
+    never = inner.replace("0.1:0.2:", "50:60:", 1)
+    for a, b in zip(*(engine.run([(c, make_policy(n)) for c in cases]) for n in (f"hold:0.5:{never}", never))):
+        _same(a, b)
 
 
 def test_corrections_perturbed_physics_a_fall_and_a_start_phase(serial):

@@ -252,6 +252,38 @@ def test_a_gate_with_another_quiet_rule_hands_over_from_it():
     assert (gated.cost, gated.failed) == (alone.cost, alone.failed)
 
 
+def test_a_held_gate_stays_open_for_hold_s_after_it_opened_fully():
+    """``hold_s``: g = 1 from a query at which the gate was fully open until hold_s later, whatever e is
+    meanwhile; then the gate of e again. A reset, or a query earlier than the hold's time (a new run), ends
+    the hold; hold_s 0 (the default) holds nothing."""
+    from sim_bridge import DisturbanceGatedPolicy, StanceOffsetPolicy
+
+    st = make_state()  # e = 0.2 m/s for leg 0: fully open in a 0.05-0.15 gate
+    ip, wide = InvertedPendulumPolicy(), StanceOffsetPolicy(0.1)
+    held, plain = DisturbanceGatedPolicy(wide, 0.05, 0.15, hold_s=0.5), DisturbanceGatedPolicy(wide, 0.05, 0.15)
+    st.time_s = 1.0
+    assert held.foothold_xy(st, 0) == plain.foothold_xy(st, 0) == wide.foothold_xy(st, 0)
+    st.command_vx_mps = 0.6  # e = 0: closed, but held open until 1.5 s
+    for t, want in ((1.2, wide), (1.5, wide), (1.51, ip)):
+        st.time_s = t
+        assert held.foothold_xy(st, 0) == want.foothold_xy(st, 0), t
+        assert plain.foothold_xy(st, 0) == ip.foothold_xy(st, 0)
+    st.command_vx_mps, st.time_s = 0.4, 2.0
+    held.foothold_xy(st, 0)  # open again at 2.0 s
+    st.command_vx_mps, st.time_s = 0.6, 0.1  # an earlier time: a new run, no hold
+    assert held.foothold_xy(st, 0) == ip.foothold_xy(st, 0)
+    st.time_s = 0.2
+    assert held.foothold_xy(st, 0) == ip.foothold_xy(st, 0)
+    st.command_vx_mps, st.time_s = 0.4, 2.0
+    held.foothold_xy(st, 0)
+    held.reset()
+    st.command_vx_mps, st.time_s = 0.6, 2.1
+    assert held.foothold_xy(st, 0) == ip.foothold_xy(st, 0)
+    for bad in (-0.1, float("nan"), float("inf")):
+        with pytest.raises(ValueError, match="hold_s must be finite and >= 0"):
+            DisturbanceGatedPolicy(wide, 0.05, 0.15, hold_s=bad)
+
+
 @pytest.mark.parametrize("policy_of", [
     lambda c: InvertedPendulumPolicy(clamp_m=c),
     lambda c: __import__("sim_bridge.footholds").footholds.StanceOffsetPolicy(0.0, clamp_m=c,

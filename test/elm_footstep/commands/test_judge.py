@@ -74,6 +74,9 @@ def test_trim_prefix():
     assert (trim_prefix(gated), gate_prefix(gated)) == ("trim:0.1:", "gated-stance:0.35:0.7:0.1:0:0:0.8:0.79:")
     assert gate_prefix("gated:0.3:0.6:m.slfn") == "gated:0.3:0.6:" and trim_prefix("gated:0.3:0.6:m.slfn") == ""
     assert gate_prefix("m.slfn") == gate_prefix("trim:0.1:m.slfn") == gate_prefix("gated:0.3:0.6:ip:m.slfn") == ""
+    held = "trim:0.1:hold:1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:m.slfn"
+    assert (trim_prefix(held), gate_prefix(held)) == ("trim:0.1:", "hold:1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:")
+    assert gate_prefix("hold:1:m.slfn") == gate_prefix("hold:x:gated:0.3:0.6:m.slfn") == ""
 
 
 def test_a_gated_model_is_judged_against_rules_behind_the_same_gate():
@@ -104,6 +107,10 @@ def test_the_best_rule_is_run_without_the_gate_too_where_the_gate_hands_over_fro
     assert lineup(f"gated:0.3:0.6:{SHIPPED}").best_alone == best  # a plain gate's quiet rule is the IP rule
     assert lineup(f"gated:0.3:0.6:{SHIPPED}", best_rule="ip").best_alone is None
     assert lineup(f"trim:0.1:{SHIPPED}").best_alone is None  # no gate
+    held = lineup(f"trim:0.1:hold:1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:{SHIPPED}")
+    assert held.best == f"trim:0.1:hold:1:gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85:{best}"  # the same hold
+    assert held.best_alone == f"trim:0.1:{best}"
+    assert lineup(f"hold:1:gated-stance:0.3:0.6:0.18:0.015:-0.025:0.9:0.85:{SHIPPED}").best_alone is None
 
 
 def _figures(ratio_ip=0.2, b_c_ip=(50, 5), p_ip=1e-6, ratio_best=0.6, b_c_best=(20, 5), p_best=0.003,

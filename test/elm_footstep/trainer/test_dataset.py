@@ -293,6 +293,13 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
     assert preset_base_name(narrow) == "ip-stance:0.1:0.015:-0.025:0.9:0.85"
     assert dataclasses.replace(narrow, name=shipped.name, base_outward_m=shipped.base_outward_m) == shipped
     assert [c.case for c in sample_campaign(narrow, 5)] == cases
+    # medium_tuned_quiet: the same campaign with every rollout behind the shipped policy's quiet stance and gate
+    quiet = load_preset("medium_tuned_quiet")
+    assert quiet.optimise_behind_gate and quiet.quiet_card() == {"quiet_rule": "ip-stance:0.14:0.01:-0.015:0.9:0.85",
+                                                                 "quiet_gate_mps": "0.25 0.35"}
+    assert dataclasses.replace(quiet, name=shipped.name, quiet_rule=shipped.quiet_rule,
+                               quiet_gate_mps=shipped.quiet_gate_mps, optimise_behind_gate=False) == shipped
+    assert [c.case for c in sample_campaign(quiet, 5)] == cases
 
 
 def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):

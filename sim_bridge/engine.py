@@ -19,8 +19,8 @@ Policies the engine runs are the ones made of these parts (:func:`program_of`): 
 and clamp), a stance offset around it or around a learned policy, a learned policy (an object with
 ``engine_stages()``, e.g. ``elm_footstep.policy.SLFNFootholdPolicy``), per-swing corrections
 (``CorrectedPolicy``), random corrections (``RandomCorrectionIPPolicy``), a gate from a quiet rule (an
-IP rule with or without a stance offset) to any of these (``DisturbanceGatedPolicy``) and, around any of
-these, the velocity trim (``VelocityTrimPolicy``, its integral per member). Others (the estimated-state
+IP rule with or without a stance offset) to any of these (``DisturbanceGatedPolicy``, its hold per member) and,
+around any of these, the velocity trim (``VelocityTrimPolicy``, its integral per member). Others (the estimated-state
 IP rule, external footholds) raise :class:`UnsupportedPolicy`: run them with ``Simulation``.
 """
 from __future__ import annotations

@@ -76,6 +76,10 @@ def _offset(args: list[str]) -> FootholdPolicy:
     return StanceOffsetPolicy(outward, base=make_policy(base), forward_front_m=front, forward_hind_m=hind)
 
 
+#: The families whose policy is a DisturbanceGatedPolicy (``hold`` wraps one of them).
+_GATE_FAMILIES = ("gated", "gated-stance")
+
+
 def _gated(args: list[str]) -> FootholdPolicy:
     if len(args) < 3:
         raise ValueError(f"{len(args)} arguments")
@@ -83,7 +87,7 @@ def _gated(args: list[str]) -> FootholdPolicy:
     if not 0 <= low < high:
         raise ValueError("0 <= LOW_MPS < HIGH_MPS")
     inner = ":".join(args[2:])
-    if inner.split(":", 1)[0].lower() in ("gated", "gated-stance", "hold"):
+    if inner.split(":", 1)[0].lower() in _GATE_FAMILIES + ("hold",):
         raise ValueError("a gate around a gate")
     return DisturbanceGatedPolicy(make_policy(inner), low, high)
 
@@ -105,7 +109,7 @@ def _hold(args: list[str]) -> FootholdPolicy:
     if not hold >= 0.0:
         raise ValueError("SECONDS >= 0")
     inner = ":".join(args[1:])
-    if inner.split(":", 1)[0].lower() not in ("gated", "gated-stance"):
+    if inner.split(":", 1)[0].lower() not in _GATE_FAMILIES:
         raise ValueError("POLICY must be a gated or gated-stance name")
     gate = make_policy(inner)
     return DisturbanceGatedPolicy(gate.base, gate.low_mps, gate.high_mps, quiet=gate.quiet, hold_s=hold)

@@ -340,6 +340,36 @@
         quiet_rule: ip-stance:0.14:0.01:-0.015:0.9:0.85
         quiet_gate_mps: [0.25, 0.35]
         optimise_behind_gate: true
+      # medium_tuned's campaign fitted as an ensemble of 8 OP-ELM fits of 800 kernels (pool seeds seed, seed + 1000,
+      # ...; elm_footstep.opelm.average_models): only fit fields differ, so `train --preset medium_tuned_ensemble
+      # --out DIR` on a finished medium_tuned campaign refits its bags (docs/results.md, 2026-12-25)
+      medium_tuned_ensemble:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 800
+        ensemble: 8
+        eval_cases: 0
       # Unitree Go1 (config/robots/go1): medium_tuned's campaign around Go1's own tuned base rule, on Go1's
       # push protocol (its robot.yaml: the paper's impulses x the mass ratio 0.49, x 2.5 calibrated on seed 41,
       # docs/robots.md). The base: `elm-footstep tune-base --robot go1 --cases 128 --seed 42 --generations 9

@@ -8,7 +8,7 @@ from .estimator import OPELM, kernel_bytes
 from .modelfile import ModelFileError, load_model, save_model
 from .mrsr import MRSRResult, mrsr
 from .pool import KernelSet, sample_pool
-from .slfn import SLFN
+from .slfn import SLFN, average_models
 
-__all__ = ["OPELM", "SLFN", "KernelSet", "MRSRResult", "ModelFileError", "kernel_bytes", "load_model",
+__all__ = ["OPELM", "SLFN", "KernelSet", "average_models", "MRSRResult", "ModelFileError", "kernel_bytes", "load_model",
            "mrsr", "sample_pool", "save_model"]

@@ -329,3 +329,85 @@ def _output_layer(sgemv, hb, beta_aug, xv, lin_full, has_lin, out):
                 y[j] = y[j] + y2[j]
         for j in range(p):
             out[q, j] = np.float64(y[j])
+
+
+def average_models(models, weights=None, card: dict[str, str] | None = None) -> SLFN:
+    """One SLFN computing the weighted mean of ``models``' outputs exactly: an ensemble of ELMs.
+
+    An SLFN is linear in its output layer, so the mean of K networks is one network with the K hidden
+    layers side by side and each member's output weights scaled by its weight. The result is expressed
+    in the first model's input and output normalisation: a member normalised differently has its
+    sigmoid weights and biases (and linear kernels) re-expressed in that normalisation, which is exact;
+    Gaussian kernels can only be carried over between members with equal input scales (their widths
+    are isotropic). The linear kernels of all members on the same input become one kernel.
+
+    ``weights``: one non-negative number per model (default: equal), normalised to sum to 1.
+    ``card``: the result's card (default: the first model's, with ``ensemble_members`` added).
+    """
+    models = list(models)
+    if not models:
+        raise ValueError("average_models needs at least one model")
+    ref = models[0]
+    d, p = ref.n_inputs, ref.n_outputs
+    for i, m in enumerate(models[1:], start=1):
+        if (m.n_inputs, m.n_outputs) != (d, p):
+            raise ValueError(f"model {i} maps {m.n_inputs} inputs to {m.n_outputs} outputs, model 0 {d} to {p}")
+        if m.dtype != ref.dtype:
+            raise ValueError(f"model {i} is stored in {m.dtype}, model 0 in {ref.dtype}")
+        for what in ("input_names", "output_names", "input_units", "output_units"):
+            if getattr(m, what) and getattr(ref, what) and getattr(m, what) != getattr(ref, what):
+                raise ValueError(f"model {i}'s {what} differ from model 0's: {getattr(m, what)} vs {getattr(ref, what)}")
+    if weights is None:
+        w = np.full(len(models), 1.0 / len(models))
+    else:
+        w = np.asarray(weights, dtype=np.float64)
+        if w.shape != (len(models),) or not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+            raise ValueError(f"weights must be {len(models)} finite non-negative numbers with a positive sum")
+        w = w / w.sum()
+    mu, sc = ref.input_mean.astype(np.float64), ref.input_scale.astype(np.float64)
+    om, osc = ref.output_mean.astype(np.float64), ref.output_scale.astype(np.float64)
+    lin_beta = np.zeros((d, p))
+    has_lin = np.zeros(d, dtype=bool)
+    sig_w, sig_b, sig_beta, gau_c, gau_s, gau_beta = [], [], [], [], [], []
+    bias = np.zeros(p)
+    for wk, m in zip(w, models):
+        ks = m.kernels
+        mu_k, sc_k = m.input_mean.astype(np.float64), m.input_scale.astype(np.float64)
+        # y = om_k + os_k (h_k β_k + b_k) → in the reference scale: os (h_k β' + b') with β' = wk os_k / os β_k
+        scale = wk * m.output_scale.astype(np.float64) / osc
+        beta = m.output_weight.astype(np.float64) * scale[None, :]
+        bias += (wk * (m.output_mean.astype(np.float64) - om) / osc
+                 + m.output_bias.astype(np.float64) * scale)
+        ratio = sc / sc_k  # z_k = ratio · z + shift
+        shift = (mu - mu_k) / sc_k
+        nl, ns = ks.n_linear, ks.n_sigmoid
+        for j, i in enumerate(ks.linear_index):
+            lin_beta[i] += ratio[i] * beta[j]
+            bias += shift[i] * beta[j]
+            has_lin[i] = True
+        W = ks.sigmoid_weight.astype(np.float64)
+        sig_w.append(W * ratio[None, :])
+        sig_b.append(ks.sigmoid_bias.astype(np.float64) + W @ shift)
+        sig_beta.append(beta[nl:nl + ns])
+        if ks.n_gaussian:
+            if not np.allclose(ratio, 1.0, rtol=1e-6, atol=0.0):
+                raise ValueError("a model with Gaussian kernels can only be averaged with models of equal input scales")
+            gau_c.append(ks.gaussian_centre.astype(np.float64) - shift[None, :])
+            gau_s.append(ks.gaussian_width.astype(np.float64))
+            gau_beta.append(beta[nl + ns:])
+    lin_index = np.flatnonzero(has_lin)
+    kernels = KernelSet(linear_index=lin_index.astype(np.int64),
+                        sigmoid_weight=np.vstack(sig_w) if sig_w else np.zeros((0, d)),
+                        sigmoid_bias=np.concatenate(sig_b) if sig_b else np.zeros(0),
+                        gaussian_centre=np.vstack(gau_c) if gau_c else np.zeros((0, d)),
+                        gaussian_width=np.concatenate(gau_s) if gau_s else np.zeros(0)).astype(ref.dtype)
+    out_w = np.vstack([lin_beta[lin_index], *sig_beta, *gau_beta])
+    if card is None:
+        card = dict(ref.card)
+        card["ensemble_members"] = str(len(models))
+    dt = ref.dtype
+    return SLFN(kernels=kernels, output_weight=out_w.astype(dt), output_bias=bias.astype(dt),
+                input_mean=ref.input_mean.copy(), input_scale=ref.input_scale.copy(),
+                output_mean=ref.output_mean.copy(), output_scale=ref.output_scale.copy(),
+                input_names=list(ref.input_names), input_units=list(ref.input_units),
+                output_names=list(ref.output_names), output_units=list(ref.output_units), card=dict(card))

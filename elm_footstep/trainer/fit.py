@@ -40,8 +40,12 @@ def foothold_errors_mm(pred: np.ndarray, target: np.ndarray) -> np.ndarray:
 
 def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLike[str], seed: int,
               card_extra: Mapping[str, str] | None = None) -> FitResult:
-    """OP-ELM with the preset's pool (linear + ``n_sigmoid`` tanh) and budget; writes model.xml and model.slfn."""
-    from elm_footstep.opelm import OPELM, save_model
+    """OP-ELM with the preset's pool (linear + ``n_sigmoid`` tanh) and budget; writes model.xml and model.slfn.
+
+    With ``preset.ensemble`` = K > 1, K fits on the same tuples with pool seeds ``seed + 1000 i`` (i = 0 .. K − 1;
+    the first is the single fit's) averaged into one SLFN (:func:`elm_footstep.opelm.average_models`).
+    """
+    from elm_footstep.opelm import OPELM, average_models, save_model
 
     n = len(dataset.X_train)
     if n < 2:
@@ -50,15 +54,32 @@ def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLik
     if budget < preset.n_kernels:
         logger.warning("only %d training tuples: keeping %d kernels instead of %d", n, budget, preset.n_kernels)
     t0 = time.perf_counter()
-    est = OPELM(n_kernels=budget, n_sigmoid=preset.n_sigmoid, linear=True, sigmoid_gain=preset.sigmoid_gain,
-                random_state=seed, input_names=FEATURE_NAMES, input_units=FEATURE_UNITS,
-                output_names=ACTION_NAMES, output_units=ACTION_UNITS).fit(dataset.X_train, dataset.a_train)
+    members = []
+    for i in range(preset.ensemble):
+        est = OPELM(n_kernels=budget, n_sigmoid=preset.n_sigmoid, linear=True, sigmoid_gain=preset.sigmoid_gain,
+                    random_state=seed + 1000 * i, input_names=FEATURE_NAMES, input_units=FEATURE_UNITS,
+                    output_names=ACTION_NAMES, output_units=ACTION_UNITS).fit(dataset.X_train, dataset.a_train)
+        members.append(est.model_)
+        if preset.ensemble > 1:
+            logger.info("ensemble member %d of %d (pool seed %d) fitted", i + 1, preset.ensemble, seed + 1000 * i)
     fit_s = time.perf_counter() - t0
-    model = est.model_
+    model = members[0]
+    ensemble_card: dict[str, str] = {}
+    if len(members) > 1:
+        member_rmse = [float(np.sqrt(np.mean(foothold_errors_mm(m.predict(dataset.X_test), dataset.a_test) ** 2)))
+                       for m in members]
+        model = average_models(members)
+        ensemble_card = {
+            "ensemble_members": str(len(members)), "kernels": str(model.n_kernels),
+            "kernels_per_member": str(members[0].n_kernels),
+            "random_state": " ".join(str(seed + 1000 * i) for i in range(len(members))),
+            "ensemble_member_test_rmse_mm": " ".join(f"{r:.3f}" for r in member_rmse),
+        }
     test_err = foothold_errors_mm(model.predict(dataset.X_test), dataset.a_test)
     train_err = foothold_errors_mm(model.predict(dataset.X_train), dataset.a_train)
     rmse = float(np.sqrt(np.mean(test_err ** 2)))
     card = dict(model.card)
+    card.update(ensemble_card)
     card.update({
         "data_train_tuples": str(n), "data_raw_train_tuples": str(dataset.raw_train_tuples),
         "data_test_tuples": str(len(dataset.X_test)), "data_train_bags": str(len(dataset.train_bags)),

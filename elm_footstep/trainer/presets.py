@@ -20,12 +20,13 @@ from sim_bridge import InvertedPendulumPolicy
 from ..protocol import ProtocolParameters
 
 PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "medium_tuned_robust",
-                "medium_tuned_all", "medium_narrow", "medium_tuned_quiet", "go1", "go1_gated",
+                "medium_tuned_all", "medium_narrow", "medium_tuned_quiet", "medium_tuned_ensemble", "go1", "go1_gated",
                 "medium_robust", "small_refine", "paper", "paper_tuned", "paper_tuned_half")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "sparsify_average", "test_fraction", "use_failed_cases", "target",
-                        "n_sigmoid", "n_kernels", "sigmoid_gain", "eval_cases", "quiet_rule", "quiet_gate_mps"})
+                        "n_sigmoid", "n_kernels", "sigmoid_gain", "ensemble", "eval_cases", "quiet_rule",
+                        "quiet_gate_mps"})
 
 
 def campaign_part(values: Mapping[str, Any]) -> dict[str, Any]:
@@ -131,6 +132,10 @@ class TrainerPreset:
     n_sigmoid: int = 30000
     n_kernels: int = 1000
     sigmoid_gain: float = 0.5
+    #: OP-ELM fits averaged into the model (an ensemble of ELMs, elm_footstep.opelm.average_models): each on
+    #: the same tuples with its own random pool (pool seeds seed, seed + 1000, ...), the model their exact mean,
+    #: one SLFN of ensemble × n_kernels kernels; 1 = one fit (the paper)
+    ensemble: int = 1
     # ---- evaluation right after training (0 = none)
     eval_cases: int = 0
 
@@ -149,7 +154,7 @@ class TrainerPreset:
                 or self.undisturbed_cases < 0:
             raise ValueError(f"preset {self.name!r}: undisturbed_cases must be an integer >= 0")
         for name in ("robust_variants", "n_cases", "n_events", "popsize", "max_evals", "patience_generations", "wave_size",
-                     "neighbours", "n_sigmoid", "n_kernels"):
+                     "neighbours", "n_sigmoid", "n_kernels", "ensemble"):
             positive_int(name)
         if not (0 <= self.events_before_impact <= self.n_events):
             raise ValueError(f"preset {self.name!r}: events_before_impact must lie in 0..n_events")

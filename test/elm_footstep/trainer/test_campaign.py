@@ -95,7 +95,9 @@ def test_train_refuses_another_campaign_in_the_same_directory(tmp_path):
     with pytest.raises(ValueError, match="another campaign"):  # the cases' optimisation differs
         _check_manifest(tmp_path, replace(tiny, max_evals=tiny.max_evals + 1), 1)
     # dataset / fit settings may change: the same bags are refitted
-    _check_manifest(tmp_path, replace(tiny, n_kernels=7, target="foothold", sparsify_threshold=0.9), 1)
+    _check_manifest(tmp_path, replace(tiny, n_kernels=7, target="foothold", sparsify_threshold=0.9, ensemble=4), 1)
+    # under another preset's name too (medium_tuned_ensemble refits a medium_tuned campaign)
+    _check_manifest(tmp_path, replace(tiny, name="tiny_ensemble", ensemble=4), 1)
     # a manifest written before a field existed holds that field's default: the campaign resumes
     older = {k: v for k, v in tiny.as_dict().items() if k not in ("base_forward_m", "base_gain")}
     (tmp_path / MANIFEST).write_text(json.dumps({"preset": older, "seed": 1}))

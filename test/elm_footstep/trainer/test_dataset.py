@@ -17,6 +17,7 @@ from elm_footstep.bags import BagWriter
 from elm_footstep.trainer import (TrainerPreset, bag_tuples, build_dataset, load_preset, make_waves, record_rollout,
                                   sample_campaign, sparsify, split_bags, warm_start)
 from elm_footstep.trainer.recording import write_solution
+from elm_footstep.trainer.presets import FIT_FIELDS
 
 SWAP = {0: 1, 1: 0, 2: 3, 3: 2}
 
@@ -300,6 +301,11 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
     assert dataclasses.replace(quiet, name=shipped.name, quiet_rule=shipped.quiet_rule,
                                quiet_gate_mps=shipped.quiet_gate_mps, optimise_behind_gate=False) == shipped
     assert [c.case for c in sample_campaign(quiet, 5)] == cases
+    # medium_tuned_ensemble: the same campaign, fitted as an ensemble: fit fields only, so it refits those bags
+    ensemble = load_preset("medium_tuned_ensemble")
+    assert (ensemble.ensemble, ensemble.n_kernels) == (8, 800)
+    assert dataclasses.replace(ensemble, name=shipped.name, ensemble=1, n_kernels=shipped.n_kernels) == shipped
+    assert {"ensemble", "n_kernels"} <= FIT_FIELDS
 
 
 def test_optimisations_that_fell_are_not_imitated(sim, tmp_path):

@@ -320,7 +320,7 @@ class RolloutEngine:
                 ("imp_applied", (n, 2), f8), ("imp_phase", (n,), f8), ("imp_r", (n, 9), f8),
                 ("tick", (n,), i8), ("window_tick", (n,), i8), ("n_ticks", (n,), i8), ("cost_raw", (n, 8), f8),
                 ("failure", (n,), i8), ("failure_tick", (n,), i8), ("first_window_event", (n,), i8),
-                ("wall", (n,), f8), ("trim", (n, 4), f8), ("gate", (n, 4, 3), f8)):
+                ("wall", (n,), f8), ("policy_state", (n, 4), f8), ("gate", (n, 4, 3), f8)):
             s[name] = z(shape, dtype=dtype)
 
     def _grow_tables(self, n_corrections: int, n_random: int) -> None:
@@ -363,7 +363,7 @@ class RolloutEngine:
                 s[name][i] = False
             s["mode"][i] = K.SUPPORT
             s["swing_event"][i] = -1
-            s["trim"][i] = (math.nan, 0.0, 0.0, math.nan)  # VelocityTrimPolicy.reset_trim, the gate's hold
+            s["policy_state"][i] = (math.nan, 0.0, 0.0, math.nan)  # VelocityTrimPolicy.reset_trim, the gate's hold
             s["meas_r"][i] = s["imp_r"][i] = f["xmat"][i, self._idx["base_body"]]  # what a first impulse sees
             feet = f["site_xpos"][i][self._idx["foot_site"]]
             s["target"][i] = feet
@@ -524,7 +524,8 @@ class RolloutEngine:
             s["target"], s["early"], s["late"], s["grounded_prev"], s["mode"], s["events"], s["next_event"],
             s["swing_event"], s["meas_r"], s["meas_base"], s["meas_att"], s["meas_hip"], s["meas_hipv"],
             s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"], s["twist"],
-            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"], s["trim"], s["gate"])
+            s["query"], s["foothold"], s["support"], s["mirror_signs"], s["q_x"], s["q_pos"], s["policy_state"],
+            s["gate"])
         self._post_args = (
             c, s["prog"], s["corr"], s["corr_first"], s["corr_n"], s["rnd"], s["n_rnd"], f["subtree_com"],
             idx["base_body"], s["gduty"], s["in_stance"], s["stance_ph"], s["swing_ph"], s["prev_stance"],
@@ -532,7 +533,7 @@ class RolloutEngine:
             s["swing_event"], s["have_prev"], s["q_des_prev"], s["meas_r"], s["meas_base"], s["meas_att"],
             s["meas_hip"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["grounded"], s["command"],
             s["query"], s["q_y"], s["q_pos"], s["foothold"], s["support"], s["tau"], s["ffd"], s["qp_h"], s["qp_g"],
-            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas, s["trim"], s["gate"])
+            s["qp_n"], s["qp_legs"], s["qp_todo"], *self._blas, s["policy_state"], s["gate"])
         self._finish_args = (c, s["meas_r"], s["meas_foot"], s["meas_q"], s["meas_qd"], s["meas_bias"], s["support"],
                              s["qp_n"], s["qp_legs"], s["ffd"], s["tau"], s["slipping"], s["foot_prev"], s["events"],
                              s["act_torque"], f["ctrl"], s["ticks"], s["mode"])

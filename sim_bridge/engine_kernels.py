@@ -64,7 +64,7 @@ P_GATE, P_GATE_LOW, P_GATE_HIGH, P_Q_GX, P_Q_GY, P_Q_CLAMP_IP = 26, 27, 28, 29, 
 P_Q_S, P_Q_OUT, P_Q_FF, P_Q_FH, P_Q_S_CLAMP = 32, 33, 34, 35, 36
 P_GATE_HOLD = 37  # DisturbanceGatedPolicy.hold_s (0: no hold)
 P_SIZE = 38
-#: per-member state of the policy (``trim`` arrays, n x 4): the velocity trim's time of its last advance (NaN:
+#: per-member state of the policy (``policy_state`` arrays, n x 4): the velocity trim's time of its last advance (NaN:
 #: not started) and integrals of the clipped velocity error (heading frame x, y); the gate's time of the last
 #: query at which it was fully open (NaN: none; DisturbanceGatedPolicy._held)
 T_LAST, T_IX, T_IY, T_GATE_FULL = 0, 1, 2, 3
@@ -113,7 +113,7 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
         ticks, gphase, gcycle, gduty, gadapt, in_stance, stance_ph, swing_ph, cmd_target, cmd_current,
         prev_stance, liftoff_off, target, early, late, grounded_prev, mode, events, next_event, swing_event,
         meas_r, meas_base, meas_att, meas_hip, meas_hipv, meas_foot, meas_q, meas_qd, meas_bias, grounded,
-        command, twist, query, foothold, support, mirror_signs, q_x, q_pos, trim, gate):
+        command, twist, query, foothold, support, mirror_signs, q_x, q_pos, policy_state, gate):
     """Measure, command and gait, the leg state machine up to the foothold queries, the footholds of the
     rule-based part of every member's program (and, behind a gate, the quiet rule's foothold and the gate
     in ``gate[i, leg]``: x, y, g), and for the members with a learned part the queried
@@ -252,7 +252,7 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
             # the rule-based program (sim_bridge.footholds: InvertedPendulumPolicy, StanceOffsetPolicy)
             p = prog[i]
             if p[P_TRIM] != 0.0:  # VelocityTrimPolicy.advance (a no-op after the tick's first query)
-                _trim_advance(trim, i, time[i], vx, vy, cy, sy, cvx, cvy, p[P_TRIM_GAIN], p[P_TRIM_GAIN_Y],
+                _trim_advance(policy_state, i, time[i], vx, vy, cy, sy, cvx, cvy, p[P_TRIM_GAIN], p[P_TRIM_GAIN_Y],
                               p[P_TRIM_ERROR], p[P_TRIM_LIMIT])
             vrx = 0.5 * (meas_hipv[i, leg, 0] + vx)
             vry = 0.5 * (meas_hipv[i, leg, 1] + vy)
@@ -275,13 +275,13 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
                 if p[P_GATE_HOLD] > 0.0:  # DisturbanceGatedPolicy._held
                     t = time[i]
                     if gg >= 1.0:
-                        trim[i, T_GATE_FULL] = t
+                        policy_state[i, T_GATE_FULL] = t
                     else:
-                        full = trim[i, T_GATE_FULL]
+                        full = policy_state[i, T_GATE_FULL]
                         if full <= t <= full + p[P_GATE_HOLD]:
                             gg = 1.0
                         elif t < full:
-                            trim[i, T_GATE_FULL] = math.nan
+                            policy_state[i, T_GATE_FULL] = math.nan
                 qx, qy = _ip_rule(cvx, cvy, vhx, vhy, half_stance, t_pend, p[P_Q_GX], p[P_Q_GY], p[P_Q_CLAMP_IP])
                 if p[P_Q_S] != 0.0:
                     qx, qy = _offset(qx, qy, c[C_RIGHT + leg] != 0.0, c[C_FORE + leg] != 0.0, p[P_Q_OUT],
@@ -302,24 +302,24 @@ def pre(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd,
 
 
 @njit(cache=True)
-def _trim_advance(trim, i, t, vx, vy, cy, sy, cvx, cvy, gain, gain_y, error_limit, limit):
+def _trim_advance(state, i, t, vx, vy, cy, sy, cvx, cvy, gain, gain_y, error_limit, limit):
     """VelocityTrimPolicy.advance of member ``i`` to time ``t`` (torso velocity vx, vy world; command
     cvx, cvy heading frame)."""
-    last = trim[i, T_LAST]
+    last = state[i, T_LAST]
     if t == last:
         return
-    trim[i, T_LAST] = t
+    state[i, T_LAST] = t
     if last != last:  # NaN: the run's first query starts the clock
         return
     if not t > last:  # time went back (never in the engine): the integrals start again
-        trim[i, T_IX] = 0.0
-        trim[i, T_IY] = 0.0
+        state[i, T_IX] = 0.0
+        state[i, T_IY] = 0.0
         return
     dt = t - last
     if gain > 0.0:
-        trim[i, T_IX] = _trim_axis(trim[i, T_IX], cy * vx + sy * vy - cvx, error_limit, dt, gain, limit)
+        state[i, T_IX] = _trim_axis(state[i, T_IX], cy * vx + sy * vy - cvx, error_limit, dt, gain, limit)
     if gain_y > 0.0:
-        trim[i, T_IY] = _trim_axis(trim[i, T_IY], -sy * vx + cy * vy - cvy, error_limit, dt, gain_y, limit)
+        state[i, T_IY] = _trim_axis(state[i, T_IY], -sy * vx + cy * vy - cvy, error_limit, dt, gain_y, limit)
 
 
 @njit(cache=True)
@@ -359,7 +359,8 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
          gduty, in_stance, stance_ph, swing_ph, prev_stance, liftoff_off, target, early, late,
          grounded_prev, mode, events, swing_event, have_prev, q_des_prev,
          meas_r, meas_base, meas_att, meas_hip, meas_foot, meas_q, meas_qd, meas_bias, grounded, command,
-         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv, trim,
+         query, q_y, q_pos, foothold, support, tau, ffd, qp_h, qp_g, qp_n, qp_legs, qp_todo, dgemm, dgemv,
+         policy_state,
          gate):
     """The rest of the program (the learned map's output from ``q_y``, offsets, corrections, random, the gate), swing
     targets, position-mode legs (IK + PD), virtual model control and the force distribution's
@@ -420,8 +421,8 @@ def post(ids, c, prog, corr, corr_first, corr_n, rnd, n_rnd, subtree_com, base_b
                     ay = qy + gg * (ay - qy)
             if p[P_TRIM] != 0.0:  # VelocityTrimPolicy: + the trim (its integral advanced in pre)
                 lim = p[P_TRIM_LIMIT]
-                ax = ax + _clamp(p[P_TRIM_GAIN] * trim[i, T_IX], lim)
-                ay = ay + _clamp(p[P_TRIM_GAIN_Y] * trim[i, T_IY], lim)
+                ax = ax + _clamp(p[P_TRIM_GAIN] * policy_state[i, T_IX], lim)
+                ay = ay + _clamp(p[P_TRIM_GAIN_Y] * policy_state[i, T_IY], lim)
             foothold[i, leg, 0] = ax
             foothold[i, leg, 1] = ay
             phi = swing_ph[i, leg]

@@ -613,10 +613,8 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
         raise ValueError(f"{path} is not readable ({exc}); move the directory away to start afresh") from None
     # the dataset and fit fields may differ, and the preset's name: the same bags are refitted
     # (a field added since the manifest was written holds its default there)
-    defaults = {k: v for k, v in TrainerPreset().as_dict().items() if k != "name"}
-    old_campaign = campaign_part({**defaults, **(old.get("preset") or {})})
-    old_campaign.pop("name", None)
-    if old_campaign != {k: v for k, v in preset.campaign_dict().items() if k != "name"} or old.get("seed") != seed:
+    old_campaign = campaign_part({**TrainerPreset().as_dict(), **(old.get("preset") or {})})
+    if old_campaign != preset.campaign_dict() or old.get("seed") != seed:
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")
 

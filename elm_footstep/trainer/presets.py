@@ -30,12 +30,12 @@ FIT_FIELDS = frozenset({"sparsify_threshold", "sparsify_average", "test_fraction
 
 
 def campaign_part(values: Mapping[str, Any]) -> dict[str, Any]:
-    """The campaign-defining entries of a preset's ``as_dict`` (or a manifest's copy of one): all but
-    FIT_FIELDS, the quiet rule and its gate kept where ``optimise_behind_gate`` is true, that flag itself
-    left out where it is false (so that a campaign from before the flag existed resumes)."""
+    """The campaign-defining entries of a preset's ``as_dict`` (or a manifest's copy of one): all but the
+    preset's name and FIT_FIELDS, the quiet rule and its gate kept where ``optimise_behind_gate`` is true, that
+    flag itself left out where it is false (so that a campaign from before the flag existed resumes)."""
     gated = bool(values.get("optimise_behind_gate"))
     return {k: v for k, v in values.items()
-            if (k not in FIT_FIELDS or (gated and k in ("quiet_rule", "quiet_gate_mps")))
+            if k != "name" and (k not in FIT_FIELDS or (gated and k in ("quiet_rule", "quiet_gate_mps")))
             and (gated or k != "optimise_behind_gate")}
 
 
@@ -220,9 +220,9 @@ class TrainerPreset:
         return 2 * self.n_events
 
     def campaign_dict(self) -> dict[str, Any]:
-        """The fields that define the campaign (cases and their optimisation): all but FIT_FIELDS (the quiet
-        rule and its gate do, too, when the campaign optimises behind them; ``optimise_behind_gate`` is left
-        out where it is false, so campaigns from before it resume)."""
+        """The fields that define the campaign (cases and their optimisation): all but the name and FIT_FIELDS
+        (the quiet rule and its gate do, too, when the campaign optimises behind them; ``optimise_behind_gate``
+        is left out where it is false, so campaigns from before it resume)."""
         return campaign_part(self.as_dict())
 
     def as_dict(self) -> dict[str, Any]:

@@ -54,25 +54,25 @@ def fit_model(dataset: Dataset, preset: TrainerPreset, out_dir: str | os.PathLik
     if budget < preset.n_kernels:
         logger.warning("only %d training tuples: keeping %d kernels instead of %d", n, budget, preset.n_kernels)
     t0 = time.perf_counter()
+    pool_seeds = [seed + 1000 * i for i in range(preset.ensemble)]
     members = []
-    for i in range(preset.ensemble):
+    for i, pool_seed in enumerate(pool_seeds):
         est = OPELM(n_kernels=budget, n_sigmoid=preset.n_sigmoid, linear=True, sigmoid_gain=preset.sigmoid_gain,
-                    random_state=seed + 1000 * i, input_names=FEATURE_NAMES, input_units=FEATURE_UNITS,
+                    random_state=pool_seed, input_names=FEATURE_NAMES, input_units=FEATURE_UNITS,
                     output_names=ACTION_NAMES, output_units=ACTION_UNITS).fit(dataset.X_train, dataset.a_train)
         members.append(est.model_)
-        if preset.ensemble > 1:
-            logger.info("ensemble member %d of %d (pool seed %d) fitted", i + 1, preset.ensemble, seed + 1000 * i)
+        if len(pool_seeds) > 1:
+            logger.info("ensemble member %d of %d (pool seed %d) fitted", i + 1, len(pool_seeds), pool_seed)
     fit_s = time.perf_counter() - t0
     model = members[0]
     ensemble_card: dict[str, str] = {}
     if len(members) > 1:
         member_rmse = [float(np.sqrt(np.mean(foothold_errors_mm(m.predict(dataset.X_test), dataset.a_test) ** 2)))
                        for m in members]
-        model = average_models(members)
+        model = average_models(members)  # its card: the first member's, with ensemble_members
         ensemble_card = {
-            "ensemble_members": str(len(members)), "kernels": str(model.n_kernels),
-            "kernels_per_member": str(members[0].n_kernels),
-            "random_state": " ".join(str(seed + 1000 * i) for i in range(len(members))),
+            "kernels": str(model.n_kernels), "kernels_per_member": str(members[0].n_kernels),
+            "random_state": " ".join(map(str, pool_seeds)),
             "ensemble_member_test_rmse_mm": " ".join(f"{r:.3f}" for r in member_rmse),
         }
     test_err = foothold_errors_mm(model.predict(dataset.X_test), dataset.a_test)

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_robust | medium_tuned_all | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -239,6 +239,39 @@
         popsize: 8
         max_evals: 100
         patience_generations: 8
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+      # medium_tuned at the setting whose optima repeat best (bench optimise, 12 cases of seed 31:
+      # repeatability 0.47, the target <= 0.5 met): each candidate costed on the case and 3 copies (impulse
+      # +-5 %, onset +-5 ms), the two swings under way at the push corrected, up to 200 candidates a case,
+      # 12 generations of patience; the same cases at the same seed as medium_tuned (docs/results.md, 2026-12-25)
+      medium_tuned_repeat:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        robust_variants: 4
+        robust_impulse_frac: 0.05
+        robust_time_s: 0.005
+        n_events: 2
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 200
+        patience_generations: 12
         wave_size: 8
         neighbours: 3
         sparsify_threshold: 0.75

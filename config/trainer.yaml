@@ -211,6 +211,37 @@
         n_sigmoid: 8000
         n_kernels: 500
         eval_cases: 0
+      # medium_tuned_budget with up to 3 CMA-ES restarts where a case's search stalls (IPOP: from the best
+      # sample so far, the population doubled each time) until the 300 rollouts are spent. bench optimise (12
+      # cases of seed 31, 2026-12-25): repeatability 0.58 (vector 1: 0.41) against 0.71 (0.71) for the same
+      # budget spent in one search (patience_generations 40) and 0.74 for medium_tuned_budget
+      medium_tuned_restarts:
+        base_outward_m: 0.18
+        base_forward_m: [0.015, -0.025]
+        base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 300
+        patience_generations: 5
+        restarts: 3
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
       # medium_tuned with optima that repeat better: each candidate costed on the case and 3 copies (impulse
       # +-10 %, onset +-10 ms) and only the two swings under way at the push corrected (the later vectors'
       # optima were noise: bench optimise's repeatability_ratio_vector3/4 0.8-1.0); on the same cases at the

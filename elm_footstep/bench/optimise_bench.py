@@ -12,6 +12,8 @@ the default 31 is none of them.
 Figures, per setting (the first setting's keys plain, the others' as ``setting2_...``):
 - ``median_cost_reduction``: median over all optimisations of (base cost - optimised cost) / base
   cost, eq. (9) over the full window (failure penalty included).
+- ``median_objective_reduction``: the same for what the optimiser minimises: the objective over the
+  optimisation window (eq. (9) on the robust copies, plus the correction penalty; after pruning).
 - ``rescue_rate``: of the optimisations of cases the base policy fails, the fraction whose optimum
   survives (``base_failures``: those cases; NaN when there are none).
 - ``repeatability_ratio``: sqrt(mean over cases and coordinates of the sample variance across the
@@ -26,6 +28,8 @@ Figures, per setting (the first setting's keys plain, the others' as ``setting2_
   corrections, 0 when neighbours agree no better than random pairs. ``neighbour_cosine`` and
   ``random_pair_cosine`` are its two terms.
 - ``rollouts_per_case``: mean rollouts of one optimisation (all of the task's rollouts).
+- ``restarts_per_case``: mean CMA-ES restarts of one optimisation (preset ``restarts``: new searches
+  after a stall).
 
 Settings: ``--preset`` repeated (or a comma list), and ``--set KEY=VALUE`` (repeatable: one more
 setting, the first preset with these values, e.g. ``--set max_evals=300``; ``protocol.KEY`` for the
@@ -98,6 +102,8 @@ def quality_figures(results: list[list[Any]], keys: Any) -> dict[str, float]:
 
     runs = [r for per_case in results for r in per_case]
     reduction = [(r.ip_cost - r.cost) / r.ip_cost for r in runs if r.ip_cost > 0 and math.isfinite(r.ip_cost)]
+    objective = [(r.ip_cost_opt - r.best_cost_opt) / r.ip_cost_opt for r in runs
+                 if r.ip_cost_opt > 0 and math.isfinite(r.ip_cost_opt) and math.isfinite(r.best_cost_opt)]
     base_failed = [r for r in runs if r.ip_failed]
     optima = np.array([[np.asarray(r.corrections, dtype=float).ravel() for r in per_case] for per_case in results])
     n_cases, n_seeds, _dim = optima.shape
@@ -125,6 +131,7 @@ def quality_figures(results: list[list[Any]], keys: Any) -> dict[str, float]:
                                                               if denom > 0 else float("nan"))
     return {
         "median_cost_reduction": float(np.median(reduction)) if reduction else float("nan"),
+        "median_objective_reduction": float(np.median(objective)) if objective else float("nan"),
         "median_base_cost": float(np.median([r.ip_cost for r in runs])),
         "median_optimised_cost": float(np.median([r.cost for r in runs])),
         "base_failures": float(sum(per_case[0].ip_failed for per_case in results)),
@@ -139,6 +146,7 @@ def quality_figures(results: list[list[Any]], keys: Any) -> dict[str, float]:
         "neighbour_cosine": nn,
         "random_pair_cosine": rand,
         "rollouts_per_case": float(np.mean([r.rollouts for r in runs])),
+        "restarts_per_case": float(np.mean([r.restarts for r in runs])),
         "evaluations_median": float(np.median([r.evaluations for r in runs])),
         "case_optimisation_s_median": float(np.median([r.wall_s for r in runs])),
     }

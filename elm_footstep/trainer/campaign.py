@@ -35,7 +35,7 @@ import time
 from concurrent.futures import Executor, Future, ProcessPoolExecutor, wait, FIRST_COMPLETED
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Callable, Generator, Iterable, Sequence
+from typing import Any, Callable, Generator, Iterable, NamedTuple, Sequence
 
 import numpy as np
 
@@ -161,6 +161,7 @@ class CaseResult:
     rollout_s: float  # wall time inside rollouts
     ticks_recorded: int = 0
     history: list[float] = field(default_factory=list)  # best-so-far cost after each evaluation
+    restarts: int = 0  # CMA-ES searches started after a stall (preset restarts)
 
     def solution(self) -> np.ndarray:
         return np.asarray(self.corrections, dtype=float).ravel()
@@ -207,17 +208,24 @@ def evals_to_fraction(history: Sequence[float], fraction: float = 0.95) -> int:
 def optimise(cost_of: Callable[[np.ndarray], float], x0: np.ndarray, sigma0: float, bound: float,
              popsize: int, max_evals: int, patience: int, min_improvement: float, seed: int,
              initial_cost: float, abort: Callable[[], bool] | None = None,
-             costs_of: Callable[[list[np.ndarray]], list[float]] | None = None) -> tuple[np.ndarray, float, list[float]]:
+             costs_of: Callable[[list[np.ndarray]], list[float]] | None = None, restarts: int = 0,
+             restart_popsize_factor: int = 2, restart_sigma: float | None = None) -> tuple[np.ndarray, float, list[float]]:
     """CMA-ES (``cma`` package) from ``x0`` within ±``bound``; returns (best x, best cost, best-so-far history).
 
     ``initial_cost`` is the cost of the IP rule (x = 0), counted as the first evaluation; when ``x0`` is
-    a warm start it is evaluated too. Stops after ``max_evals`` rollouts or ``patience`` generations
-    without a relative improvement of ``min_improvement``. ``costs_of`` (a generation's candidates at
-    once: the rollout engine's batch) gives the same numbers as ``cost_of`` candidate by candidate.
+    a warm start it is evaluated too. A search stops after ``patience`` generations without a relative
+    improvement of ``min_improvement`` (it stalls); up to ``restarts`` new searches then start from the best
+    point so far, each with ``restart_popsize_factor`` times the previous population (IPOP) and step
+    ``restart_sigma`` (default ``sigma0``), until ``max_evals`` rollouts are spent. ``costs_of`` (a
+    generation's candidates at once: the rollout engine's batch) gives the same numbers as ``cost_of``
+    candidate by candidate.
     """
     batch = costs_of if costs_of is not None else (lambda xs: [cost_of(x) for x in xs])
-    return _drive(_optimise_steps(x0, sigma0, bound, popsize, max_evals, patience, min_improvement, seed,
-                                  initial_cost, abort), batch)
+    search = _drive(_optimise_steps(x0, sigma0, bound, popsize, max_evals, patience, min_improvement, seed,
+                                    initial_cost, abort, restarts=restarts,
+                                    restart_popsize_factor=restart_popsize_factor, restart_sigma=restart_sigma),
+                    batch)
+    return search.x, search.f, search.history
 
 
 def _drive(steps: Generator[list[np.ndarray], list[float], Any], costs_of: Callable[[list[np.ndarray]], list[float]]):
@@ -230,19 +238,42 @@ def _drive(steps: Generator[list[np.ndarray], list[float], Any], costs_of: Calla
         return stop.value
 
 
+class Search(NamedTuple):
+    """What :func:`_optimise_steps` returns."""
+
+    x: np.ndarray  # the solution
+    f: float  # its cost
+    history: list[float]  # best-so-far cost after each evaluation
+    restarts: int  # searches started after a stall (0: the first search alone)
+
+
 def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, max_evals: int, patience: int,
                     min_improvement: float, seed: int, initial_cost: float,
                     abort: Callable[[], bool] | None = None, min_sigma: float = 0.0,
-                    solution: str = "best") -> Generator[list[np.ndarray], list[float], tuple]:
+                    solution: str = "best", restarts: int = 0, restart_popsize_factor: int = 2,
+                    restart_sigma: float | None = None) -> Generator[list[np.ndarray], list[float], Search]:
     """:func:`optimise` as a generator: yields each batch of candidates (the warm start, then each
-    generation), is sent their costs, returns (solution x, its cost, history).
+    generation), is sent their costs, returns the :class:`Search`.
 
     ``solution`` "best" returns the best sample; "mean" evaluates CMA-ES's final distribution mean (one
     more rollout) and returns it where it beats ``initial_cost`` (else x = 0): on a rugged cost the best
     sample is the luckiest dip, the mean the optimum of the cost smoothed at the search's scale, which
-    ``min_sigma`` (cma's ``minstd``) keeps from shrinking below the ruggedness."""
+    ``min_sigma`` (cma's ``minstd``) keeps from shrinking below the ruggedness. With restarts, every
+    search's final mean is evaluated and the best of them returned.
+
+    Restarts (:func:`optimise`): a search that stalls -- ``patience`` generations without progress -- while
+    at least one generation of the next search's population is left of ``max_evals`` is followed by a new
+    search from the best sample so far, with the population multiplied by ``restart_popsize_factor`` (IPOP-
+    CMA-ES, Auger & Hansen 2005), step ``restart_sigma`` (default ``sigma0``) and its own seed; at most
+    ``restarts`` of them. A search that ends on the budget is not restarted."""
     import cma
 
+    if solution not in ("best", "mean"):
+        raise ValueError(f"solution must be 'best' or 'mean', got {solution!r}")
+    if not (isinstance(restarts, int) and restarts >= 0):
+        raise ValueError(f"restarts must be an integer >= 0, got {restarts!r}")
+    if not (isinstance(restart_popsize_factor, int) and restart_popsize_factor >= 1):
+        raise ValueError(f"restart_popsize_factor must be an integer >= 1, got {restart_popsize_factor!r}")
     dim = x0.size
     best_x, best_f = np.zeros(dim), float(initial_cost)
     history = [best_f]
@@ -251,55 +282,66 @@ def _optimise_steps(x0: np.ndarray, sigma0: float, bound: float, popsize: int, m
         if f0 < best_f:
             best_x, best_f = x0.copy(), f0
         history.append(best_f)
-    opts = {"popsize": popsize, "seed": int(seed) % (2**31 - 1) + 1, "verbose": -9, "bounds": [-bound, bound],
-            "maxfevals": max_evals, "CMA_diagonal": False}
-    if min_sigma > 0:
-        opts["minstd"] = min_sigma
-    if solution not in ("best", "mean"):
-        raise ValueError(f"solution must be 'best' or 'mean', got {solution!r}")
-    es = cma.CMAEvolutionStrategy(np.clip(x0, -0.9 * bound, 0.9 * bound).tolist(), sigma0, opts)
-    # cma samples from numpy's global random state (seeded above): keep this search's own state, so that
-    # searches run side by side (solve_cases) draw what each draws alone
-    rng_state = np.random.get_state()
-    stale, gen_best = 0, best_f
-    while len(history) < max_evals:
-        if abort is not None and abort():
-            raise RuntimeError("the campaign process is gone: task abandoned")
-        n = min(popsize, max_evals - len(history))
-        np.random.set_state(rng_state)
-        xs = es.ask()
+    mean_x, mean_f = np.zeros(dim), float(initial_cost)  # solution "mean": the best final mean so far
+    start, sigma, pop, run = np.asarray(x0, dtype=float), float(sigma0), int(popsize), 0
+    while True:
+        opts = {"popsize": pop, "seed": (int(seed) + 7919 * run) % (2**31 - 1) + 1, "verbose": -9,
+                "bounds": [-bound, bound], "maxfevals": max_evals if run == 0 else max_evals - len(history),
+                "CMA_diagonal": False}
+        if min_sigma > 0:
+            opts["minstd"] = min_sigma
+        es = cma.CMAEvolutionStrategy(np.clip(start, -0.9 * bound, 0.9 * bound).tolist(), sigma, opts)
+        # cma samples from numpy's global random state (seeded above): keep this search's own state, so that
+        # searches run side by side (solve_cases) draw what each draws alone
         rng_state = np.random.get_state()
-        fs = []
-        evaluated = yield [np.asarray(x) for x in xs[:n]]
-        for i, x in enumerate(xs):
-            if i < n:
-                f = evaluated[i]
-                if f < best_f:
-                    best_x, best_f = np.asarray(x, dtype=float).copy(), f
-                history.append(best_f)
-            else:  # budget exhausted mid-generation: the rest is not evaluated
-                f = float("inf")
-            fs.append(f if math.isfinite(f) else 1e12)
-        if n < popsize:
-            break
-        np.random.set_state(rng_state)
-        es.tell(xs, fs)
-        rng_state = np.random.get_state()
-        if best_f < gen_best - min_improvement * abs(gen_best):
-            gen_best, stale = best_f, 0
-        else:
-            stale += 1
-            if stale >= patience:
+        stale, gen_best, stalled = 0, best_f, False
+        while len(history) < max_evals:
+            if abort is not None and abort():
+                raise RuntimeError("the campaign process is gone: task abandoned")
+            n = min(pop, max_evals - len(history))
+            np.random.set_state(rng_state)
+            xs = es.ask()
+            rng_state = np.random.get_state()
+            fs = []
+            evaluated = yield [np.asarray(x) for x in xs[:n]]
+            for i, x in enumerate(xs):
+                if i < n:
+                    f = evaluated[i]
+                    if f < best_f:
+                        best_x, best_f = np.asarray(x, dtype=float).copy(), f
+                    history.append(best_f)
+                else:  # budget exhausted mid-generation: the rest is not evaluated
+                    f = float("inf")
+                fs.append(f if math.isfinite(f) else 1e12)
+            if n < pop:
                 break
+            np.random.set_state(rng_state)
+            es.tell(xs, fs)
+            rng_state = np.random.get_state()
+            if best_f < gen_best - min_improvement * abs(gen_best):
+                gen_best, stale = best_f, 0
+            else:
+                stale += 1
+                if stale >= patience:
+                    stalled = True
+                    break
+        next_pop = pop * restart_popsize_factor
+        restart = stalled and run < restarts and max_evals - len(history) - (solution == "mean") >= next_pop
+        if solution == "mean":
+            mean = np.clip(np.asarray(es.result.xfavorite, dtype=float), -bound, bound)
+            f_mean = (yield [mean])[0]
+            if f_mean < mean_f:
+                mean_x, mean_f = mean, f_mean
+            if restart:
+                history.append(best_f)  # (the last search's mean: the solution's cost, below)
+        if not restart:
+            break
+        run += 1
+        start, sigma, pop = best_x.copy(), float(sigma0 if restart_sigma is None else restart_sigma), next_pop
     if solution == "mean":
-        mean = np.clip(np.asarray(es.result.xfavorite, dtype=float), -bound, bound)
-        f_mean = (yield [mean])[0]
-        if f_mean < initial_cost:
-            best_x, best_f = mean, f_mean
-        else:
-            best_x, best_f = np.zeros(dim), float(initial_cost)
+        best_x, best_f = mean_x, mean_f
         history.append(best_f)
-    return best_x, best_f, history
+    return Search(best_x, float(best_f), history, run)
 
 
 def prune(cost_of: Callable[[np.ndarray], float], x: np.ndarray, f: float, tolerance: float,
@@ -442,10 +484,11 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
     if x0.size != p.dimension:
         raise ValueError(f"warm start has {x0.size} numbers, the preset optimises {p.dimension}")
     sigma = p.sigma_cold_m if task.x0 is None else p.sigma_warm_m
-    best_x, best_f, history = yield from costed(_optimise_steps(
+    best_x, best_f, history, restarts = yield from costed(_optimise_steps(
         x0, sigma, p.correction_bound_m, p.popsize, p.max_evals, p.patience_generations, p.min_improvement,
         task.seed * 100003 + task.index, base_cost, abort=lambda: os.getppid() != parent,
-        min_sigma=p.min_sigma_m, solution=p.solution))
+        min_sigma=p.min_sigma_m, solution=p.solution, restarts=p.restarts,
+        restart_popsize_factor=p.restart_popsize_factor, restart_sigma=p.sigma_cold_m))
     if p.prune_tolerance > 0 and np.any(best_x != 0):
         best_x, best_f = yield from costed(_prune_steps(best_x, best_f, p.prune_tolerance, history))
     policy = CorrectedPolicy(base_pol, best_x.reshape(-1, 2), first_event)
@@ -473,7 +516,7 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         ip_cost_opt=base_cost, best_cost_opt=float(best_f), ip_cost=float(full_ip.cost), cost=float(final.cost),
         ip_failed=bool(full_ip.failed), failed=bool(final.failed), failure_reason=final.failure_reason or "",
         evaluations=len(history), evals_to_95=evals_to_fraction(history), rollouts=rollouts,
-        wall_s=0.0, rollout_s=rollout_s, history=[float(h) for h in history])
+        wall_s=0.0, rollout_s=rollout_s, history=[float(h) for h in history], restarts=int(restarts))
     if task.record_bag:
         result.ticks_recorded = _write_case(task, result, sim, policy, t0, gated(policy))
     else:
@@ -578,6 +621,7 @@ class CampaignSummary:
             "optimised_cost_mean": float(np.mean([r.cost for r in res])) if res else float("nan"),
             "ip_failures": float(sum(r.ip_failed for r in res)),
             "optimised_failures": float(sum(r.failed for r in res)),
+            "restarts": float(sum(r.restarts for r in res)),
         }
 
 

@@ -19,8 +19,8 @@ from sim_bridge import InvertedPendulumPolicy
 
 from ..protocol import ProtocolParameters
 
-PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "medium_tuned_robust",
-                "medium_tuned_repeat", "medium_tuned_all", "medium_narrow", "medium_tuned_quiet",
+PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "medium_tuned_restarts",
+                "medium_tuned_robust", "medium_tuned_repeat", "medium_tuned_all", "medium_narrow", "medium_tuned_quiet",
                 "medium_tuned_ensemble", "go1", "go1_gated", "medium_robust", "small_refine", "paper", "paper_tuned",
                 "paper_tuned_half")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
@@ -90,6 +90,11 @@ class TrainerPreset:
     #: dip, which no state -> foothold map can learn)
     solution: str = "best"
     min_sigma_m: float = 0.0  # floor on CMA-ES's step (cma's minstd; 0 = none): the scale the cost is smoothed at
+    #: new CMA-ES searches after one stalls (patience_generations without progress) while the budget lasts:
+    #: each from the best sample so far, with sigma_cold_m and restart_popsize_factor times the previous
+    #: population (IPOP-CMA-ES; trainer.campaign._optimise_steps); 0 = none
+    restarts: int = 0
+    restart_popsize_factor: int = 2
     #: each candidate's cost is the mean over the case and robust_variants - 1 copies with the impulse's
     #: magnitude and onset moved by up to robust_impulse_frac and robust_time_s (trainer.campaign
     #: .robust_variants): an optimum of a neighbourhood of cases, as the learned map has to be
@@ -154,8 +159,10 @@ class TrainerPreset:
         if not isinstance(self.undisturbed_cases, int) or isinstance(self.undisturbed_cases, bool) \
                 or self.undisturbed_cases < 0:
             raise ValueError(f"preset {self.name!r}: undisturbed_cases must be an integer >= 0")
+        if not isinstance(self.restarts, int) or isinstance(self.restarts, bool) or self.restarts < 0:
+            raise ValueError(f"preset {self.name!r}: restarts must be an integer >= 0, got {self.restarts!r}")
         for name in ("robust_variants", "n_cases", "n_events", "popsize", "max_evals", "patience_generations", "wave_size",
-                     "neighbours", "n_sigmoid", "n_kernels", "ensemble"):
+                     "neighbours", "n_sigmoid", "n_kernels", "ensemble", "restart_popsize_factor"):
             positive_int(name)
         if not (0 <= self.events_before_impact <= self.n_events):
             raise ValueError(f"preset {self.name!r}: events_before_impact must lie in 0..n_events")

@@ -184,6 +184,14 @@ def test_robust_objective_and_mean_solution(tmp_path):
     mean = solve_case(replace(task, preset=replace(preset, solution="mean", min_sigma_m=0.004)))
     assert len(mean.history) == len(res.history) + 1  # the mean's own rollouts
     assert mean.best_cost_opt <= mean.ip_cost_opt
+    # restarts after a stall: recorded in the result, within the budget, never worse than the first search
+    restarted = solve_case(replace(task, preset=replace(preset, max_evals=30, patience_generations=1, restarts=2,
+                                                        robust_variants=1)))
+    single = solve_case(replace(task, preset=replace(preset, max_evals=30, patience_generations=1, robust_variants=1)))
+    assert single.restarts == 0 and restarted.restarts >= 1
+    assert len(single.history) < len(restarted.history) <= 30
+    assert restarted.history[:len(single.history)] == single.history
+    assert restarted.best_cost_opt <= single.best_cost_opt
     with pytest.raises(ValueError, match="solution"):
         replace(preset, solution="median")
 

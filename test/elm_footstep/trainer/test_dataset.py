@@ -259,7 +259,7 @@ def test_presets_load_and_bad_ones_are_refused(tmp_path):
 
 
 def test_the_comparison_presets_run_the_shipped_campaigns_cases():
-    """medium_tuned_budget, medium_tuned_robust and medium_tuned_repeat differ from medium_tuned (the shipped
+    """medium_tuned_budget, medium_tuned_restarts, medium_tuned_robust and medium_tuned_repeat differ from medium_tuned (the shipped
     model's preset) in how a case is optimised only: at the same seed they draw the same cases around the same
     base rule, so their optima and models compare case for case (docs/results.md)."""
     from elm_footstep.policies import preset_base_name
@@ -267,7 +267,7 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
 
     shipped = load_preset("medium_tuned")
     cases = [c.case for c in sample_campaign(shipped, 5)]
-    for name in ("medium_tuned_budget", "medium_tuned_robust", "medium_tuned_repeat"):
+    for name in ("medium_tuned_budget", "medium_tuned_restarts", "medium_tuned_robust", "medium_tuned_repeat"):
         other = load_preset(name)
         assert preset_base_name(other) == preset_base_name(shipped) and other.target == shipped.target
         assert other.correction_penalty == shipped.correction_penalty
@@ -275,6 +275,10 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
     robust = load_preset("medium_tuned_robust")
     assert (robust.robust_variants, robust.robust_impulse_frac, robust.robust_time_s) == (4, 0.1, 0.01)
     assert (robust.n_events, robust.events_before_impact, robust.max_evals) == (2, 2, 100)
+    # medium_tuned_restarts: medium_tuned_budget with restarts where a search stalls, nothing else
+    budget = load_preset("medium_tuned_budget")
+    assert dataclasses.replace(shipped, name=budget.name, max_evals=300) == budget
+    assert dataclasses.replace(budget, name="medium_tuned_restarts", restarts=3) == load_preset("medium_tuned_restarts")
     # medium_tuned_repeat: bench optimise's setting of repeatability 0.47, the shipped campaign otherwise
     repeat = load_preset("medium_tuned_repeat")
     assert dataclasses.replace(shipped, name=repeat.name, robust_variants=4, n_events=2, max_evals=200,

@@ -9,8 +9,8 @@
     cmd_vel_stamped: false      # true: geometry_msgs/TwistStamped on cmd_vel
     cmd_vel_timeout_s: 0.5      # silent cmd_vel -> command decays to zero
     foothold_timeout_s: 0.1     # stale footholds (by stamp or arrival) -> the built-in IP rule steps
-    momentum_budget_nsec: 200.0         # impulse + throw_ball: at most this much momentum at once, N s
-    momentum_refill_nsec_per_s: 50.0    # ... refilled at this rate (N s per simulated s); beyond: refused
+    momentum_budget_kgmps: 200.0         # impulse + throw_ball: at most this much momentum at once, N s
+    momentum_refill_kgmps_per_s: 50.0    # ... refilled at this rate (N s per simulated s); beyond: refused
     robot: starleth             # starleth | go1 | a robot folder's path (MJCF scene + robot.yaml)
     physics: nominal            # nominal | perturbed | KEY=VALUE,... (timestep, friction, contact_timeconst, torso_mass)
     sim_config: ""              # on top of the robot's, e.g. the installed share/elm_footstep/config/sim.yaml

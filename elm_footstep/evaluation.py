@@ -60,7 +60,7 @@ def _row(index: int, case: Case, res: RolloutResult) -> dict[str, Any]:
     """One case's cases.csv row."""
     imp = case.impulse
     row = {"index": index, "vx": case.command[0], "wz": case.command[2],
-           "ix": imp.ix_nsec if imp else 0.0, "iy": imp.iy_nsec if imp else 0.0,
+           "ix": imp.ix_kgmps if imp else 0.0, "iy": imp.iy_kgmps if imp else 0.0,
            "impulse_time_s": imp.time_s if imp else float("nan"),
            "impulse_phase": res.impulse_cycle_phase if res.impulse_cycle_phase is not None else float("nan"),
            "failed": res.failed, "failure_reason": res.failure_reason or "",
@@ -74,10 +74,10 @@ def _row(index: int, case: Case, res: RolloutResult) -> dict[str, Any]:
 
 def _ball_keys(case: Case, res: RolloutResult) -> dict[str, Any]:
     """A ball case's row: its momentum at the throw as ix / iy, the throw, and what it delivered."""
-    (px, py), (dx, dy) = res.ball_incoming_nsec, res.ball_delivered_nsec
+    (px, py), (dx, dy) = res.ball_incoming_kgmps, res.ball_delivered_kgmps
     return {"ix": px, "iy": py, "impulse_time_s": case.ball.time_s, "ball_speed_mps": case.ball.speed_mps,
             "ball_direction_rad": case.ball.direction_rad, "ball_hit": bool(res.ball_hit),
-            "ball_delivered_nsec": math.hypot(dx, dy), "ball_delivered_x_nsec": dx, "ball_delivered_y_nsec": dy}
+            "ball_delivered_kgmps": math.hypot(dx, dy), "ball_delivered_x_kgmps": dx, "ball_delivered_y_kgmps": dy}
 
 
 @dataclass
@@ -147,12 +147,12 @@ def summarise(rows: Iterable[dict[str, Any]]) -> dict[str, Any]:
         out[f"failures_{reason}"] = count
     if rows and "ball_hit" in rows[0]:
         hits = [r for r in rows if r["ball_hit"]]
-        delivered = [r["ball_delivered_nsec"] for r in hits]
+        delivered = [r["ball_delivered_kgmps"] for r in hits]
         out["ball_hits"] = len(hits)
         out["ball_hit_rate"] = len(hits) / n
-        out["ball_delivered_median_nsec"] = float(np.median(delivered)) if hits else float("nan")
-        out["ball_delivered_mean_nsec"] = float(np.mean(delivered)) if hits else float("nan")
-        out["ball_incoming_mean_nsec"] = float(np.mean([math.hypot(r["ix"], r["iy"]) for r in rows]))
+        out["ball_delivered_median_kgmps"] = float(np.median(delivered)) if hits else float("nan")
+        out["ball_delivered_mean_kgmps"] = float(np.mean(delivered)) if hits else float("nan")
+        out["ball_incoming_mean_kgmps"] = float(np.mean([math.hypot(r["ix"], r["iy"]) for r in rows]))
     return out
 
 

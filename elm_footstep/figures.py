@@ -338,7 +338,7 @@ def write_campaign_figures(campaign_dir: str | os.PathLike[str], out_dir: str | 
         res = sim.run(case, log_every_ticks=every)
         logs[name], results[name] = res.log, res
     imp = case.impulse
-    title = (f"{root.name}, case {index}: push ({imp.ix_nsec:.1f}, {imp.iy_nsec:.1f}) kg m/s at {imp.time_s:.2f} s, "
+    title = (f"{root.name}, case {index}: push ({imp.ix_kgmps:.1f}, {imp.iy_kgmps:.1f}) kg m/s at {imp.time_s:.2f} s, "
              f"command v_x {case.command[0]:.2f} m/s, omega_z {case.command[2]:+.2f} rad/s; base policy vs optimised "
              f"footholds ({len(result.corrections)} corrected swings)")
     written.paths.append(fig2_top(logs, results, imp.time_s, out / FIG2_TOP, title, sim.robot.legs))

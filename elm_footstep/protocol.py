@@ -52,14 +52,31 @@ _DIRECTION_STREAM = 1
 UNDISTURBED_STREAM = 17
 
 
+#: Protocol keys renamed on 2026-12-25 (old name -> new): impulses are in kg m/s, which ``_nsec`` read as
+#: nanoseconds beside ROS stamps' ``nanosec``. The old names are still read (:func:`upgrade_keys`), so campaign
+#: manifests, presets and robot folders written before then load as they did.
+RENAMED_PROTOCOL_KEYS: dict[str, str] = {"ix_range_nsec": "ix_range_kgmps", "iy_range_nsec": "iy_range_kgmps"}
+
+
+def upgrade_keys(values: Mapping[str, Any], renamed: Mapping[str, str], where: str) -> dict[str, Any]:
+    """``values`` with each old key of ``renamed`` under its new name; ValueError where both are given."""
+    out = dict(values)
+    for old, new in renamed.items():
+        if old in out:
+            if new in out:
+                raise ValueError(f"{where}: {old!r} and {new!r} both given ({old!r} is the old name of {new!r})")
+            out[new] = out.pop(old)
+    return out
+
+
 @dataclass(frozen=True)
 class ProtocolParameters:
     """The impulse protocol; defaults are the paper's. Units in the names, impulses in kg m/s."""
 
     vx_range_mps: tuple[float, float] = (0.0, 0.6)
     wz_range_radps: tuple[float, float] = (-0.3, 0.3)
-    ix_range_nsec: tuple[float, float] = (-20.0, 20.0)
-    iy_range_nsec: tuple[float, float] = (0.0, 15.0)
+    ix_range_kgmps: tuple[float, float] = (-20.0, 20.0)
+    iy_range_kgmps: tuple[float, float] = (0.0, 15.0)
     impulse_duration_s: float = 0.01
     #: Multiplies both impulse ranges: 1 = the paper's protocol; > 1 is the calibration used when the
     #: simulated robot is more robust than the real one was (docs/calibration.md: 3).
@@ -76,7 +93,7 @@ class ProtocolParameters:
                 raise ValueError(f"{name} must be one of {', '.join(choices)}, got {getattr(self, name)!r}")
         if not self.ball_speed_range_mps[0] > 0.0:
             raise ValueError("ball_speed_range_mps must be > 0")
-        for name in ("vx_range_mps", "wz_range_radps", "ix_range_nsec", "iy_range_nsec", "ball_speed_range_mps"):
+        for name in ("vx_range_mps", "wz_range_radps", "ix_range_kgmps", "iy_range_kgmps", "ball_speed_range_mps"):
             lo, hi = getattr(self, name)
             if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
                 raise ValueError(f"{name} must be a finite (low, high) pair with low <= high, got {(lo, hi)}")
@@ -89,9 +106,11 @@ class ProtocolParameters:
 
     @classmethod
     def from_mapping(cls, values: Mapping[str, Any], where: str = "protocol") -> "ProtocolParameters":
-        """From a parameter-file mapping (ranges as [low, high] lists); unknown keys are an error."""
+        """From a parameter-file mapping (ranges as [low, high] lists); unknown keys are an error, the old names
+        of :data:`RENAMED_PROTOCOL_KEYS` are read as the new ones."""
         if not isinstance(values, Mapping):
             raise ValueError(f"{where}: expected a mapping of protocol parameters, got {type(values).__name__}")
+        values = upgrade_keys(values, RENAMED_PROTOCOL_KEYS, where)
         known = {f.name: f for f in fields(cls)}
         kwargs: dict[str, Any] = {}
         for key, value in values.items():
@@ -180,8 +199,8 @@ def sample_cases(n: int, seed: int, protocol: ProtocolParameters | None = None,
             direction = 2.0 * math.pi * row[3] if p.directions == "all" else math.pi * (1.0 + row[3])
             cases.append(Case(ball=BallThrow(float(t_dist), float(speed), float(direction)), **common))
             continue
-        ix = p.impulse_scale * _between(row[2], p.ix_range_nsec)
-        iy = p.impulse_scale * _between(row[3], p.iy_range_nsec)
+        ix = p.impulse_scale * _between(row[2], p.ix_range_kgmps)
+        iy = p.impulse_scale * _between(row[3], p.iy_range_kgmps)
         if p.directions == "all":  # the same magnitude, in a direction from the case's own stream
             magnitude = math.hypot(ix, iy)
             angle = 2.0 * math.pi * np.random.default_rng((int(seed), index, _DIRECTION_STREAM)).random()

@@ -26,23 +26,23 @@ IMPULSE_METHOD = "force_window"  # recorded in results: how impulses are applied
 
 @dataclass(frozen=True)
 class Impulse:
-    """A horizontal impulse on the torso: ``(ix_nsec, iy_nsec)`` kg m/s in the heading frame at ``time_s``."""
+    """A horizontal impulse on the torso: ``(ix_kgmps, iy_kgmps)`` kg m/s in the heading frame at ``time_s``."""
 
-    ix_nsec: float
-    iy_nsec: float
+    ix_kgmps: float
+    iy_kgmps: float
     time_s: float
     duration_s: float = 0.01
 
     def __post_init__(self) -> None:
-        for name in ("ix_nsec", "iy_nsec", "time_s", "duration_s"):
+        for name in ("ix_kgmps", "iy_kgmps", "time_s", "duration_s"):
             if not math.isfinite(getattr(self, name)):
                 raise ValueError(f"impulse {name} must be finite")
         if self.duration_s <= 0.0:
             raise ValueError("impulse duration_s must be > 0")
 
     @property
-    def magnitude_nsec(self) -> float:
-        return math.hypot(self.ix_nsec, self.iy_nsec)
+    def magnitude_kgmps(self) -> float:
+        return math.hypot(self.ix_kgmps, self.iy_kgmps)
 
 
 class ImpulseApplier:
@@ -52,7 +52,7 @@ class ImpulseApplier:
         self.robot = robot
         self.impulse = impulse
         self._force_world: np.ndarray | None = None
-        self.applied_nsec = np.zeros(2)  # integral of the applied force (world x, y), N s
+        self.applied_kgmps = np.zeros(2)  # integral of the applied force (world x, y), N s
         self.started = False
         self.done = impulse is None
 
@@ -76,13 +76,13 @@ class ImpulseApplier:
             c, s = math.cos(yaw), math.sin(yaw)
             n_steps = max(1, round(imp.duration_s / dt_s))
             scale = 1.0 / (n_steps * dt_s)  # exact impulse whatever the rounding of the window
-            self._force_world = np.array([(c * imp.ix_nsec - s * imp.iy_nsec) * scale,
-                                          (s * imp.ix_nsec + c * imp.iy_nsec) * scale, 0.0])
+            self._force_world = np.array([(c * imp.ix_kgmps - s * imp.iy_kgmps) * scale,
+                                          (s * imp.ix_kgmps + c * imp.iy_kgmps) * scale, 0.0])
             self._steps_left = n_steps
             self.started = True
         if self._steps_left > 0:
             force[:] = self._force_world
-            self.applied_nsec += self._force_world[:2] * dt_s
+            self.applied_kgmps += self._force_world[:2] * dt_s
             self._steps_left -= 1
         else:
             force[:] = 0.0
@@ -104,7 +104,7 @@ class BallThrow:
     distance_m: float = 0.8
     height_offset_m: float = 0.0  # aim above (+) / below (-) the torso origin
 
-    def momentum_nsec(self, mass_kg: float) -> tuple[float, float]:
+    def momentum_kgmps(self, mass_kg: float) -> tuple[float, float]:
         """The horizontal momentum a ball of ``mass_kg`` is thrown with, heading frame at the throw, kg m/s:
         ``m v (-cos d, -sin d)`` (it flies towards the torso from direction d)."""
         p = mass_kg * self.speed_mps
@@ -162,8 +162,8 @@ class BallImpactMeter:
     ``m_ball (v_before - v_after)`` summed over them: by Newton's third law the horizontal impulse of the
     ball's contacts on the robot (gravity is vertical; a tick where the ball also touches the floor adds
     that contact's friction, rare). It is given in the heading frame frozen at the throw (x = heading,
-    y = left), the frame of the impulse protocol's I_x, I_y; ``incoming_nsec`` is the ball's horizontal
-    momentum at the throw in that frame (:meth:`BallThrow.momentum_nsec`).
+    y = left), the frame of the impulse protocol's I_x, I_y; ``incoming_kgmps`` is the ball's horizontal
+    momentum at the throw in that frame (:meth:`BallThrow.momentum_kgmps`).
     """
 
     def __init__(self, robot: StarlETH, throw: BallThrow, mass_kg: float) -> None:
@@ -175,7 +175,7 @@ class BallImpactMeter:
         rot = robot.base_rotation
         yaw = math.atan2(rot[1, 0], rot[0, 0])
         self._c, self._s = math.cos(yaw), math.sin(yaw)
-        self.incoming_nsec = throw.momentum_nsec(self.mass_kg)
+        self.incoming_kgmps = throw.momentum_kgmps(self.mass_kg)
         self.hit = False
         self._delivered_world = [0.0, 0.0]
         self._v_before = (0.0, 0.0)
@@ -202,7 +202,7 @@ class BallImpactMeter:
         self._delivered_world[1] += self.mass_kg * (self._v_before[1] - float(v[1]))
 
     @property
-    def delivered_nsec(self) -> tuple[float, float]:
+    def delivered_kgmps(self) -> tuple[float, float]:
         """The momentum delivered (heading frame at the throw), kg m/s."""
         x, y = self._delivered_world
         c, s = self._c, self._s

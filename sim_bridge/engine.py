@@ -379,7 +379,7 @@ class RolloutEngine:
                 s["rnd"][i, :n] = prog.draws(case.run_seed, n)
                 s["n_rnd"][i] = n
             imp = case.impulse
-            s["imp"][i] = (imp.ix_nsec, imp.iy_nsec, imp.time_s, imp.duration_s, 1.0) if imp is not None else 0.0
+            s["imp"][i] = (imp.ix_kgmps, imp.iy_kgmps, imp.time_s, imp.duration_s, 1.0) if imp is not None else 0.0
             s["imp_phase"][i] = math.nan
             s["n_ticks"][i] = int(round(case.end_s / self.dt))
             s["window_tick"][i] = int(round(case.window_start_s / self.dt))
@@ -416,7 +416,7 @@ class RolloutEngine:
         return RolloutResult(
             cost=total, cost_terms=terms, failed=failed, failure_reason=reason, failure_time_s=failure_time,
             sim_time_s=float(self._f["time"][i]), wall_time_s=float(s["wall"][i]),
-            impulse_applied_nsec=(float(s["imp_applied"][i, 0]), float(s["imp_applied"][i, 1])),
+            impulse_applied_kgmps=(float(s["imp_applied"][i, 0]), float(s["imp_applied"][i, 1])),
             impulse_cycle_phase=None if math.isnan(phase) else phase, impulse_method=IMPULSE_METHOD,
             events={name: int(s["events"][i, j]) for j, name in enumerate(EVENT_NAMES)},
             first_window_swing_event=int(s["first_window_event"][i]), swing_events=int(s["next_event"][i]))

@@ -76,33 +76,33 @@ class LiveCounters:
 
 
 class MomentumBudget:
-    """A token bucket of momentum (N s) for pushes and ball throws: it holds at most ``capacity_nsec``
-    and refills at ``refill_nsec_per_s`` of simulated time. A disturbance of momentum p is taken when
+    """A token bucket of momentum (N s) for pushes and ball throws: it holds at most ``capacity_kgmps``
+    and refills at ``refill_kgmps_per_s`` of simulated time. A disturbance of momentum p is taken when
     the bucket holds p, and draws p from it; otherwise it is refused. So one push may be as large as
     the capacity, and a flood brings at most the capacity plus the refill rate times its duration."""
 
-    def __init__(self, capacity_nsec: float, refill_nsec_per_s: float) -> None:
-        for name, v in (("capacity_nsec", capacity_nsec), ("refill_nsec_per_s", refill_nsec_per_s)):
+    def __init__(self, capacity_kgmps: float, refill_kgmps_per_s: float) -> None:
+        for name, v in (("capacity_kgmps", capacity_kgmps), ("refill_kgmps_per_s", refill_kgmps_per_s)):
             if not (math.isfinite(v) and v > 0):
                 raise ValueError(f"momentum budget {name} must be positive, got {v}")
-        self.capacity_nsec = float(capacity_nsec)
-        self.refill_nsec_per_s = float(refill_nsec_per_s)
-        self._level_nsec = self.capacity_nsec
+        self.capacity_kgmps = float(capacity_kgmps)
+        self.refill_kgmps_per_s = float(refill_kgmps_per_s)
+        self._level_kgmps = self.capacity_kgmps
         self._at_s = -math.inf
 
-    def level_nsec(self, time_s: float) -> float:
+    def level_kgmps(self, time_s: float) -> float:
         """What the bucket holds at ``time_s`` (simulated s)."""
-        return min(self.capacity_nsec, self._level_nsec + max(time_s - self._at_s, 0.0) * self.refill_nsec_per_s)
+        return min(self.capacity_kgmps, self._level_kgmps + max(time_s - self._at_s, 0.0) * self.refill_kgmps_per_s)
 
-    def draw(self, momentum_nsec: float, time_s: float, what: str) -> None:
-        """Take ``momentum_nsec`` at ``time_s``; ValueError (nothing taken) when the bucket holds less."""
-        level = self.level_nsec(time_s)
-        if momentum_nsec > self.capacity_nsec:
-            raise ValueError(f"{what} of {momentum_nsec:.1f} N s is beyond the {self.capacity_nsec:.0f} N s limit")
-        if momentum_nsec > level:
-            raise ValueError(f"{what} of {momentum_nsec:.1f} N s refused: {level:.1f} N s left of the momentum "
-                             f"budget ({self.capacity_nsec:.0f} N s, refilled at {self.refill_nsec_per_s:.0f} N s/s)")
-        self._level_nsec, self._at_s = level - momentum_nsec, time_s
+    def draw(self, momentum_kgmps: float, time_s: float, what: str) -> None:
+        """Take ``momentum_kgmps`` at ``time_s``; ValueError (nothing taken) when the bucket holds less."""
+        level = self.level_kgmps(time_s)
+        if momentum_kgmps > self.capacity_kgmps:
+            raise ValueError(f"{what} of {momentum_kgmps:.1f} N s is beyond the {self.capacity_kgmps:.0f} N s limit")
+        if momentum_kgmps > level:
+            raise ValueError(f"{what} of {momentum_kgmps:.1f} N s refused: {level:.1f} N s left of the momentum "
+                             f"budget ({self.capacity_kgmps:.0f} N s, refilled at {self.refill_kgmps_per_s:.0f} N s/s)")
+        self._level_kgmps, self._at_s = level - momentum_kgmps, time_s
 
 
 #: Footholds answer states: those of states published in the last ANSWERABLE_S of simulated time are
@@ -120,10 +120,10 @@ class LiveSimulation:
     command_timeout_s : no command for this long (sim time) → the target decays to zero (0 disables).
     reset_on_fall : after a fall, restart from the standing keyframe (the fall is counted either way).
     fallback : the policy used when external footholds are stale (default: the IP rule).
-    momentum_budget_nsec, momentum_refill_nsec_per_s : the :class:`MomentumBudget` that pushes (their
+    momentum_budget_kgmps, momentum_refill_kgmps_per_s : the :class:`MomentumBudget` that pushes (their
         impulse) and ball throws (the ball's momentum, 4 kg times its speed) draw from: at most
-        ``momentum_budget_nsec`` at once (also the largest single push), refilled at
-        ``momentum_refill_nsec_per_s`` of simulated time.
+        ``momentum_budget_kgmps`` at once (also the largest single push), refilled at
+        ``momentum_refill_kgmps_per_s`` of simulated time.
 
     External footholds are refused whole (``ValueError``, counted in ``counters.rejected_footholds``)
     when a component is not finite or lies beyond ``foothold_bound_m``, the leg's full length (HAA to
@@ -135,15 +135,15 @@ class LiveSimulation:
 
     def __init__(self, config: SimConfig | None = None, foothold_timeout_s: float = 0.1,
                  command_timeout_s: float = 0.5, reset_on_fall: bool = True,
-                 fallback: FootholdPolicy | None = None, momentum_budget_nsec: float = 200.0,
-                 momentum_refill_nsec_per_s: float = 50.0) -> None:
+                 fallback: FootholdPolicy | None = None, momentum_budget_kgmps: float = 200.0,
+                 momentum_refill_kgmps_per_s: float = 50.0) -> None:
         if not (foothold_timeout_s > 0 and math.isfinite(foothold_timeout_s)):
             raise ValueError(f"foothold_timeout_s must be positive, got {foothold_timeout_s}")
         if not (command_timeout_s >= 0 and math.isfinite(command_timeout_s)):
             raise ValueError(f"command_timeout_s must be >= 0, got {command_timeout_s}")
         self.external = ExternalPolicy(fallback or InvertedPendulumPolicy(), max_age_s=foothold_timeout_s)
         self.sim = Simulation(config, policy=self.external, with_ball=True)
-        self.momentum = MomentumBudget(momentum_budget_nsec, momentum_refill_nsec_per_s)
+        self.momentum = MomentumBudget(momentum_budget_kgmps, momentum_refill_kgmps_per_s)
         g = self.sim.robot.geometry
         #: the largest foothold component taken, m: the leg's full length (see the class)
         self.foothold_bound_m = g.hip_length_m + g.thigh_length_m + g.shank_length_m
@@ -220,7 +220,7 @@ class LiveSimulation:
             self.external.set_foothold(leg, a, stamp, arrival_s=now)
         self.counters.footholds_received += 1
 
-    def push(self, ix_nsec: float, iy_nsec: float, frame: str = "heading", duration_s: float = 0.01) -> Impulse:
+    def push(self, ix_kgmps: float, iy_kgmps: float, frame: str = "heading", duration_s: float = 0.01) -> Impulse:
         """Apply an impulse (N s) to the torso now, through the one impulse definition.
 
         ``frame``: "heading" (x along the torso's heading, y to its left) or "world" (odom x, y).
@@ -229,12 +229,12 @@ class LiveSimulation:
         if frame == "world":
             yaw = self.sim.controller.state.yaw_rad
             c, s = math.cos(yaw), math.sin(yaw)
-            ix_nsec, iy_nsec = c * ix_nsec + s * iy_nsec, -s * ix_nsec + c * iy_nsec
+            ix_kgmps, iy_kgmps = c * ix_kgmps + s * iy_kgmps, -s * ix_kgmps + c * iy_kgmps
         elif frame != "heading":
             raise ValueError(f"impulse frame must be 'heading' or 'world', got {frame!r}")
         try:
-            impulse = Impulse(float(ix_nsec), float(iy_nsec), time_s=self.time_s, duration_s=duration_s)
-            self.momentum.draw(impulse.magnitude_nsec, self.time_s, "impulse")
+            impulse = Impulse(float(ix_kgmps), float(iy_kgmps), time_s=self.time_s, duration_s=duration_s)
+            self.momentum.draw(impulse.magnitude_kgmps, self.time_s, "impulse")
         except ValueError:
             self.counters.rejected_impulses += 1
             raise

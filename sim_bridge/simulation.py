@@ -160,7 +160,7 @@ class RolloutResult:
     failure_time_s: float | None
     sim_time_s: float
     wall_time_s: float
-    impulse_applied_nsec: tuple[float, float]  # world frame, as integrated from the applied force
+    impulse_applied_kgmps: tuple[float, float]  # world frame, as integrated from the applied force
     impulse_cycle_phase: float | None  # gait cycle phase at the impulse's onset
     impulse_method: str
     events: dict[str, int]
@@ -172,10 +172,10 @@ class RolloutResult:
     #: A thrown ball (``Case.ball``; None without one), :class:`sim_bridge.disturbances.BallImpactMeter`'s
     #: figures: whether it touched the robot, the horizontal momentum it delivered (kg m/s, heading frame
     #: at the throw; (0, 0) when the run ended before the throw) and the one it is thrown with
-    #: (:meth:`BallThrow.momentum_nsec`).
+    #: (:meth:`BallThrow.momentum_kgmps`).
     ball_hit: bool | None = None
-    ball_delivered_nsec: tuple[float, float] | None = None
-    ball_incoming_nsec: tuple[float, float] | None = None
+    ball_delivered_kgmps: tuple[float, float] | None = None
+    ball_incoming_kgmps: tuple[float, float] | None = None
     log: dict[str, np.ndarray] | None = None
     footholds: dict[str, np.ndarray] | None = None
 
@@ -380,13 +380,13 @@ class Simulation:
         return RolloutResult(
             cost=total, cost_terms=terms, failed=failed, failure_reason=failure, failure_time_s=failure_time,
             sim_time_s=float(sim_time), wall_time_s=time.perf_counter() - t_wall,
-            impulse_applied_nsec=(float(impulse.applied_nsec[0]), float(impulse.applied_nsec[1])),
+            impulse_applied_kgmps=(float(impulse.applied_kgmps[0]), float(impulse.applied_kgmps[1])),
             impulse_cycle_phase=impulse_phase, impulse_method=IMPULSE_METHOD, events=dict(ctrl.events),
             first_window_swing_event=first_window_event, swing_events=ctrl.next_swing_event,
             ball_hit=None if case.ball is None else ball_meter is not None and ball_meter.hit,
-            ball_delivered_nsec=(None if case.ball is None else
-                                 ball_meter.delivered_nsec if ball_meter is not None else (0.0, 0.0)),
-            ball_incoming_nsec=case.ball.momentum_nsec(self.ball.mass_kg) if case.ball is not None else None,
+            ball_delivered_kgmps=(None if case.ball is None else
+                                 ball_meter.delivered_kgmps if ball_meter is not None else (0.0, 0.0)),
+            ball_incoming_kgmps=case.ball.momentum_kgmps(self.ball.mass_kg) if case.ball is not None else None,
             log=log.arrays() if log is not None else None,
             footholds=ctrl.recorder.arrays() if ctrl.recorder is not None else None,
         )

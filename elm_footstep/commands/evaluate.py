@@ -41,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     for flag, name, unit, what in (("--vx-range", "vx_range_mps", "m/s", "command v_x"),
                                    ("--wz-range", "wz_range_radps", "rad/s", "command omega_z"),
-                                   ("--ix-range", "ix_range_nsec", "kg m/s", "impulse I_x"),
-                                   ("--iy-range", "iy_range_nsec", "kg m/s", "impulse I_y")):
+                                   ("--ix-range", "ix_range_kgmps", "kg m/s", "impulse I_x"),
+                                   ("--iy-range", "iy_range_kgmps", "kg m/s", "impulse I_y")):
         low, high = getattr(d, name)
         parser.add_argument(flag, type=float, nargs=2, default=None, metavar=("LOW", "HIGH"),
                             help=f"{what} range, {unit} (default: the robot's protocol; StarlETH's {low:g} {high:g})")
@@ -128,8 +128,8 @@ def run(args: argparse.Namespace) -> int:
         config.physics = PhysicsVariant.named(args.physics)
         config.physics.check_timestep(config.controller.control_period_s)
         given = {name: tuple(value) if isinstance(value, list) else value for name, value in (
-            ("vx_range_mps", args.vx_range), ("wz_range_radps", args.wz_range), ("ix_range_nsec", args.ix_range),
-            ("iy_range_nsec", args.iy_range), ("impulse_scale", args.impulse_scale),
+            ("vx_range_mps", args.vx_range), ("wz_range_radps", args.wz_range), ("ix_range_kgmps", args.ix_range),
+            ("iy_range_kgmps", args.iy_range), ("impulse_scale", args.impulse_scale),
             ("ball_speed_range_mps", args.ball_speed)) if value is not None}
         if args.ball_speed is not None and args.disturbance != "ball":
             raise ValueError("--ball-speed is for --disturbance ball")

@@ -47,7 +47,7 @@ class ProgressBar:
         rate = info["solved_now"] / elapsed if elapsed > 0 else 0.0
         eta = (total - done) / rate if rate > 0 else float("nan")
         self.stream.write(f"[{'#' * filled}{'.' * (self.width - filled)}] {done}/{total} cases, wave "
-                          f"{info['wave']}/{info['waves']}, case {r.index:5d} |I|={abs(complex(r.ix_nsec, r.iy_nsec)):5.1f} "
+                          f"{info['wave']}/{info['waves']}, case {r.index:5d} |I|={abs(complex(r.ix_kgmps, r.iy_kgmps)):5.1f} "
                           f"cost {r.ip_cost:8.1f} -> {r.cost:8.1f} ({r.evaluations} rollouts{', warm' if r.warm else ''}), "
                           f"{elapsed:6.0f} s elapsed, eta {eta:6.0f} s\n")
         self.stream.flush()

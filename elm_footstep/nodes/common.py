@@ -127,6 +127,9 @@ class NodeSpec:
     params: tuple[Param, ...]
     node_class: str                 # "module:Class" of the rclpy node, imported and built after rclpy.init
     notes: str = ""                 # extra --help text (topics, keys)
+    #: (old name, new name) of parameters renamed: an old name given is refused with the new one (rclpy would
+    #: ignore a ``-p`` of a name the node does not declare, and the node would run on the default)
+    renamed_params: tuple[tuple[str, str], ...] = ()
 
     @property
     def graceful_stop(self) -> bool:
@@ -208,9 +211,16 @@ def _node_name_override(ros_args: Sequence[str], default: str) -> str:
 
 
 def check_params_files(spec: NodeSpec, ros_args: Sequence[str]) -> None:
-    """Validate every ``--params-file`` for this node; raise StartupError naming file and parameter."""
+    """Validate every ``--params-file`` for this node, and refuse the old name of a renamed parameter (in a file or
+    a ``-p``); raise StartupError naming file and parameter."""
     node_name = _node_name_override(ros_args, spec.name)
     known = {p.name: p for p in spec.params}
+    renamed = dict(spec.renamed_params)
+    for i, arg in enumerate(ros_args):  # -p NAME:=VALUE of an old name
+        if arg in ("-p", "--param") and i + 1 < len(ros_args):
+            name = ros_args[i + 1].partition(":=")[0]
+            if name in renamed:
+                raise StartupError(f"parameter {name!r} was renamed to {renamed[name]!r} (-p {renamed[name]}:=VALUE)")
     for i, arg in enumerate(ros_args):
         if arg != "--params-file":
             continue
@@ -255,6 +265,8 @@ def check_params_files(spec: NodeSpec, ros_args: Sequence[str]) -> None:
                         raise StartupError(f"params file {path}: parameter 'use_sim_time' must be true or false")
                     continue
                 param = known.get(name)
+                if param is None and name in renamed:
+                    raise StartupError(f"params file {path}: parameter {name!r} was renamed to {renamed[name]!r}")
                 if param is None:
                     raise StartupError(
                         f"params file {path}: node '{node_name}' has no parameter {name!r} "

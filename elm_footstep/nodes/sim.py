@@ -13,8 +13,8 @@ rule (throttled warning; the policy node may die or lag, the robot keeps trottin
 footholds again when they return). Footholds are taken only as the answer to a state this node
 published in the last second (their stamp names it) and with every component within the leg's reach
 (0.48 m from the hip); any other message is refused whole and counted (``rejected_footholds``).
-Pushes and balls draw on one momentum budget (``momentum_budget_nsec``, refilled at
-``momentum_refill_nsec_per_s``); a vector with a non-zero z is refused (only x, y would apply).
+Pushes and balls draw on one momentum budget (``momentum_budget_kgmps``, refilled at
+``momentum_refill_kgmps_per_s``); a vector with a non-zero z is refused (only x, y would apply).
 Whatever ``cmd_vel`` brings (floods, publishers that come and go, NaN, out of range), the controller
 follows a bounded, rate-limited command, published as ``cmd_vel/applied`` (TwistStamped, heading
 frame) at ``command_rate_hz``. Reports the state → foothold round trip (p50/p99, lost), the
@@ -42,10 +42,10 @@ PARAMS = (
           range=AT_LEAST_0),
     Param("foothold_timeout_s", 0.1, "footholds older than this (simulated s) by their stamp or their arrival fall "
                                      "back to the IP rule", range=AT_LEAST_0),
-    Param("momentum_budget_nsec", 200.0, "impulse and throw_ball: the most momentum they may bring at once, N s (a "
+    Param("momentum_budget_kgmps", 200.0, "impulse and throw_ball: the most momentum they may bring at once, N s (a "
                                          "push's impulse; a ball's 4 kg x its speed); also the largest single push",
           range=AT_LEAST_0),
-    Param("momentum_refill_nsec_per_s", 50.0, "impulse and throw_ball: the momentum budget refills at this rate, "
+    Param("momentum_refill_kgmps_per_s", 50.0, "impulse and throw_ball: the momentum budget refills at this rate, "
                                               "N s per simulated s; a push or throw beyond what it holds is refused "
                                               "(a flood of 100 pushes of 199 N s in 2 s applies 1)", range=AT_LEAST_0),
     Param("robot", "starleth", "the robot: a shipped one (starleth, go1) or a robot folder's path (an MJCF scene and "
@@ -75,6 +75,9 @@ SPEC = NodeSpec(
     notes=("Examples:\n  sim_bridge --ros-args -p rate_factor:=2.0\n"
            "  (push)  publish geometry_msgs/Vector3Stamped on /impulse: vector (10, 5, 0) N s, frame_id base\n"
            "  (ball)  publish geometry_msgs/Vector3Stamped on /throw_ball: vector (0, -6, 0) m/s"),
+    # impulses are in kg m/s (= N s); the old suffix read as nanoseconds (renamed 2026-12-25)
+    renamed_params=(("momentum_budget_nsec", "momentum_budget_kgmps"),
+                    ("momentum_refill_nsec_per_s", "momentum_refill_kgmps_per_s")),
 )
 
 

@@ -68,8 +68,8 @@ class SimBridge(Node):
             self.live = LiveSimulation(config,
                                        foothold_timeout_s=p.foothold_timeout_s,
                                        command_timeout_s=p.cmd_vel_timeout_s, reset_on_fall=p.reset_on_fall,
-                                       momentum_budget_nsec=p.momentum_budget_nsec,
-                                       momentum_refill_nsec_per_s=p.momentum_refill_nsec_per_s)
+                                       momentum_budget_kgmps=p.momentum_budget_kgmps,
+                                       momentum_refill_kgmps_per_s=p.momentum_refill_kgmps_per_s)
         except ValueError as exc:
             raise StartupError(str(exc)) from None
         self.lock = threading.Lock()
@@ -172,7 +172,7 @@ class SimBridge(Node):
         try:
             with self.lock:
                 ix, iy = self._horizontal(msg, "impulse")
-                self.live.push(ix, iy)  # within the momentum budget (momentum_budget_nsec, ..._refill_...)
+                self.live.push(ix, iy)  # within the momentum budget (momentum_budget_kgmps, ..._refill_...)
             self.get_logger().info(f"impulse ({ix:.1f}, {iy:.1f}) N s applied (heading frame)")
         except ValueError as exc:
             self.get_logger().warning(f"impulse rejected: {exc}", throttle_duration_sec=1.0)

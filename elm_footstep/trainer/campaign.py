@@ -43,7 +43,7 @@ from sim_bridge import Case, CorrectedPolicy, DisturbanceGatedPolicy, FootholdPo
 from sim_bridge.gait import GaitPattern
 
 from ..policies import make_policy, preset_base_name
-from ..protocol import sample_cases, sample_undisturbed_cases
+from ..protocol import RENAMED_PROTOCOL_KEYS, sample_cases, sample_undisturbed_cases, upgrade_keys
 from ..worker import current as current_worker
 from .presets import TrainerPreset, campaign_part
 
@@ -71,8 +71,8 @@ class CampaignCase:
     case: Case
 
     @property
-    def magnitude_nsec(self) -> float:
-        return self.case.impulse.magnitude_nsec if self.case.impulse else 0.0
+    def magnitude_kgmps(self) -> float:
+        return self.case.impulse.magnitude_kgmps if self.case.impulse else 0.0
 
     def phase_proxy(self) -> float:
         """Gait-cycle phase of the impulse's onset after the warm-up (as sampled), 0..1."""
@@ -84,12 +84,12 @@ class CampaignCase:
         """Normalised neighbour-search coordinates: impulse, phase on the unit circle, command."""
         imp = self.case.impulse or Impulse(0.0, 0.0, self.case.warmup_s)
         pr = preset.protocol
-        ix_w = pr.impulse_scale * max(abs(v) for v in pr.ix_range_nsec) or 1.0
-        iy_w = pr.impulse_scale * max(abs(v) for v in pr.iy_range_nsec) or 1.0
+        ix_w = pr.impulse_scale * max(abs(v) for v in pr.ix_range_kgmps) or 1.0
+        iy_w = pr.impulse_scale * max(abs(v) for v in pr.iy_range_kgmps) or 1.0
         vx_w = (pr.vx_range_mps[1] - pr.vx_range_mps[0]) or 1.0
         wz_w = (pr.wz_range_radps[1] - pr.wz_range_radps[0]) or 1.0
         ph = 2 * math.pi * self.phase_proxy()
-        return np.array([imp.ix_nsec / ix_w, imp.iy_nsec / iy_w, 0.5 * math.cos(ph), 0.5 * math.sin(ph),
+        return np.array([imp.ix_kgmps / ix_w, imp.iy_kgmps / iy_w, 0.5 * math.cos(ph), 0.5 * math.sin(ph),
                          self.case.command[0] / vx_w, self.case.command[2] / wz_w])
 
 
@@ -103,7 +103,7 @@ def sample_campaign(preset: TrainerPreset, seed: int) -> list[CampaignCase]:
 
 def make_waves(cases: Sequence[CampaignCase], wave_size: int) -> list[list[CampaignCase]]:
     """Cases by growing impulse magnitude (ties by index), cut into waves of ``wave_size``."""
-    order = sorted(cases, key=lambda c: (c.magnitude_nsec, c.index))
+    order = sorted(cases, key=lambda c: (c.magnitude_kgmps, c.index))
     return [order[i:i + wave_size] for i in range(0, len(order), wave_size)]
 
 
@@ -138,8 +138,8 @@ class CaseResult:
     """A solved case, as stored in ``results/case_NNNNN.json``."""
 
     index: int
-    ix_nsec: float
-    iy_nsec: float
+    ix_kgmps: float
+    iy_kgmps: float
     impulse_time_s: float
     vx_mps: float
     wz_radps: float
@@ -397,7 +397,7 @@ def robust_variants(case: Case, preset: TrainerPreset) -> list[Case]:
     for du, dt in VARIANT_OFFSETS[:k - 1]:
         f = 1.0 + du * preset.robust_impulse_frac
         imp = case.impulse
-        out.append(replace(case, impulse=replace(imp, ix_nsec=imp.ix_nsec * f, iy_nsec=imp.iy_nsec * f,
+        out.append(replace(case, impulse=replace(imp, ix_kgmps=imp.ix_kgmps * f, iy_kgmps=imp.iy_kgmps * f,
                                                   time_s=imp.time_s + dt * preset.robust_time_s)))
     return out
 
@@ -509,7 +509,7 @@ def _solve_steps(task: CaseTask, worker: Any, parent: int) -> Generator[list, li
         final = full_ip
     imp = case.impulse or Impulse(0.0, 0.0, case.window_start_s)  # an undisturbed case: no impulse
     result = CaseResult(
-        index=task.index, ix_nsec=imp.ix_nsec, iy_nsec=imp.iy_nsec, impulse_time_s=imp.time_s,
+        index=task.index, ix_kgmps=imp.ix_kgmps, iy_kgmps=imp.iy_kgmps, impulse_time_s=imp.time_s,
         vx_mps=case.command[0], wz_radps=case.command[2],
         impulse_cycle_phase=float(base.impulse_cycle_phase if base.impulse_cycle_phase is not None else float("nan")),
         warm=task.x0 is not None, first_event=first_event, corrections=best_x.reshape(-1, 2).tolist(),
@@ -625,8 +625,12 @@ class CampaignSummary:
         }
 
 
+#: CaseResult fields renamed on 2026-12-25 (old name -> new; impulses in kg m/s): results written before then load.
+RENAMED_RESULT_KEYS = {"ix_nsec": "ix_kgmps", "iy_nsec": "iy_kgmps"}
+
+
 def load_result(path: Path) -> CaseResult:
-    return CaseResult(**json.loads(path.read_text()))
+    return CaseResult(**upgrade_keys(json.loads(path.read_text()), RENAMED_RESULT_KEYS, str(path)))
 
 
 def finished_cases(campaign_dir: Path) -> dict[int, CaseResult]:
@@ -657,7 +661,10 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
         raise ValueError(f"{path} is not readable ({exc}); move the directory away to start afresh") from None
     # the dataset and fit fields may differ, and the preset's name: the same bags are refitted
     # (a field added since the manifest was written holds its default there)
-    old_campaign = campaign_part({**TrainerPreset().as_dict(), **(old.get("preset") or {})})
+    old_preset = dict(old.get("preset") or {})
+    if isinstance(old_preset.get("protocol"), dict):  # a manifest from before the protocol's keys were renamed
+        old_preset["protocol"] = upgrade_keys(old_preset["protocol"], RENAMED_PROTOCOL_KEYS, f"{path}: protocol")
+    old_campaign = campaign_part({**TrainerPreset().as_dict(), **old_preset})
     if old_campaign != preset.campaign_dict() or old.get("seed") != seed:
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")

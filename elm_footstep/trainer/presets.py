@@ -17,7 +17,7 @@ import yaml
 
 from sim_bridge import InvertedPendulumPolicy
 
-from ..protocol import ProtocolParameters
+from ..protocol import RENAMED_PROTOCOL_KEYS, ProtocolParameters, upgrade_keys
 
 PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "medium_tuned_restarts",
                 "medium_tuned_robust", "medium_tuned_repeat", "medium_tuned_all", "medium_narrow", "medium_tuned_quiet",
@@ -266,6 +266,8 @@ class TrainerPreset:
                 raise ValueError(f"preset {name!r}: unknown key {key!r} (known: {', '.join(sorted(known))})")
             default = known[key].default
             if key == "protocol":
+                if isinstance(value, Mapping):
+                    value = upgrade_keys(value, RENAMED_PROTOCOL_KEYS, f"preset {name!r}: protocol")
                 given = ProtocolParameters.from_mapping(value, f"preset {name!r}: protocol")
                 value = _robot_protocol(name, values.get("robot"), {k: getattr(given, k) for k in value})
             elif isinstance(default, tuple):

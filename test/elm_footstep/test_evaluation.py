@@ -14,8 +14,8 @@ def test_same_seed_same_cases():
     assert sample_cases(5, 7) == a[:5]  # case i does not depend on n
     p = ProtocolParameters()
     for case in a:
-        assert p.ix_range_nsec[0] <= case.impulse.ix_nsec <= p.ix_range_nsec[1]
-        assert p.iy_range_nsec[0] <= case.impulse.iy_nsec <= p.iy_range_nsec[1]
+        assert p.ix_range_kgmps[0] <= case.impulse.ix_kgmps <= p.ix_range_kgmps[1]
+        assert p.iy_range_kgmps[0] <= case.impulse.iy_kgmps <= p.iy_range_kgmps[1]
         assert 0.0 <= case.command[0] <= 0.6 and -0.3 <= case.command[2] <= 0.3
         assert p.warmup_s <= case.impulse.time_s <= p.warmup_s + 0.8
 

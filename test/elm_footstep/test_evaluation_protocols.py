@@ -144,10 +144,10 @@ def test_every_direction_keeps_each_cases_magnitude_command_and_time():
     assert sample_cases(5, 11, replace_protocol(SHORT, directions="all")) == every[:5]  # case i stays case i
     for h, e in zip(half, every):
         assert (h.command, h.impulse.time_s, h.run_seed) == (e.command, e.impulse.time_s, e.run_seed)
-        assert h.impulse.magnitude_nsec == pytest.approx(e.impulse.magnitude_nsec)
-    angles = np.array([math.atan2(c.impulse.iy_nsec, c.impulse.ix_nsec) for c in every])
+        assert h.impulse.magnitude_kgmps == pytest.approx(e.impulse.magnitude_kgmps)
+    angles = np.array([math.atan2(c.impulse.iy_kgmps, c.impulse.ix_kgmps) for c in every])
     assert (angles < 0).sum() >= 8 and (angles > 0).sum() >= 8  # both halves
-    assert all(c.impulse.iy_nsec >= 0 for c in half)
+    assert all(c.impulse.iy_kgmps >= 0 for c in half)
     assert ProtocolParameters().as_dict() == {k: v for k, v in replace_protocol(
         ProtocolParameters(), directions="all").as_dict().items() if k != "directions"}
     with pytest.raises(ValueError, match="directions must be one of"):
@@ -164,7 +164,7 @@ def test_evaluate_command_pushes_from_every_direction(tmp_path):
     rows = read_cases_csv(tmp_path / "all" / "cases.csv")
     cases = sample_cases(3, 4)
     for r, c in zip(rows, cases):
-        assert math.hypot(r["ix"], r["iy"]) == pytest.approx(c.impulse.magnitude_nsec)
+        assert math.hypot(r["ix"], r["iy"]) == pytest.approx(c.impulse.magnitude_kgmps)
 
 
 def replace_protocol(p: ProtocolParameters, **kw) -> ProtocolParameters:
@@ -190,13 +190,13 @@ def test_the_ball_meter_measures_a_hit_and_a_miss():
     sim = Simulation(with_ball=True)
     hit = sim.run(Case(ball=BallThrow(time_s=0.5, speed_mps=6.0, direction_rad=math.pi / 2), warmup_s=0.5,
                        duration_s=0.4))
-    assert hit.ball_hit and hit.ball_incoming_nsec == pytest.approx((0.0, -24.0), abs=1e-9)  # 4 kg at 6 m/s
-    dx, dy = hit.ball_delivered_nsec
+    assert hit.ball_hit and hit.ball_incoming_kgmps == pytest.approx((0.0, -24.0), abs=1e-9)  # 4 kg at 6 m/s
+    dx, dy = hit.ball_delivered_kgmps
     assert -24.5 < dy < -8.0 and abs(dx) < 0.3 * abs(dy)  # from the left: momentum towards -y, at most what it had
     miss = sim.run(Case(ball=BallThrow(time_s=0.5, height_offset_m=2.0), warmup_s=0.5, duration_s=0.4))
-    assert miss.ball_hit is False and miss.ball_delivered_nsec == (0.0, 0.0)
+    assert miss.ball_hit is False and miss.ball_delivered_kgmps == (0.0, 0.0)
     push = sim.run(Case(warmup_s=0.3, duration_s=0.1))
-    assert push.ball_hit is None and push.ball_delivered_nsec is None
+    assert push.ball_hit is None and push.ball_delivered_kgmps is None
 
 
 def test_evaluate_command_throws_the_ball(tmp_path):
@@ -214,7 +214,7 @@ def test_evaluate_command_throws_the_ball(tmp_path):
     assert all(isinstance(r["ball_hit"], bool) and 5.0 <= r["ball_speed_mps"] <= 6.0 for r in rows)
     for r in rows:
         assert math.hypot(r["ix"], r["iy"]) == pytest.approx(4.0 * r["ball_speed_mps"])  # its momentum at the throw
-        assert r["ball_delivered_nsec"] == pytest.approx(math.hypot(r["ball_delivered_x_nsec"], r["ball_delivered_y_nsec"]))
+        assert r["ball_delivered_kgmps"] == pytest.approx(math.hypot(r["ball_delivered_x_kgmps"], r["ball_delivered_y_kgmps"]))
     assert (tmp_path / "out" / "fig5.png").is_file()
     with pytest.raises(SystemExit, match="--ball-speed is for --disturbance ball"):  # pushes have no ball speed
         main(["evaluate", "--ball-speed", "5", "6", "--impulses", "2", "--out", str(tmp_path / "push")])

@@ -35,7 +35,7 @@ def _same(a, b) -> None:
     assert a.failure_time_s == b.failure_time_s and a.sim_time_s == b.sim_time_s
     assert a.events == b.events
     assert (a.first_window_swing_event, a.swing_events) == (b.first_window_swing_event, b.swing_events)
-    assert a.impulse_applied_nsec == b.impulse_applied_nsec and a.impulse_cycle_phase == b.impulse_cycle_phase
+    assert a.impulse_applied_kgmps == b.impulse_applied_kgmps and a.impulse_cycle_phase == b.impulse_cycle_phase
 
 
 @pytest.fixture(scope="module")
@@ -211,7 +211,7 @@ def test_another_robot_runs_the_same_in_the_engine(name):
     config = sim_config_for("go1")
     assert config.controller.balance_com
     cases = sample_cases(3, 1, ProtocolParameters(impulse_scale=1.0, warmup_s=1.0, duration_s=1.5,
-                                                  ix_range_nsec=(-9.8, 9.8), iy_range_nsec=(0.0, 7.3)))
+                                                  ix_range_kgmps=(-9.8, 9.8), iy_range_kgmps=(0.0, 7.3)))
     results = RolloutEngine(config, batch_size=3).run([(c, make_policy(name)) for c in cases])
     serial = Simulation(config, policy=make_policy(name))
     for case, got in zip(cases, results):

@@ -85,7 +85,7 @@ def third_robot(tmp_path_factory) -> Path:
                   "torso_geom": "shell", "torso_touch": "shell_contact", "stand_keyframe": "home"},
         "sim": {"controller": {"nominal_height_m": height}, "failure": {"min_height_m": 0.2 * SCALE}},
         "cost": {"nominal_height_m": height},
-        "protocol": {"ix_range_nsec": [-10.0, 10.0], "iy_range_nsec": [0.0, 7.5]},
+        "protocol": {"ix_range_kgmps": [-10.0, 10.0], "iy_range_kgmps": [0.0, 7.5]},
     }))
     return folder
 
@@ -107,7 +107,7 @@ def test_a_third_robot_folder_trots_without_code_changes(third_robot):
         vb = r.log["base_linear_velocity_body"][r.log["time_s"] >= 3.0]
         assert abs(vb[:, 0].mean() - command[0]) < 0.15, command
     pushed = sim.run(Case(command=(0.3, 0.0, 0.0), impulse=Impulse(8.0, 6.0, time_s=2.3), duration_s=3.0))
-    assert not pushed.failed and pushed.impulse_applied_nsec[0] == pytest.approx(8.0, abs=0.05)
+    assert not pushed.failed and pushed.impulse_applied_kgmps[0] == pytest.approx(8.0, abs=0.05)
     assert sim.robot.spec.title == "StarlETH at 80 %"
 
 

@@ -47,7 +47,7 @@ def test_impulse_delivers_its_momentum_and_a_huge_one_fails(sim):
     small = sim.run(Case(command=(0.3, 0.0, 0.0), impulse=Impulse(8.0, 4.0, time_s=1.5), warmup_s=1.5,
                          duration_s=2.0))
     assert not small.failed
-    assert small.impulse_applied_nsec == pytest.approx((8.0, 4.0), abs=0.3)  # heading ~ world at yaw ~ 0
+    assert small.impulse_applied_kgmps == pytest.approx((8.0, 4.0), abs=0.3)  # heading ~ world at yaw ~ 0
     assert small.impulse_method == "force_window"
     assert small.cost_terms["failure"] == 0.0 and small.cost > 0.0
     big = sim.run(Case(command=(0.3, 0.0, 0.0), impulse=Impulse(0.0, 90.0, time_s=1.5), warmup_s=1.5,

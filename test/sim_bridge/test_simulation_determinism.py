@@ -105,7 +105,7 @@ def _run(name: str) -> dict:
         "failure_reason": res.failure_reason, "failure_time_s": res.failure_time_s,
         "sim_time_s": res.sim_time_s, "events": res.events, "swing_events": res.swing_events,
         "first_window_swing_event": res.first_window_swing_event,
-        "impulse_applied_nsec": list(res.impulse_applied_nsec), "impulse_cycle_phase": res.impulse_cycle_phase,
+        "impulse_applied_kgmps": list(res.impulse_applied_kgmps), "impulse_cycle_phase": res.impulse_cycle_phase,
         "qpos": d.qpos.tolist(), "qvel": d.qvel.tolist(),
     }
     if res.footholds is not None:

@@ -57,8 +57,8 @@ actuators:  # electric motor + gearbox (U), not StarlETH's series-elastic drives
   no_load_speed_radps: 30.1  # U's velocity limit of the hip and thigh
   torque_lag_s: 0.0025  # estimate: one control tick of current-loop lag
 protocol:  # the paper's impulse ranges x the mass ratio 13.1 / 26.82, calibrated as StarlETH's (docs/calibration.md)
-  ix_range_nsec: [-9.8, 9.8]
-  iy_range_nsec: [0.0, 7.3]
+  ix_range_kgmps: [-9.8, 9.8]
+  iy_range_kgmps: [0.0, 7.3]
   # x 2.5: the IP rule fails 31 % of 400 cases of seed 41 (Go1's calibration seed; x 1: 1.5 %, x 2: 12 %,
   # x 3: 45 % of 200), as StarlETH's x 3 gives 28 %; the default of `evaluate --robot go1`
   impulse_scale: 2.5

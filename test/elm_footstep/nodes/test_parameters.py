@@ -75,3 +75,21 @@ def test_ros2_param_set_of_a_read_only_parameter_is_refused(ros):
     assert described[1].integer_range[0].from_value == 1
     # rclpy's own use_sim_time stays settable
     assert result(client.set_parameters([Parameter("use_sim_time", value=False)])).results[0].successful
+
+
+def test_a_renamed_parameter_is_refused_with_its_new_name(tmp_path):
+    """The sim bridge's momentum budget was ``momentum_budget_nsec`` (N s read as nanoseconds): a params file or a
+    ``-p`` with the old name fails at start with the new name, where rclpy would run on the default."""
+    old_file = tmp_path / "old.yaml"
+    old_file.write_text("/**:\n  ros__parameters:\n    momentum_budget_nsec: 100.0\n")
+    with pytest.raises(StartupError, match="'momentum_budget_nsec' was renamed to 'momentum_budget_kgmps'"):
+        check_params_files(sim.SPEC, ["--ros-args", "--params-file", str(old_file)])
+    with pytest.raises(StartupError, match="'momentum_refill_nsec_per_s' was renamed to 'momentum_refill_kgmps_per_s'"):
+        check_params_files(sim.SPEC, ["--ros-args", "-p", "momentum_refill_nsec_per_s:=10.0"])
+    new_file = tmp_path / "new.yaml"
+    new_file.write_text("/**:\n  ros__parameters:\n    momentum_budget_kgmps: 100.0\n")
+    check_params_files(sim.SPEC, ["--ros-args", "--params-file", str(new_file), "-p", "momentum_refill_kgmps_per_s:=10.0"])
+    for spec in SPECS:  # an old name is no parameter's current name
+        names = {p.name for p in spec.params}
+        assert not names & {old for old, _ in spec.renamed_params}
+        assert {new for _, new in spec.renamed_params} <= names

@@ -222,8 +222,8 @@ def test_momentum_budget_refills_and_balls_draw_on_it():
     with pytest.raises(ValueError, match="left of the momentum budget"):
         b.draw(10.0, 0.1, "impulse")
     b.draw(10.0, 0.2, "impulse")  # 0.2 s refill 10 N s
-    assert b.level_nsec(10.0) == pytest.approx(100.0)
-    live = LiveSimulation(command_timeout_s=0.0, momentum_budget_nsec=30.0, momentum_refill_nsec_per_s=1.0)
+    assert b.level_kgmps(10.0) == pytest.approx(100.0)
+    live = LiveSimulation(command_timeout_s=0.0, momentum_budget_kgmps=30.0, momentum_refill_kgmps_per_s=1.0)
     live.throw_ball(speed_mps=6.0)  # 24 N s
     with pytest.raises(ValueError, match="ball throw"):
         live.throw_ball(speed_mps=6.0)

@@ -152,7 +152,7 @@ def test_undisturbed_cases_follow_the_pushes_and_are_optimised(tmp_path):
     assert all(len(c.key(preset)) == 6 for c in quiet)
     res = solve_case(CaseTask(str(tmp_path), quiet[1].index, quiet[1].case, replace(preset, undisturbed_cases=5),
                               4, None, record_bag=False))
-    assert (res.ix_nsec, res.iy_nsec) == (0.0, 0.0) and not res.failed and res.cost <= res.ip_cost
+    assert (res.ix_kgmps, res.iy_kgmps) == (0.0, 0.0) and not res.failed and res.cost <= res.ip_cost
 
 
 def test_robust_objective_and_mean_solution(tmp_path):
@@ -172,8 +172,8 @@ def test_robust_objective_and_mean_solution(tmp_path):
     case = sample_campaign(preset, seed=5)[0].case
     copies = robust_variants(case, preset)
     assert copies[0] == case and len(copies) == 3
-    assert copies[1].impulse.ix_nsec == case.impulse.ix_nsec * 1.1 and copies[1].impulse.time_s == case.impulse.time_s + 0.004
-    assert copies[2].impulse.iy_nsec == case.impulse.iy_nsec * 0.9 and copies[2].impulse.time_s == case.impulse.time_s - 0.004
+    assert copies[1].impulse.ix_kgmps == case.impulse.ix_kgmps * 1.1 and copies[1].impulse.time_s == case.impulse.time_s + 0.004
+    assert copies[2].impulse.iy_kgmps == case.impulse.iy_kgmps * 0.9 and copies[2].impulse.time_s == case.impulse.time_s - 0.004
     assert robust_variants(replace(case, impulse=None), preset) == [replace(case, impulse=None)]
     task = CaseTask(str(tmp_path), 0, case, preset, 5, None, record_bag=False)
     res = solve_case(task)

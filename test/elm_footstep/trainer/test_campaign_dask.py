@@ -25,6 +25,6 @@ def test_campaign_on_a_dask_local_cluster(tmp_path):
     assert summary.solved_now == 2 and summary.resumed == 0
     done = finished_cases(tmp_path)
     assert sorted(done) == [0, 1]
-    first, second = sorted(done.values(), key=lambda r: abs(complex(r.ix_nsec, r.iy_nsec)))
+    first, second = sorted(done.values(), key=lambda r: abs(complex(r.ix_kgmps, r.iy_kgmps)))
     assert not first.warm and second.warm  # the second wave started from the first's solution
     assert all((tmp_path / "bags" / f"case_{i:05d}" / "metadata.yaml").is_file() for i in range(2))

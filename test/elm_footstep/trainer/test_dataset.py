@@ -226,7 +226,7 @@ def test_waves_grow_with_the_impulse_and_warm_starts_use_neighbours():
     cases = sample_campaign(preset, seed=1)
     assert len(cases) == preset.n_cases and cases == sample_campaign(preset, seed=1)
     waves = make_waves(cases, preset.wave_size)
-    mags = [c.magnitude_nsec for w in waves for c in w]
+    mags = [c.magnitude_kgmps for w in waves for c in w]
     assert mags == sorted(mags) and sum(len(w) for w in waves) == len(cases)
     key = np.zeros(6)
     solved = [(np.full(6, 5.0), np.full(4, 9.0)), (np.full(6, 0.1), np.ones(4)), (np.full(6, 0.2), 3 * np.ones(4))]
@@ -293,10 +293,10 @@ def test_the_comparison_presets_run_the_shipped_campaigns_cases():
     for a, b in zip(turned, cases):
         assert (a.command, a.initial_cycle_phase, a.run_seed) == (b.command, b.initial_cycle_phase, b.run_seed)
         assert a.impulse.time_s == b.impulse.time_s
-        assert np.hypot(a.impulse.ix_nsec, a.impulse.iy_nsec) == pytest.approx(np.hypot(b.impulse.ix_nsec,
-                                                                                        b.impulse.iy_nsec))
-    assert all(b.impulse.iy_nsec >= 0.0 for b in cases)  # the paper's half-plane, the other half by the mirror
-    assert sum(a.impulse.iy_nsec < 0.0 for a in turned) > len(turned) // 4
+        assert np.hypot(a.impulse.ix_kgmps, a.impulse.iy_kgmps) == pytest.approx(np.hypot(b.impulse.ix_kgmps,
+                                                                                        b.impulse.iy_kgmps))
+    assert all(b.impulse.iy_kgmps >= 0.0 for b in cases)  # the paper's half-plane, the other half by the mirror
+    assert sum(a.impulse.iy_kgmps < 0.0 for a in turned) > len(turned) // 4
     # medium_narrow: the same cases and optimiser around the 10 cm stance that walks inside the nominal bounds
     narrow = load_preset("medium_narrow")
     assert preset_base_name(narrow) == "ip-stance:0.1:0.015:-0.025:0.9:0.85"

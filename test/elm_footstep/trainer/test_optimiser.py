@@ -87,3 +87,40 @@ def test_bad_restart_settings_are_refused():
             replace(TrainerPreset(), restarts=bad)
     with pytest.raises(ValueError, match="restart_popsize_factor must be an integer >= 1"):
         replace(TrainerPreset(), restart_popsize_factor=0)
+
+
+def test_files_written_before_the_kgmps_rename_still_load(tmp_path):
+    """Impulses were ``*_nsec`` (kg m/s, read as nanoseconds) until 2026-12-25: a protocol, a preset, a campaign
+    manifest and a per-case result written with the old names load as the new ones; both names at once is an error."""
+    import json
+
+    from elm_footstep.protocol import ProtocolParameters
+    from elm_footstep.trainer import load_preset
+    from elm_footstep.trainer.campaign import MANIFEST, CaseResult, _check_manifest, load_result
+
+    old = ProtocolParameters.from_mapping({"ix_range_nsec": [-5, 5], "iy_range_nsec": [0, 2], "impulse_scale": 2})
+    assert old == ProtocolParameters(ix_range_kgmps=(-5.0, 5.0), iy_range_kgmps=(0.0, 2.0), impulse_scale=2.0)
+    with pytest.raises(ValueError, match="'ix_range_nsec' and 'ix_range_kgmps' both given"):
+        ProtocolParameters.from_mapping({"ix_range_nsec": [-5, 5], "ix_range_kgmps": [-5, 5]})
+    preset = load_preset("tiny")
+    flat = preset.flat()
+    renamed = {k.replace("_kgmps", "_nsec"): v for k, v in flat.items()}
+    assert "protocol.ix_range_nsec" in renamed
+    assert TrainerPreset.from_mapping("tiny", renamed) == preset
+    # a manifest of that campaign, written with the old protocol keys: the same campaign, so it resumes
+    values = preset.as_dict()
+    values["protocol"] = {k.replace("_kgmps", "_nsec"): v for k, v in values["protocol"].items()}
+    (tmp_path / MANIFEST).write_text(json.dumps({"preset": values, "seed": 3}))
+    _check_manifest(tmp_path, preset, 3)
+    with pytest.raises(ValueError, match="holds another campaign"):
+        _check_manifest(tmp_path, preset, 4)
+    # a per-case result with the old impulse keys
+    result = CaseResult(index=0, ix_kgmps=12.5, iy_kgmps=-3.0, impulse_time_s=2.1, vx_mps=0.2, wz_radps=0.0,
+                        impulse_cycle_phase=0.3, warm=False, first_event=1, corrections=[[0.01, 0.0]], ip_cost_opt=1.0,
+                        best_cost_opt=0.9, ip_cost=2.0, cost=1.5, ip_failed=False, failed=False, failure_reason="",
+                        evaluations=3, evals_to_95=2, rollouts=4, wall_s=1.0, rollout_s=0.5)
+    written = dict(result.__dict__)
+    written["ix_nsec"], written["iy_nsec"] = written.pop("ix_kgmps"), written.pop("iy_kgmps")
+    path = tmp_path / "case_00000.json"
+    path.write_text(json.dumps(written))
+    assert load_result(path) == result

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_restarts | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | medium_narrow | medium_tuned_quiet | medium_tuned_ensemble | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool

@@ -499,3 +499,15 @@ def test_a_bag_of_another_robot_is_read_with_that_robots_legs_hips_and_mirror(tm
     _record(Simulation(), tmp_path / "starleth", _short_case(), InvertedPendulumPolicy())
     with pytest.raises(ValueError, match="different robots"):
         build_dataset([tmp_path / "go1", tmp_path / "starleth"], 0.5, 0.5, 0)
+
+
+def test_preset_names_are_the_files_presets_and_its_comment_names_them():
+    """PRESET_NAMES (the trainer node's preset parameter's choices) lists config/trainer.yaml's presets in their
+    order, and the file's ``preset:`` line names every one."""
+    import re
+
+    from elm_footstep.trainer.presets import PRESET_NAMES, default_config_path, load_parameters
+
+    assert tuple(load_parameters()["presets"]) == PRESET_NAMES
+    comment = re.search(r"^    preset: tiny +# (.*)$", default_config_path().read_text(), re.M).group(1)
+    assert tuple(n.strip() for n in comment.split("|")) == PRESET_NAMES

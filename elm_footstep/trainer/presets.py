@@ -146,24 +146,21 @@ class TrainerPreset:
     eval_cases: int = 0
 
     def __post_init__(self) -> None:
-        def positive_int(name: str) -> None:
+        def whole(name: str, low: int) -> None:
             v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"preset {self.name!r}: {name} must be an integer >= 1, got {v!r}")
+            if not isinstance(v, int) or isinstance(v, bool) or v < low:
+                raise ValueError(f"preset {self.name!r}: {name} must be an integer >= {low}, got {v!r}")
         if self.solution not in ("best", "mean"):
             raise ValueError(f"preset {self.name!r}: solution must be best or mean, got {self.solution!r}")
         if not (math.isfinite(self.min_sigma_m) and 0 <= self.min_sigma_m < self.correction_bound_m):
             raise ValueError(f"preset {self.name!r}: min_sigma_m must lie in [0, correction_bound_m)")
         if not (0 <= self.robust_impulse_frac < 0.5 and 0 <= self.robust_time_s <= 0.1):
             raise ValueError(f"preset {self.name!r}: robust_impulse_frac must lie in [0, 0.5), robust_time_s in [0, 0.1] s")
-        if not isinstance(self.undisturbed_cases, int) or isinstance(self.undisturbed_cases, bool) \
-                or self.undisturbed_cases < 0:
-            raise ValueError(f"preset {self.name!r}: undisturbed_cases must be an integer >= 0")
-        if not isinstance(self.restarts, int) or isinstance(self.restarts, bool) or self.restarts < 0:
-            raise ValueError(f"preset {self.name!r}: restarts must be an integer >= 0, got {self.restarts!r}")
+        for name in ("undisturbed_cases", "restarts"):
+            whole(name, 0)
         for name in ("robust_variants", "n_cases", "n_events", "popsize", "max_evals", "patience_generations", "wave_size",
                      "neighbours", "n_sigmoid", "n_kernels", "ensemble", "restart_popsize_factor"):
-            positive_int(name)
+            whole(name, 1)
         if not (0 <= self.events_before_impact <= self.n_events):
             raise ValueError(f"preset {self.name!r}: events_before_impact must lie in 0..n_events")
         if not isinstance(self.protocol, ProtocolParameters):

@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_restarts | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | medium_narrow | medium_tuned_quiet | medium_tuned_ensemble | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_restarts | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | medium_narrow | medium_tuned_quiet | medium_tuned_dagger | medium_tuned_ensemble | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -379,6 +379,40 @@
         base_outward_m: 0.18
         base_forward_m: [0.015, -0.025]
         base_gain: [0.9, 0.85]
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+        quiet_rule: ip-stance:0.14:0.01:-0.015:0.9:0.85
+        quiet_gate_mps: [0.25, 0.35]
+        optimise_behind_gate: true
+      # one DAgger-style round around the shipped StarlETH policy as it runs (base_model: the shipped network,
+      # its corrections x its card's gain 2, added to its base rule; behind its quiet stance and gate), on
+      # medium_tuned's cases: the states the learned policy visits, where the imitated optima came from the
+      # base rule's. Each case's corrections are optimised on top of the policy's footholds, and the network
+      # learns the whole correction to the base rule the shipped card names (base_correction around a
+      # base_model: base_correction_rule). Run from the repository root (base_model is read relative to the
+      # working directory; the manifest records its sha256 and refuses to resume around another file)
+      medium_tuned_dagger:
+        base_model: config/models/starleth_footholds.slfn
         target: base_correction
         n_cases: 320
         protocol:

@@ -26,6 +26,7 @@ state (``elm-footstep bench optimise`` measures how far they are: its ``repeatab
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import logging
 import math
@@ -668,6 +669,23 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
     if old_campaign != preset.campaign_dict() or old.get("seed") != seed:
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")
+    digest = old.get("base_model_sha256")
+    if digest and preset.base_model and digest != base_model_digest(preset):
+        raise ValueError(f"{campaign_dir} was optimised around another {preset.base_model} (sha256 {digest[:12]}..., "
+                         f"the file now {base_model_digest(preset)[:12]}...): its finished cases would not match "
+                         "the rest; choose another --out, or put the campaign's base model back")
+
+
+def base_model_digest(preset: TrainerPreset) -> str:
+    """The sha256 of the preset's base model file ('' without one): a campaign's manifest records it, so that a
+    campaign is not resumed around another model of the same name (a model file replaced since)."""
+    if not preset.base_model:
+        return ""
+    path = Path(preset.base_model)
+    if not path.is_file():
+        raise FileNotFoundError(f"preset {preset.name!r}: base_model {preset.base_model!r} is no file "
+                                f"(relative paths are read from the working directory, {os.getcwd()})")
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 @dataclass(frozen=True)
@@ -765,6 +783,8 @@ def run_campaign(campaign_dir: str | os.PathLike[str], preset: TrainerPreset, se
     manifest = {"format": FORMAT_VERSION, "preset": preset.as_dict(), "seed": seed, "command": command,
                 "n_cases": len(cases), "waves": [[c.index for c in w] for w in waves],
                 "finished": sorted(done), "started_unix": time.time()}
+    if preset.base_model:
+        manifest["base_model_sha256"] = base_model_digest(preset)
     atomic_write_json(root / MANIFEST, manifest)
     if resumed:
         logger.info("resuming %s: %d of %d cases already finished", root, resumed, len(cases))

@@ -22,7 +22,6 @@ from .campaign import (BAGS_DIR, MANIFEST, CampaignSummary, SchedulerTLS, atomic
 from .dataset import build_dataset
 from .fit import fit_model
 from .presets import TrainerPreset
-from ..policies import stance_name
 
 logger = logging.getLogger(__name__)
 
@@ -108,6 +107,8 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     """
     t0 = time.perf_counter()
     root = Path(out)
+    if preset.target == "base_correction":
+        preset.base_correction_rule()  # a base model whose card names no rule fails here, not after its campaign
     executor, close = make_executor(workers, scheduler, mp_context, tls)
     try:
         camp: CampaignSummary = run_campaign(root, preset, seed, executor, progress=progress, command=command)
@@ -129,7 +130,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
             raise FileNotFoundError(f"{d} holds no campaign bags ({d / BAGS_DIR} is missing)")
         bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
-                         preset.target, stance_name(preset.base_rule_numbers()) if preset.target == "base_correction" else "",
+                         preset.target, preset.base_correction_rule() if preset.target == "base_correction" else "",
                          workers=workers or (os.cpu_count() or 1), mp_context=mp_context,
                          average_targets=preset.sparsify_average)
     summary["dataset_s"] = time.perf_counter() - t_data

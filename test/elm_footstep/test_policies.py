@@ -140,7 +140,7 @@ def test_the_writers_read_back():
         p = load_preset(preset)
         if p.base_model:
             assert preset_base_name(p) == p.base_model
-            p = replace(p, base_model="m.slfn", base_outward_m=0.05)
+            p = replace(p, base_model="m.slfn", base_outward_m=0.05, target="ip_correction")
             assert preset_base_name(p) == "offset:0.05:0.0:0.0:m.slfn"
             continue
         name = preset_base_name(p)

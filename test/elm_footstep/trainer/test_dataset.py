@@ -376,9 +376,69 @@ def test_base_correction_targets_are_the_footholds_minus_the_base_rules(sim, tmp
     assert ds.base_rule == spec and np.abs(ds.a_train).max() < 1e-9 and np.abs(ds.a_test).max() < 1e-9
     with pytest.raises(ValueError, match="needs base_rule_spec"):
         build_dataset(paths, threshold=0.5, test_fraction=0.34, seed=0, target="base_correction")
-    with pytest.raises(ValueError, match="base_correction needs a base rule"):
-        TrainerPreset(target="base_correction", base_model="m.slfn")
+    with pytest.raises(ValueError, match="would move the footholds off that rule"):
+        TrainerPreset(target="base_correction", base_model="m.slfn", base_outward_m=0.05)
     assert load_preset("medium_tuned").target == "base_correction"
+
+
+def _constant_correction_model(path: Path, card: dict) -> Path:
+    """A model file whose network outputs the same correction (0.01, -0.005) m on every state."""
+    from elm_footstep.opelm import SLFN, KernelSet, save_model
+
+    d = 12
+    model = SLFN(KernelSet(np.arange(d), np.zeros((0, d)), np.zeros(0), np.zeros((0, d)), np.zeros(0)),
+                 np.zeros((d, 2)), np.zeros(2), np.zeros(d), np.ones(d), np.array([0.01, -0.005]), np.ones(2))
+    model.card = card
+    return save_model(model, path)
+
+
+def test_a_campaign_around_a_model_of_corrections_learns_the_whole_correction_to_its_rule(sim, tmp_path):
+    """base_correction around a base_model (one DAgger-style round, medium_tuned_dagger): the target is measured
+    from the rule the base model's card names, so a bag recorded under that model -- its corrections x its
+    card's gain on its rule, no correction of the case's own -- has the model's scaled corrections as its
+    targets; a base model that is no model of corrections to a rule, or a missing one, is refused naming it."""
+    import json
+    from dataclasses import replace
+
+    from elm_footstep.trainer.campaign import MANIFEST, _check_manifest, base_model_digest, base_policy
+
+    spec = "ip-stance:0.1:0.03:-0.04:0.9:0.8"
+    path = _constant_correction_model(tmp_path / "base.slfn", {"target": "base_correction", "base_rule": spec,
+                                                               "correction_gain": "2.0"})
+    preset = replace(load_preset("tiny"), base_model=str(path), target="base_correction")
+    assert preset.base_correction_rule() == spec
+    assert load_preset("tiny").base_correction_rule() == "ip-stance:0.0:0.0:0.0:1.1:1.1"  # no base model: its own rule
+    bags = []
+    for k in range(3):
+        bag = tmp_path / f"case_{k:05d}"
+        _record(sim, bag, _short_case(ix=3.0 * k), base_policy(preset))
+        bags.append(bag)
+    ds = build_dataset(bags, threshold=0.5, test_fraction=0.34, seed=0, target="base_correction",
+                       base_rule_spec=preset.base_correction_rule())
+    assert ds.base_rule == spec and len(ds.a_train) > 10
+    np.testing.assert_allclose(ds.a_train, np.tile([0.02, -0.01], (len(ds.a_train), 1)), atol=1e-9)
+    ip = build_dataset(bags, threshold=0.5, test_fraction=0.34, seed=0, target="ip_correction")
+    assert np.abs(ip.a_train - 0.02).max() > 0.01  # measured from the IP rule the targets are others
+    other = _constant_correction_model(tmp_path / "ip.slfn", {"target": "ip_correction"})
+    with pytest.raises(ValueError, match=r"needs a model of corrections to a base rule \(its card: target 'ip_correction'"):
+        replace(preset, base_model=str(other)).base_correction_rule()
+    with pytest.raises(ValueError, match="nowhere.slfn'?, which cannot be read"):
+        replace(preset, base_model=str(tmp_path / "nowhere.slfn")).base_correction_rule()
+    # the manifest records the base model's digest: a campaign does not resume around another file of that name
+    (tmp_path / "camp").mkdir()
+    digest = base_model_digest(preset)
+    (tmp_path / "camp" / MANIFEST).write_text(json.dumps({"preset": preset.as_dict(), "seed": 1,
+                                                          "base_model_sha256": digest}))
+    _check_manifest(tmp_path / "camp", preset, 1)
+    _constant_correction_model(path, {"target": "base_correction", "base_rule": spec, "correction_gain": "3.0"})
+    assert base_model_digest(preset) != digest
+    with pytest.raises(ValueError, match="was optimised around another"):
+        _check_manifest(tmp_path / "camp", preset, 1)
+    with pytest.raises(FileNotFoundError, match="base_model .* is no file"):
+        base_model_digest(replace(preset, base_model=str(tmp_path / "nowhere.slfn")))
+    dagger = load_preset("medium_tuned_dagger")
+    assert dagger.base_model == "config/models/starleth_footholds.slfn" and dagger.optimise_behind_gate
+    assert dagger.target == "base_correction"
 
 
 def test_prune_keeps_only_the_corrections_that_pay():

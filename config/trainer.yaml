@@ -6,7 +6,7 @@
 # impulses in kg m/s); a key left out takes the dataclass default.
 /**:
   ros__parameters:
-    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_restarts | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | medium_narrow | medium_tuned_quiet | medium_tuned_dagger | medium_tuned_ensemble | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
+    preset: tiny            # tiny | small | medium | medium_wide | medium_tuned | medium_tuned_budget | medium_tuned_restarts | medium_tuned_robust | medium_tuned_repeat | medium_tuned_all | medium_narrow | medium_tuned_quiet | medium_tuned_dagger | medium_tuned_dagger2 | medium_tuned_ensemble | go1 | go1_gated | medium_robust | small_refine | paper | paper_tuned | paper_tuned_half
     out: ""                 # campaign directory (required)
     workers: 0              # local worker processes; 0 = os.cpu_count()
     scheduler: ""           # Dask scheduler tls://HOST:PORT (or tcp://: unencrypted, trusted networks only); "" = local pool
@@ -76,7 +76,7 @@
         n_kernels: 500
         eval_cases: 0
       # `small` with 320 cases (about 30 min on 2 cores): more campaigns of it, each fitted with the bags of
-      # the earlier ones (--with-bags), make the model that ships (config/models/starleth_footholds.md)
+      # the earlier ones (--with-bags), made the model shipped before medium_tuned's (docs/results.md)
       medium:
         n_cases: 320
         protocol:
@@ -404,15 +404,53 @@
         quiet_rule: ip-stance:0.14:0.01:-0.015:0.9:0.85
         quiet_gate_mps: [0.25, 0.35]
         optimise_behind_gate: true
-      # one DAgger-style round around the shipped StarlETH policy as it runs (base_model: the shipped network,
-      # its corrections x its card's gain 2, added to its base rule; behind its quiet stance and gate), on
-      # medium_tuned's cases: the states the learned policy visits, where the imitated optima came from the
-      # base rule's. Each case's corrections are optimised on top of the policy's footholds, and the network
-      # learns the whole correction to the base rule the shipped card names (base_correction around a
-      # base_model: base_correction_rule). Run from the repository root (base_model is read relative to the
-      # working directory; the manifest records its sha256 and refuses to resume around another file)
+      # one DAgger-style round around the StarlETH policy shipped until 2026-12-25 as it ran (base_model: the
+      # medium_tuned network, kept as config/models/starleth_footholds_medium_tuned.slfn: its corrections x its
+      # card's gain 2, added to its base rule; behind its quiet stance and gate), on medium_tuned's cases: the
+      # states the learned policy visits, where the imitated optima came from the base rule's. Each case's
+      # corrections are optimised on top of the policy's footholds, and the network learns the whole correction
+      # to the base rule the base model's card names (base_correction around a base_model:
+      # base_correction_rule). Run from the repository root (base_model is read relative to the working
+      # directory; the manifest records its sha256 and refuses to resume around another file):
+      #   elm-footstep train --preset medium_tuned_dagger --out runs/dagger5 --seed 5
+      #   elm-footstep tune-gain runs/dagger5/model.slfn --out runs/dagger5_gain --gains 1 0.75 1.25 1.5 2 \
+      #       --quiet-gate 0.25 0.35 --quiet-rule ip-stance:0.14:0.01:-0.015:0.9:0.85
       medium_tuned_dagger:
-        base_model: config/models/starleth_footholds.slfn
+        base_model: config/models/starleth_footholds_medium_tuned.slfn
+        target: base_correction
+        n_cases: 320
+        protocol:
+          impulse_scale: 3.0
+          duration_s: 5.0
+        sigma_cold_m: 0.04
+        sigma_warm_m: 0.02
+        correction_penalty: 20000.0
+        prune_tolerance: 0.01
+        n_events: 4
+        events_before_impact: 2
+        opt_duration_s: 2.5
+        popsize: 8
+        max_evals: 64
+        patience_generations: 5
+        wave_size: 8
+        neighbours: 3
+        sparsify_threshold: 0.75
+        test_fraction: 0.15
+        n_sigmoid: 8000
+        n_kernels: 500
+        eval_cases: 0
+        quiet_rule: ip-stance:0.14:0.01:-0.015:0.9:0.85
+        quiet_gate_mps: [0.25, 0.35]
+        optimise_behind_gate: true
+
+      # the second round: around the first round's policy (its model at the gain tune-gain chose, behind the
+      # same gate), on new cases (seed 6), fitted on both rounds' bags (both measure their targets from the
+      # same base rule, so each bag teaches the whole correction its policy applied plus its case's):
+      #   elm-footstep train --preset medium_tuned_dagger2 --out runs/dagger6r2 --seed 6 --with-bags runs/dagger5
+      #   elm-footstep tune-gain runs/dagger6r2/model.slfn --out runs/dagger6r2_gain --gains 1 0.75 1.25 1.5 2 \
+      #       --quiet-gate 0.25 0.35 --quiet-rule ip-stance:0.14:0.01:-0.015:0.9:0.85
+      medium_tuned_dagger2:
+        base_model: runs/dagger5_gain/model.slfn
         target: base_correction
         n_cases: 320
         protocol:

@@ -72,14 +72,33 @@ def base_description(preset: TrainerPreset) -> str:
     return what
 
 
-def _campaign_base(campaign_dir: Path) -> str | None:
-    """:func:`base_description` of an earlier campaign, from its manifest (None when unreadable)."""
+def _campaign_preset(campaign_dir: Path) -> TrainerPreset | None:
+    """An earlier campaign's preset, from its manifest (None when unreadable)."""
     try:
         values = json.loads((campaign_dir / MANIFEST).read_text())["preset"]
-        return base_description(TrainerPreset.from_mapping(values.get("name", "custom"),
-                                                           {k: v for k, v in values.items() if k != "name"}))
+        return TrainerPreset.from_mapping(values.get("name", "custom"), {k: v for k, v in values.items() if k != "name"})
     except (OSError, ValueError, KeyError, TypeError):
         return None
+
+
+def _campaign_base(campaign_dir: Path) -> str | None:
+    """:func:`base_description` of an earlier campaign, from its manifest (None when unreadable)."""
+    other = _campaign_preset(campaign_dir)
+    return None if other is None else base_description(other)
+
+
+def _rounds_of_one_rule(preset: TrainerPreset, other: TrainerPreset) -> str:
+    """The rule two campaigns around learned policies both measure their ``base_correction`` targets from
+    ('' when they do not: another target, a base rule, unreadable base models or two rules): their bags then
+    teach, each, the whole correction its own policy applied plus its cases' -- DAgger-style rounds, whose
+    bags are fitted together by design."""
+    if not (preset.base_model and other.base_model and preset.target == other.target == "base_correction"):
+        return ""
+    try:
+        rule = preset.base_correction_rule()
+        return rule if other.base_correction_rule() == rule else ""
+    except ValueError:
+        return ""
 
 
 def _write_figures(root: Path, model_path: Path) -> str:
@@ -120,10 +139,17 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     t_data = time.perf_counter()
     base = base_description(preset)
     for d in map(Path, extra_campaigns):
-        other = _campaign_base(d)
-        if other is not None and other != base:
+        other = _campaign_preset(d)
+        if other is None or base_description(other) == base:
+            continue
+        rule = _rounds_of_one_rule(preset, other)
+        if rule:
+            logger.info("%s was optimised around %s, this campaign around %s: both bags' targets are the whole "
+                        "correction to %s their policies applied (DAgger-style rounds, fitted together)",
+                        d, base_description(other), base, rule)
+        else:
             logger.warning("%s was optimised around %s, this campaign around %s: the swings the corrections "
-                           "did not touch follow different footholds in the two", d, other, base)
+                           "did not touch follow different footholds in the two", d, base_description(other), base)
     bags = []
     for d in (root, *map(Path, extra_campaigns)):
         if not (d / BAGS_DIR).is_dir():

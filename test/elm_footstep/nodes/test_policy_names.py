@@ -27,18 +27,25 @@ def test_every_evaluate_policy_name_resolves(name):
     assert what == f"{name} ({type(policy).__name__})"
 
 
-def test_ip_empty_and_model_paths_resolve_as_before():
+def test_ip_empty_and_model_paths_resolve_as_before(tmp_path):
+    from dataclasses import replace
+
+    from elm_footstep.opelm import load_model, save_model
+
     assert resolve_policy("ip")[1] == "the inverted-pendulum rule"
     path = shipped_model()
     if path is not None:  # empty: the shipped model with the velocity trim; a model file: that file alone
-        policy, what = resolve_policy("")  # behind its card's quiet rule, its corrections times its card's gain
+        policy, what = resolve_policy("")  # behind its card's quiet rule, its corrections times its card's gain (1)
         gate = "gated-stance:0.25:0.35:0.14:0.01:-0.015:0.9:0.85"
-        assert what == (f"SLFN model {path} with the velocity trim and its card's quiet rule while undisturbed, its "
-                        f"corrections x2 (its card's correction_gain) (trim:0.1:{gate}:{path})")
+        assert what == (f"SLFN model {path} with the velocity trim and its card's quiet rule while undisturbed "
+                        f"(trim:0.1:{gate}:{path})")
         assert type(policy).__name__ == "VelocityTrimPolicy" and policy.gain == 0.1
         assert type(policy.base).__name__ == "DisturbanceGatedPolicy"
-        assert type(policy.base.base).__name__ == "SLFNFootholdPolicy" and policy.base.base.correction_gain == 2.0
-        assert resolve_policy(str(path))[1] == f"SLFN model {path}, its corrections x2 (its card's correction_gain)"
+        assert type(policy.base.base).__name__ == "SLFNFootholdPolicy" and policy.base.base.correction_gain == 1.0
+        assert resolve_policy(str(path))[1] == f"SLFN model {path}"
+        model = load_model(path)  # a card that names another gain says so
+        doubled = save_model(replace(model, card={**model.card, "correction_gain": "2.0"}), tmp_path / "x2.slfn")
+        assert resolve_policy(str(doubled))[1] == f"SLFN model {doubled}, its corrections x2 (its card's correction_gain)"
 
 
 def test_the_robot_parameter_picks_its_shipped_model_and_refuses_another_robots_model():

@@ -259,8 +259,8 @@ def test_presets_load_and_bad_ones_are_refused(tmp_path):
 
 
 def test_the_comparison_presets_run_the_shipped_campaigns_cases():
-    """medium_tuned_budget, medium_tuned_restarts, medium_tuned_robust and medium_tuned_repeat differ from medium_tuned (the shipped
-    model's preset) in how a case is optimised only: at the same seed they draw the same cases around the same
+    """medium_tuned_budget, medium_tuned_restarts, medium_tuned_robust and medium_tuned_repeat differ from medium_tuned (the preset of the
+    model shipped until 2026-12-25) in how a case is optimised only: at the same seed they draw the same cases around the same
     base rule, so their optima and models compare case for case (docs/results.md)."""
     from elm_footstep.policies import preset_base_name
     from elm_footstep.trainer.campaign import sample_campaign
@@ -437,8 +437,21 @@ def test_a_campaign_around_a_model_of_corrections_learns_the_whole_correction_to
     with pytest.raises(FileNotFoundError, match="base_model .* is no file"):
         base_model_digest(replace(preset, base_model=str(tmp_path / "nowhere.slfn")))
     dagger = load_preset("medium_tuned_dagger")
-    assert dagger.base_model == "config/models/starleth_footholds.slfn" and dagger.optimise_behind_gate
-    assert dagger.target == "base_correction"
+    assert dagger.base_model == "config/models/starleth_footholds_medium_tuned.slfn" and dagger.optimise_behind_gate
+    assert dagger.base_correction_rule() == "ip-stance:0.18:0.015:-0.025:0.9:0.85"  # the file is there
+    # the second round differs from the first in its base model alone (and is run on other cases: its seed)
+    assert replace(load_preset("medium_tuned_dagger2"), name="medium_tuned_dagger",
+                   base_model=dagger.base_model) == dagger
+    # two such rounds (around two models of corrections to one rule) are fitted together by design
+    from elm_footstep.trainer.pipeline import _rounds_of_one_rule
+
+    second = _constant_correction_model(tmp_path / "second.slfn", {"target": "base_correction", "base_rule": spec})
+    assert _rounds_of_one_rule(preset, replace(preset, base_model=str(second))) == spec
+    elsewhere = _constant_correction_model(tmp_path / "elsewhere.slfn", {"target": "base_correction",
+                                                                        "base_rule": "ip-stance:0.1:0.0:0.0:1.0:1.0"})
+    assert _rounds_of_one_rule(preset, replace(preset, base_model=str(elsewhere))) == ""
+    assert _rounds_of_one_rule(preset, load_preset("medium_tuned")) == ""  # a base rule, not a learned policy
+    assert _rounds_of_one_rule(preset, replace(preset, base_model=str(tmp_path / "gone.slfn"))) == ""
 
 
 def test_prune_keeps_only_the_corrections_that_pay():

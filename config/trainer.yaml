@@ -410,8 +410,8 @@
       # states the learned policy visits, where the imitated optima came from the base rule's. Each case's
       # corrections are optimised on top of the policy's footholds, and the network learns the whole correction
       # to the base rule the base model's card names (base_correction around a base_model:
-      # base_correction_rule). Run from the repository root (base_model is read relative to the working
-      # directory; the manifest records its sha256 and refuses to resume around another file):
+      # trainer.pipeline.base_correction_rule). Run from the repository root (base_model is read relative to
+      # the working directory; the manifest records its sha256 and refuses to resume around another file):
       #   elm-footstep train --preset medium_tuned_dagger --out runs/dagger5 --seed 5
       #   elm-footstep tune-gain runs/dagger5/model.slfn --out runs/dagger5_gain --gains 1 0.75 1.25 1.5 2 \
       #       --quiet-gate 0.25 0.35 --quiet-rule ip-stance:0.14:0.01:-0.015:0.9:0.85

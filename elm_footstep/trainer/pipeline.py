@@ -22,6 +22,8 @@ from .campaign import (BAGS_DIR, MANIFEST, CampaignSummary, SchedulerTLS, atomic
 from .dataset import build_dataset
 from .fit import fit_model
 from .presets import TrainerPreset
+from ..opelm import load_model
+from ..policies import stance_name
 
 logger = logging.getLogger(__name__)
 
@@ -72,6 +74,27 @@ def base_description(preset: TrainerPreset) -> str:
     return what
 
 
+def base_correction_rule(preset: TrainerPreset) -> str:
+    """The rule a ``base_correction`` target is measured from (an ``ip-stance`` name): the preset's base
+    rule, or around a learned policy (``base_model``) the rule that model's card names (``base_rule``):
+    a campaign around a model of corrections to a rule then teaches its network the whole correction
+    to the same rule (the base model's, scaled by its card's gain, plus the case's). ``ValueError`` when
+    the base model's card names none."""
+    if not preset.base_model:
+        return stance_name(preset.base_rule_numbers())
+    try:
+        card = load_model(preset.base_model).card
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"preset {preset.name!r}: target base_correction reads the base rule from base_model "
+                         f"{preset.base_model!r}, which cannot be read: {exc}") from None
+    rule = str(card.get("base_rule") or "")
+    if card.get("target") != "base_correction" or not rule:
+        raise ValueError(f"preset {preset.name!r}: target base_correction around base_model {preset.base_model!r} "
+                         f"needs a model of corrections to a base rule (its card: target "
+                         f"{card.get('target', 'foothold')!r}, base_rule {rule or 'none'!r})")
+    return rule
+
+
 def _campaign_preset(campaign_dir: Path) -> TrainerPreset | None:
     """An earlier campaign's preset, from its manifest (None when unreadable)."""
     try:
@@ -95,8 +118,8 @@ def _rounds_of_one_rule(preset: TrainerPreset, other: TrainerPreset) -> str:
     if not (preset.base_model and other.base_model and preset.target == other.target == "base_correction"):
         return ""
     try:
-        rule = preset.base_correction_rule()
-        return rule if other.base_correction_rule() == rule else ""
+        rule = base_correction_rule(preset)
+        return rule if base_correction_rule(other) == rule else ""
     except ValueError:
         return ""
 
@@ -127,7 +150,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     t0 = time.perf_counter()
     root = Path(out)
     if preset.target == "base_correction":
-        preset.base_correction_rule()  # a base model whose card names no rule fails here, not after its campaign
+        base_correction_rule(preset)  # a base model whose card names no rule fails here, not after its campaign
     executor, close = make_executor(workers, scheduler, mp_context, tls)
     try:
         camp: CampaignSummary = run_campaign(root, preset, seed, executor, progress=progress, command=command)
@@ -156,7 +179,7 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
             raise FileNotFoundError(f"{d} holds no campaign bags ({d / BAGS_DIR} is missing)")
         bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
-                         preset.target, preset.base_correction_rule() if preset.target == "base_correction" else "",
+                         preset.target, base_correction_rule(preset) if preset.target == "base_correction" else "",
                          workers=workers or (os.cpu_count() or 1), mp_context=mp_context,
                          average_targets=preset.sparsify_average)
     summary["dataset_s"] = time.perf_counter() - t_data

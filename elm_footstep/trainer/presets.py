@@ -120,9 +120,9 @@ class TrainerPreset:
     #: what the model learns: "ip_correction" (optimised foothold minus the IP rule's on the same state;
     #: the policy adds the IP rule back, computed exactly), "base_correction" (minus the campaign's base
     #: rule's: base_outward_m, base_forward_m, base_gain, or around a base_model the rule its card names,
-    #: base_correction_rule; the model card names the rule and the policy adds it back -- the fore / hind
-    #: forward offsets are no function of the 12 features, fore and hind legs sharing one model, so they
-    #: cannot be learned) or "foothold" (the paper's direct mapping)
+    #: trainer.pipeline.base_correction_rule; the model card names the rule and the policy adds it back --
+    #: the fore / hind forward offsets are no function of the 12 features, fore and hind legs sharing one
+    #: model, so they cannot be learned) or "foothold" (the paper's direct mapping)
     target: str = "ip_correction"
     #: the rule the model's robot walks with while undisturbed, written into the model card (an ip-stance
     #: name; "" = none): the shipped policy then hands over from it to the model as the velocity error the
@@ -215,30 +215,6 @@ class TrainerPreset:
             return {}
         low, high = self.quiet_gate_mps
         return {"quiet_rule": self.quiet_rule, "quiet_gate_mps": f"{float(low)!r} {float(high)!r}"}
-
-    def base_correction_rule(self) -> str:
-        """The rule a ``base_correction`` target is measured from (an ``ip-stance`` name): the preset's base
-        rule, or around a learned policy (``base_model``) the rule that model's card names (``base_rule``):
-        a campaign around a model of corrections to a rule then teaches its network the whole correction
-        to the same rule (the base model's, scaled by its card's gain, plus the case's). ``ValueError`` when
-        the base model's card names none."""
-        from elm_footstep.policies import stance_name
-
-        if not self.base_model:
-            return stance_name(self.base_rule_numbers())
-        from elm_footstep.opelm import load_model
-
-        try:
-            card = load_model(self.base_model).card
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"preset {self.name!r}: target base_correction reads the base rule from base_model "
-                             f"{self.base_model!r}, which cannot be read: {exc}") from None
-        rule = str(card.get("base_rule") or "")
-        if card.get("target") != "base_correction" or not rule:
-            raise ValueError(f"preset {self.name!r}: target base_correction around base_model {self.base_model!r} "
-                             f"needs a model of corrections to a base rule (its card: target "
-                             f"{card.get('target', 'foothold')!r}, base_rule {rule or 'none'!r})")
-        return rule
 
     def base_rule_numbers(self) -> tuple[float, ...]:
         """The base as the numbers of :func:`sim_bridge.stance_rule` (STANCE_RULE_PARAMETERS order);

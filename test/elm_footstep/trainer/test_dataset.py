@@ -401,29 +401,30 @@ def test_a_campaign_around_a_model_of_corrections_learns_the_whole_correction_to
     from dataclasses import replace
 
     from elm_footstep.trainer.campaign import MANIFEST, _check_manifest, base_model_digest, base_policy
+    from elm_footstep.trainer.pipeline import base_correction_rule
 
     spec = "ip-stance:0.1:0.03:-0.04:0.9:0.8"
     path = _constant_correction_model(tmp_path / "base.slfn", {"target": "base_correction", "base_rule": spec,
                                                                "correction_gain": "2.0"})
     preset = replace(load_preset("tiny"), base_model=str(path), target="base_correction")
-    assert preset.base_correction_rule() == spec
-    assert load_preset("tiny").base_correction_rule() == "ip-stance:0.0:0.0:0.0:1.1:1.1"  # no base model: its own rule
+    assert base_correction_rule(preset) == spec
+    assert base_correction_rule(load_preset("tiny")) == "ip-stance:0.0:0.0:0.0:1.1:1.1"  # no base model: its own rule
     bags = []
     for k in range(3):
         bag = tmp_path / f"case_{k:05d}"
         _record(sim, bag, _short_case(ix=3.0 * k), base_policy(preset))
         bags.append(bag)
     ds = build_dataset(bags, threshold=0.5, test_fraction=0.34, seed=0, target="base_correction",
-                       base_rule_spec=preset.base_correction_rule())
+                       base_rule_spec=base_correction_rule(preset))
     assert ds.base_rule == spec and len(ds.a_train) > 10
     np.testing.assert_allclose(ds.a_train, np.tile([0.02, -0.01], (len(ds.a_train), 1)), atol=1e-9)
     ip = build_dataset(bags, threshold=0.5, test_fraction=0.34, seed=0, target="ip_correction")
     assert np.abs(ip.a_train - 0.02).max() > 0.01  # measured from the IP rule the targets are others
     other = _constant_correction_model(tmp_path / "ip.slfn", {"target": "ip_correction"})
     with pytest.raises(ValueError, match=r"needs a model of corrections to a base rule \(its card: target 'ip_correction'"):
-        replace(preset, base_model=str(other)).base_correction_rule()
+        base_correction_rule(replace(preset, base_model=str(other)))
     with pytest.raises(ValueError, match="nowhere.slfn'?, which cannot be read"):
-        replace(preset, base_model=str(tmp_path / "nowhere.slfn")).base_correction_rule()
+        base_correction_rule(replace(preset, base_model=str(tmp_path / "nowhere.slfn")))
     # the manifest records the base model's digest: a campaign does not resume around another file of that name
     (tmp_path / "camp").mkdir()
     digest = base_model_digest(preset)
@@ -438,7 +439,7 @@ def test_a_campaign_around_a_model_of_corrections_learns_the_whole_correction_to
         base_model_digest(replace(preset, base_model=str(tmp_path / "nowhere.slfn")))
     dagger = load_preset("medium_tuned_dagger")
     assert dagger.base_model == "config/models/starleth_footholds_medium_tuned.slfn" and dagger.optimise_behind_gate
-    assert dagger.base_correction_rule() == "ip-stance:0.18:0.015:-0.025:0.9:0.85"  # the file is there
+    assert base_correction_rule(dagger) == "ip-stance:0.18:0.015:-0.025:0.9:0.85"  # the file is there
     # the second round differs from the first in its base model alone (and is run on other cases: its seed)
     assert replace(load_preset("medium_tuned_dagger2"), name="medium_tuned_dagger",
                    base_model=dagger.base_model) == dagger

@@ -14,7 +14,8 @@ from typing import Any
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", default="tiny", help="campaign preset of config/trainer.yaml, e.g. tiny (tests), small, "
-                        "medium_tuned, medium_tuned_dagger and medium_tuned_dagger2 (the shipped model's two rounds around it), go1 (Go1's shipped model), medium_robust, paper, paper_tuned; "
+                        "medium_tuned, medium_tuned_dagger and medium_tuned_dagger2 (the shipped model's two rounds "
+                        "around it), go1 (Go1's shipped model), medium_robust, paper, paper_tuned; "
                         "an unknown name is answered with the file's list")
     parser.add_argument("--out", required=True, help="campaign directory (created; an existing one is resumed)")
     parser.add_argument("--workers", type=int, default=0, help="local worker processes (default: all cores)")

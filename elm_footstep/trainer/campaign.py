@@ -670,9 +670,10 @@ def _check_manifest(campaign_dir: Path, preset: TrainerPreset, seed: int) -> Non
         raise ValueError(f"{campaign_dir} holds another campaign (preset {old.get('preset', {}).get('name')!r}, "
                          f"seed {old.get('seed')}); choose another --out or the same preset and seed")
     digest = old.get("base_model_sha256")
-    if digest and preset.base_model and digest != base_model_digest(preset):
+    now = base_model_digest(preset) if digest and preset.base_model else digest
+    if now != digest:
         raise ValueError(f"{campaign_dir} was optimised around another {preset.base_model} (sha256 {digest[:12]}..., "
-                         f"the file now {base_model_digest(preset)[:12]}...): its finished cases would not match "
+                         f"the file now {now[:12]}...): its finished cases would not match "
                          "the rest; choose another --out, or put the campaign's base model back")
 
 

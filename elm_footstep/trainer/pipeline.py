@@ -104,21 +104,14 @@ def _campaign_preset(campaign_dir: Path) -> TrainerPreset | None:
         return None
 
 
-def _campaign_base(campaign_dir: Path) -> str | None:
-    """:func:`base_description` of an earlier campaign, from its manifest (None when unreadable)."""
-    other = _campaign_preset(campaign_dir)
-    return None if other is None else base_description(other)
-
-
-def _rounds_of_one_rule(preset: TrainerPreset, other: TrainerPreset) -> str:
-    """The rule two campaigns around learned policies both measure their ``base_correction`` targets from
-    ('' when they do not: another target, a base rule, unreadable base models or two rules): their bags then
-    teach, each, the whole correction its own policy applied plus its cases' -- DAgger-style rounds, whose
-    bags are fitted together by design."""
+def _rounds_of_one_rule(preset: TrainerPreset, rule: str, other: TrainerPreset) -> str:
+    """``rule`` (:func:`base_correction_rule` of ``preset``) when an earlier campaign ``other`` measures its
+    ``base_correction`` targets from it too, both around learned policies ('' when not: another target, a base
+    rule, an unreadable base model or another rule): their bags then teach, each, the whole correction its own
+    policy applied plus its cases' -- DAgger-style rounds, whose bags are fitted together by design."""
     if not (preset.base_model and other.base_model and preset.target == other.target == "base_correction"):
         return ""
     try:
-        rule = base_correction_rule(preset)
         return rule if base_correction_rule(other) == rule else ""
     except ValueError:
         return ""
@@ -149,8 +142,8 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     """
     t0 = time.perf_counter()
     root = Path(out)
-    if preset.target == "base_correction":
-        base_correction_rule(preset)  # a base model whose card names no rule fails here, not after its campaign
+    # a base model whose card names no rule fails here, not after its campaign
+    rule = base_correction_rule(preset) if preset.target == "base_correction" else ""
     executor, close = make_executor(workers, scheduler, mp_context, tls)
     try:
         camp: CampaignSummary = run_campaign(root, preset, seed, executor, progress=progress, command=command)
@@ -163,23 +156,23 @@ def train(preset: TrainerPreset, out: str | os.PathLike[str], seed: int = 1, wor
     base = base_description(preset)
     for d in map(Path, extra_campaigns):
         other = _campaign_preset(d)
-        if other is None or base_description(other) == base:
+        other_base = None if other is None else base_description(other)
+        if other_base is None or other_base == base:
             continue
-        rule = _rounds_of_one_rule(preset, other)
-        if rule:
+        if _rounds_of_one_rule(preset, rule, other):
             logger.info("%s was optimised around %s, this campaign around %s: both bags' targets are the whole "
                         "correction to %s their policies applied (DAgger-style rounds, fitted together)",
-                        d, base_description(other), base, rule)
+                        d, other_base, base, rule)
         else:
             logger.warning("%s was optimised around %s, this campaign around %s: the swings the corrections "
-                           "did not touch follow different footholds in the two", d, base_description(other), base)
+                           "did not touch follow different footholds in the two", d, other_base, base)
     bags = []
     for d in (root, *map(Path, extra_campaigns)):
         if not (d / BAGS_DIR).is_dir():
             raise FileNotFoundError(f"{d} holds no campaign bags ({d / BAGS_DIR} is missing)")
         bags += sorted(p for p in (d / BAGS_DIR).iterdir() if p.is_dir() and p.name.startswith("case_"))
     data = build_dataset(bags, preset.sparsify_threshold, preset.test_fraction, seed, preset.use_failed_cases,
-                         preset.target, base_correction_rule(preset) if preset.target == "base_correction" else "",
+                         preset.target, rule,
                          workers=workers or (os.cpu_count() or 1), mp_context=mp_context,
                          average_targets=preset.sparsify_average)
     summary["dataset_s"] = time.perf_counter() - t_data

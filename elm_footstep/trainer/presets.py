@@ -21,8 +21,8 @@ from ..protocol import RENAMED_PROTOCOL_KEYS, ProtocolParameters, upgrade_keys
 
 PRESET_NAMES = ("tiny", "small", "medium", "medium_wide", "medium_tuned", "medium_tuned_budget", "medium_tuned_restarts",
                 "medium_tuned_robust", "medium_tuned_repeat", "medium_tuned_all", "medium_narrow", "medium_tuned_quiet",
-                "medium_tuned_dagger", "medium_tuned_dagger2", "medium_tuned_ensemble", "go1", "go1_gated", "medium_robust", "small_refine", "paper", "paper_tuned",
-                "paper_tuned_half")
+                "medium_tuned_dagger", "medium_tuned_dagger2", "medium_tuned_ensemble", "go1", "go1_gated",
+                "medium_robust", "small_refine", "paper", "paper_tuned", "paper_tuned_half")
 #: Fields that only shape the dataset and the fit: a finished campaign's bags can be refitted with other
 #: values of these (``elm-footstep train`` on the same directory), every other field defines the campaign.
 FIT_FIELDS = frozenset({"sparsify_threshold", "sparsify_average", "test_fraction", "use_failed_cases", "target",

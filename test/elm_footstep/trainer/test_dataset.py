@@ -447,12 +447,12 @@ def test_a_campaign_around_a_model_of_corrections_learns_the_whole_correction_to
     from elm_footstep.trainer.pipeline import _rounds_of_one_rule
 
     second = _constant_correction_model(tmp_path / "second.slfn", {"target": "base_correction", "base_rule": spec})
-    assert _rounds_of_one_rule(preset, replace(preset, base_model=str(second))) == spec
+    assert _rounds_of_one_rule(preset, spec, replace(preset, base_model=str(second))) == spec
     elsewhere = _constant_correction_model(tmp_path / "elsewhere.slfn", {"target": "base_correction",
                                                                         "base_rule": "ip-stance:0.1:0.0:0.0:1.0:1.0"})
-    assert _rounds_of_one_rule(preset, replace(preset, base_model=str(elsewhere))) == ""
-    assert _rounds_of_one_rule(preset, load_preset("medium_tuned")) == ""  # a base rule, not a learned policy
-    assert _rounds_of_one_rule(preset, replace(preset, base_model=str(tmp_path / "gone.slfn"))) == ""
+    assert _rounds_of_one_rule(preset, spec, replace(preset, base_model=str(elsewhere))) == ""
+    assert _rounds_of_one_rule(preset, spec, load_preset("medium_tuned")) == ""  # a base rule, not a learned policy
+    assert _rounds_of_one_rule(preset, spec, replace(preset, base_model=str(tmp_path / "gone.slfn"))) == ""
 
 
 def test_prune_keeps_only_the_corrections_that_pay():
@@ -527,7 +527,7 @@ def test_the_base_policy_is_named_and_read_back_from_a_campaign_manifest(tmp_pat
     import json
     from dataclasses import replace
 
-    from elm_footstep.trainer.pipeline import _campaign_base, base_description
+    from elm_footstep.trainer.pipeline import _campaign_preset, base_description
 
     tiny = load_preset("tiny")
     assert base_description(tiny) == "the IP rule"
@@ -538,10 +538,10 @@ def test_the_base_policy_is_named_and_read_back_from_a_campaign_manifest(tmp_pat
     assert base_description(tuned) == ("the IP rule with k_fb 0.9 forward and 0.85 lateral with every foothold "
                                        "0.18 m outward and 0.015 m (fore legs) and -0.025 m (hind legs) forward")
     (tmp_path / "campaign.json").write_text(json.dumps({"preset": wide.as_dict(), "seed": 1}))
-    assert _campaign_base(tmp_path) == base_description(wide)
-    assert _campaign_base(tmp_path / "nowhere") is None  # no manifest: nothing to compare
+    assert base_description(_campaign_preset(tmp_path)) == base_description(wide)
+    assert _campaign_preset(tmp_path / "nowhere") is None  # no manifest: nothing to compare
     (tmp_path / "campaign.json").write_text("{not json")
-    assert _campaign_base(tmp_path) is None
+    assert _campaign_preset(tmp_path) is None
 
 
 def test_a_bag_of_another_robot_is_read_with_that_robots_legs_hips_and_mirror(tmp_path):
